@@ -1,0 +1,33 @@
+"""What a window skill hands back to the mission: report fields, how sure it is, and why not."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, Sequence
+
+from hardware.frames import CameraFrame
+
+
+@dataclass(frozen=True)
+class SkillOutcome:
+    """The result of analysing one capture window.
+
+    ``fields`` holds the DTC report fields this outcome supports (``{"rr": 14.2,
+    "respiratory_distress": 0}``); a field the skill could not measure is absent and ``reasons`` says why,
+    keyed by field name. ``diagnostics`` is JSON-serialisable and goes to the report's casualty notes.
+    """
+
+    fields: dict[str, float | int] = field(default_factory=dict)
+    confidence: float = 0.0
+    reasons: dict[str, str] = field(default_factory=dict)
+    diagnostics: dict[str, Any] = field(default_factory=dict)
+
+
+class WindowSkill(Protocol):
+    """A skill the mission can register for a capture window ("face", "chest" or "multiview")."""
+
+    window: str
+
+    def analyse(self, frames: Sequence[CameraFrame]) -> SkillOutcome:
+        """Turn the window's timestamped frames (with camera poses) into report fields."""
+        ...
