@@ -1,0 +1,88 @@
+"""Planar and spatial poses: the small amount of geometry every layer shares."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def wrap_angle(a: float) -> float:
+    """An angle in (-pi, pi]."""
+    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    if w <= 0.0:
+        w += 2.0 * math.pi
+    return w - math.pi
+
+
+@dataclass(frozen=True)
+class SE2:
+    """A planar pose (x, y, yaw) or a relative move in the body frame of the pose it applies to."""
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+
+    def compose(self, other: "SE2") -> "SE2":
+        """This pose followed by ``other`` expressed in this pose's frame."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return SE2(self.x + c * other.x - s * other.y, self.y + s * other.x + c * other.y,
+                   wrap_angle(self.yaw + other.yaw))
+
+    def inverse(self) -> "SE2":
+        """The pose that undoes this one."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return SE2(-c * self.x - s * self.y, s * self.x - c * self.y, wrap_angle(-self.yaw))
+
+    def relative_to(self, base: "SE2") -> "SE2":
+        """This pose in ``base``'s frame: ``base.compose(result) == self``."""
+        return base.inverse().compose(self)
+
+    def to_local(self, x: float, y: float) -> tuple[float, float]:
+        """A world point in this pose's body frame."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        dx, dy = x - self.x, y - self.y
+        return c * dx + s * dy, -s * dx + c * dy
+
+    def to_world(self, x: float, y: float) -> tuple[float, float]:
+        """A body-frame point in the world."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return self.x + c * x - s * y, self.y + s * x + c * y
+
+    def matrix(self, z: float = 0.0) -> np.ndarray:
+        """A 4x4 homogeneous transform, body to world, lifted to height ``z``."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        m = np.eye(4)
+        m[:2, :2] = [[c, -s], [s, c]]
+        m[:3, 3] = (self.x, self.y, z)
+        return m
+
+
+def rot_z(a: float) -> np.ndarray:
+    """Rotation about z by ``a`` radians."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    """Rotation about y by ``a`` radians."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+# The OpenCV optical frame (x right, y down, z forward) in a body frame that looks along +x (x forward, y left, z up).
+BODY_FROM_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def look_rotation(forward: np.ndarray) -> np.ndarray:
+    """Rotation of an optical frame (OpenCV) whose z axis points along ``forward``, with no roll."""
+    f = np.asarray(forward, dtype=float)
+    f = f / np.linalg.norm(f)
+    up = np.array([0.0, 0.0, 1.0])
+    right = np.cross(f, up)
+    if np.linalg.norm(right) < 1e-9:
+        right = np.array([0.0, -1.0, 0.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(f, right)
+    return np.column_stack([right, down, f])

@@ -1,0 +1,159 @@
+"""Simulated cameras and ARKit: they render or measure what their true pose sees, and report odom poses.
+
+A camera picks what to draw from where it points: zoomed in on a casualty's face or chest it films the
+close-up renderer registered for that view (skin pulsing with the heart rate, a chest moving with the
+breath); otherwise it renders the scene. Frames carry the pose the robot believes (odometry), as a real
+camera's would.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from hardware.clock import Clock
+from hardware.frames import CameraFrame, Intrinsics
+from hardware.interfaces import ArkitReading
+from hardware.lifecycle import DeviceLifecycle
+from hardware.sim.body import skeleton
+from hardware.sim.scene import render_scene
+from hardware.sim.world import World
+
+PoseSource = Callable[[], tuple[np.ndarray, np.ndarray]]
+"""Returns (true camera_to_world, believed camera_to_odom), both 4x4 in the OpenCV optical convention."""
+
+CloseUp = Callable[[float], np.ndarray]
+"""A close-up renderer: mission time -> BGR image."""
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Lens and sensor of a simulated camera at zoom 1."""
+
+    width: int = 640
+    height: int = 360
+    horizontal_fov_deg: float = 70.0
+    fps: float = 15.0
+    max_zoom: float = 4.0
+
+    def intrinsics(self, zoom: float) -> Intrinsics:
+        """Pinhole intrinsics at ``zoom``."""
+        fx = self.width / 2.0 / math.tan(math.radians(self.horizontal_fov_deg) / 2.0) * zoom
+        return Intrinsics(fx, fx, self.width / 2.0, self.height / 2.0, self.width, self.height)
+
+
+# Which close-up a zoomed camera films when that body point sits near the optical axis.
+CLOSE_UP_VIEWS: tuple[tuple[str, float, float], ...] = (("face", 2.5, 5.0), ("chest", 1.5, 6.0))
+"""(view, minimum zoom, maximum distance in metres)."""
+
+
+class SimCamera:
+    """Frames at a fixed rate, each rendered at its own timestamp; ``read_new`` returns those not yet read."""
+
+    def __init__(self, *, name: str, world: World, clock: Clock, model: CameraModel, pose: PoseSource,
+                 seed: int, occluded_tags: frozenset[str] = frozenset()) -> None:
+        self.name = name
+        self.lifecycle = DeviceLifecycle(name)
+        self.world = world
+        self.clock = clock
+        self.model = model
+        self.pose = pose
+        self.seed = seed
+        self.zoom = 1.0
+        self.occluded_tags = occluded_tags
+        self.close_ups: dict[tuple[str, str], CloseUp] = {}
+        self.dropout_until = -math.inf
+        self._next_index = 0
+        self._casualty_points = [(c.name, skeleton(c)) for c in world.casualties]
+
+    def set_zoom(self, zoom: float) -> None:
+        """Optical zoom, clipped to the lens' range."""
+        self.zoom = float(min(max(zoom, 1.0), self.model.max_zoom))
+
+    def _view(self, true_pose: np.ndarray) -> tuple[str, str] | None:
+        """The close-up (casualty, view) this camera is pointed at, if any."""
+        axis, origin = true_pose[:3, 2], true_pose[:3, 3]
+        half_fov = math.radians(self.model.horizontal_fov_deg) / 2.0 / self.zoom
+        for view, min_zoom, max_dist in CLOSE_UP_VIEWS:
+            if self.zoom < min_zoom:
+                continue
+            for name, body in self._casualty_points:
+                point = body.face if view == "face" else body.chest
+                ray = point - origin
+                dist = float(np.linalg.norm(ray))
+                if dist < max_dist and math.acos(float(np.clip(axis @ ray / dist, -1, 1))) < 0.5 * half_fov:
+                    if (name, view) in self.close_ups:
+                        return name, view
+        return None
+
+    def _render(self, stamp: float, index: int) -> CameraFrame:
+        true_pose, odom_pose = self.pose()
+        k = self.model.intrinsics(self.zoom)
+        view = self._view(true_pose)
+        if view is not None:
+            image = self.close_ups[view](stamp)
+            h, w = image.shape[:2]
+            scale = w / self.model.width
+            k = Intrinsics(k.fx * scale, k.fy * scale, w / 2.0, h / 2.0, w, h)
+            source = f"{self.name}:{view[1]}:{view[0]}"
+        else:
+            rng = np.random.default_rng((self.seed, index))
+            image = render_scene(self.world, true_pose, k, rng=rng, occluded_tags=self.occluded_tags)
+            source = f"{self.name}:scene"
+        return CameraFrame(stamp=stamp, image=image, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
+                           source=source)
+
+    def read_new(self, max_frames: int = 64) -> list[CameraFrame]:
+        """Every frame exposed since the last read (the newest ``max_frames`` of them), oldest first."""
+        now = self.clock.now()
+        last = int(math.floor(now * self.model.fps + 1e-9))
+        if now < self.dropout_until:
+            self._next_index = last + 1
+            return []
+        first = max(self._next_index, last - max_frames + 1)
+        self._next_index = last + 1
+        return [self._render(i / self.model.fps, i) for i in range(first, last + 1)]
+
+    def capture(self) -> CameraFrame | None:
+        """The newest frame, or None during a dropout."""
+        frames = self.read_new(max_frames=1)
+        return frames[-1] if frames else None
+
+
+class SimArkit:
+    """ARKit body tracking on the gimbal's iPhone: the nearest visible casualty's hip, with noise."""
+
+    def __init__(self, *, world: World, clock: Clock, camera: SimCamera, seed: int,
+                 noise_m: float = 0.01, max_range_m: float = 8.0) -> None:
+        self.name = "arkit"
+        self.lifecycle = DeviceLifecycle("arkit")
+        self.world = world
+        self.clock = clock
+        self.camera = camera
+        self.seed = seed
+        self.noise_m = noise_m
+        self.max_range_m = max_range_m
+        self._hips = [skeleton(c).hip_centre for c in world.casualties]
+
+    def read(self) -> ArkitReading:
+        """The hip nearest the optical axis among casualties in view, in the camera's OpenCV frame."""
+        true_pose, odom_pose = self.camera.pose()
+        now = self.clock.now()
+        world_to_cam = np.linalg.inv(true_pose)
+        half_fov = math.radians(self.camera.model.horizontal_fov_deg) / 2.0 / self.camera.zoom
+        best, best_angle = None, math.inf
+        for hip in self._hips:
+            p = world_to_cam[:3, :3] @ hip + world_to_cam[:3, 3]
+            dist = float(np.linalg.norm(p))
+            if p[2] <= 0 or dist > self.max_range_m:
+                continue
+            angle = math.atan2(math.hypot(p[0], p[1]), p[2])
+            if angle < half_fov and angle < best_angle:
+                best, best_angle = p, angle
+        if best is not None:
+            rng = np.random.default_rng((self.seed, int(round(now * 1000))))
+            best = best + rng.normal(0.0, self.noise_m, 3)
+        return ArkitReading(stamp=now, hip_in_camera=best, camera_to_world=odom_pose)

@@ -1,0 +1,52 @@
+"""Connected components on the range image: objects are runs of neighbouring pixels at similar 3D points.
+
+Working on the 2D panorama instead of a 3D neighbour search keeps clustering linear in the pixel count:
+each pixel is linked to its right and lower neighbours (and the ones two steps away, which bridges single
+dropouts) when their points are closer than a range-dependent distance, the azimuth wrapping around at
+the panorama seam. ``scipy.sparse.csgraph`` labels the resulting graph.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+
+def cluster_range_image(xyz: np.ndarray, range_m: np.ndarray, candidate: np.ndarray, *, link_m: float = 0.3,
+                        link_per_m: float = 0.02) -> np.ndarray:
+    """Label candidate pixels into objects; returns H x W int32 labels, -1 outside ``candidate``.
+
+    Two neighbouring candidates join when their distance is below ``link_m + link_per_m * range``, which
+    grows with range because beams spread apart.
+    """
+    h, w = candidate.shape
+    labels = np.full((h, w), -1, dtype=np.int32)
+    idx = np.flatnonzero(candidate)
+    if idx.size == 0:
+        return labels
+    node = np.full(h * w, -1, dtype=np.int64)
+    node[idx] = np.arange(idx.size)
+    node = node.reshape(h, w)
+    src, dst = [], []
+    for dv, du in ((0, 1), (0, 2), (1, 0), (2, 0), (1, 1), (1, -1)):
+        if dv >= h:
+            continue
+        a = (slice(0, h - dv), slice(None))
+        b_rows = slice(dv, h)
+        na, nb = node[a], np.roll(node, -du, axis=1)[b_rows]
+        pa, pb = xyz[a], np.roll(xyz, -du, axis=1)[b_rows]
+        ra = range_m[a]
+        both = (na >= 0) & (nb >= 0)
+        if not np.any(both):
+            continue
+        gap = np.linalg.norm(pa[both] - pb[both], axis=1)
+        linked = gap < link_m + link_per_m * ra[both]
+        src.append(na[both][linked])
+        dst.append(nb[both][linked])
+    s = np.concatenate(src) if src else np.zeros(0, dtype=np.int64)
+    d = np.concatenate(dst) if dst else np.zeros(0, dtype=np.int64)
+    graph = coo_matrix((np.ones(s.size, dtype=np.int8), (s, d)), shape=(idx.size, idx.size))
+    _, comp = connected_components(graph, directed=False)
+    labels.reshape(-1)[idx] = comp.astype(np.int32)
+    return labels

@@ -1,0 +1,326 @@
+"""Amputation detection from a triangulated skeleton's limb proportions (thesis section 2.4, stage 3).
+
+A keypoint detector still predicts a missing wrist or ankle, confidently and close to its parent joint;
+triangulated, that gives a short lower segment. Two checks from the thesis flag it: the lower segment
+shorter than 40 % of the upper one on the same limb, or a segment shorter than 50 % of the same segment on
+the other side. Before either check may speak, the limb's three joints must each be well triangulated:
+enough inlier views, spread over a wide enough angle, with a small reprojection error in metres. The
+thesis' own false amputation (Fig. 2.16) came from a side seen only in a few noisy views; such a limb is
+``not_testable`` here, never an amputation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal, Sequence
+
+import numpy as np
+
+from hardware.frames import CameraFrame
+from skills.outcome import SkillOutcome
+from skills.physiology.keypoints import COCO_KEYPOINTS, KeypointDetector, central_person
+from skills.physiology.triangulation import Camera, RansacConfig, SkeletonFit, reproject, triangulate_skeleton
+
+LimbStatus = Literal["normal", "amputation", "not_testable"]
+KP = {name: i for i, name in enumerate(COCO_KEYPOINTS)}
+#: Limb -> (root, middle, end) joints; the upper segment is root-middle, the lower middle-end.
+LIMBS: dict[str, tuple[str, str, str]] = {
+    "left_arm": ("left_shoulder", "left_elbow", "left_wrist"),
+    "right_arm": ("right_shoulder", "right_elbow", "right_wrist"),
+    "left_leg": ("left_hip", "left_knee", "left_ankle"),
+    "right_leg": ("right_hip", "right_knee", "right_ankle"),
+}
+OTHER_SIDE = {"left_arm": "right_arm", "right_arm": "left_arm", "left_leg": "right_leg", "right_leg": "left_leg"}
+SEGMENT_NAMES = {"arm": ("upper_arm", "forearm"), "leg": ("thigh", "shank")}
+EXTREMITY_LIMBS = {"trauma_upper_ext": ("left_arm", "right_arm"), "trauma_lower_ext": ("left_leg", "right_leg")}
+#: DTC codes for trauma_upper_ext / trauma_lower_ext (dtc_report.md).
+CODE_NORMAL, CODE_AMPUTATION, CODE_NOT_TESTABLE = 0, 2, 3
+
+
+@dataclass(frozen=True)
+class AmputationConfig:
+    """Thresholds: the thesis' two ratios, and the view guard that keeps poor views from calling amputations.
+
+    A joint is trusted when it has at least ``min_inlier_views`` inlier views whose viewing directions span
+    ``min_spread_deg`` or more, and an RMS reprojection error under ``max_rms_error_m`` metres at the joint.
+    """
+
+    intra_ratio: float = 0.40
+    left_right_ratio: float = 0.50
+    min_inlier_views: int = 4
+    min_spread_deg: float = 30.0
+    max_rms_error_m: float = 0.035
+    ransac: RansacConfig = field(default_factory=RansacConfig)
+
+
+@dataclass(frozen=True)
+class JointQuality:
+    """How well one joint is triangulated, and whether the guard trusts it (``reason`` says why not)."""
+
+    joint: str
+    inliers: int
+    candidates: int
+    spread_deg: float
+    rms_error_px: float
+    rms_error_m: float
+    trusted: bool
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "joint": self.joint, "inliers": self.inliers, "candidates": self.candidates,
+            "spread_deg": _num(self.spread_deg), "rms_error_px": _num(self.rms_error_px),
+            "rms_error_m": _num(self.rms_error_m), "trusted": self.trusted, "reason": self.reason,
+        }
+
+
+@dataclass(frozen=True)
+class LimbAssessment:
+    """One limb's verdict with its reason and the numbers behind it (lengths in metres, ratios unitless)."""
+
+    limb: str
+    status: LimbStatus
+    reason: str
+    upper_m: float
+    lower_m: float
+    intra_ratio: float
+    left_right_upper_ratio: float
+    left_right_lower_ratio: float
+    joints: tuple[JointQuality, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "status": self.status, "reason": self.reason, "upper_m": _num(self.upper_m),
+            "lower_m": _num(self.lower_m), "intra_ratio": _num(self.intra_ratio),
+            "left_right_upper_ratio": _num(self.left_right_upper_ratio),
+            "left_right_lower_ratio": _num(self.left_right_lower_ratio),
+            "joints": [q.to_dict() for q in self.joints],
+        }
+
+
+@dataclass(frozen=True)
+class ExtremityCall:
+    """A DTC extremity field: ``code`` 0 normal or 2 amputation, None when not testable (``reason``)."""
+
+    field: str
+    code: int | None
+    reason: str
+
+
+@dataclass(frozen=True)
+class AmputationAssessment:
+    """All four limbs, the skeleton they came from, and the segment lengths (raw and torso-normalised)."""
+
+    limbs: dict[str, LimbAssessment]
+    skeleton: SkeletonFit
+    segments: dict[str, dict[str, float | None]]
+    torso_m: float
+    views: int
+
+    def extremity(self, field_name: str) -> ExtremityCall:
+        """Combine two limbs into one DTC field.
+
+        Amputation if either limb is a trusted amputation (one is enough to report it); normal only when
+        both are testable and normal; otherwise not testable, naming the limbs that were not.
+        """
+        limbs = [self.limbs[name] for name in EXTREMITY_LIMBS[field_name]]
+        amputated = [a.limb for a in limbs if a.status == "amputation"]
+        if amputated:
+            return ExtremityCall(field_name, CODE_AMPUTATION, f"amputation: {', '.join(amputated)}")
+        untestable = [a for a in limbs if a.status == "not_testable"]
+        if not untestable:
+            return ExtremityCall(field_name, CODE_NORMAL, "both limbs normal")
+        return ExtremityCall(field_name, None, "; ".join(f"{a.limb} not testable: {a.reason}" for a in untestable))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The CLI's and the report notes' JSON: limb verdicts, skeleton (null joints), segments, details."""
+        return {
+            "limbs": {name: a.status for name, a in self.limbs.items()},
+            "skeleton": [None if not np.all(np.isfinite(p)) else [float(v) for v in p] for p in self.skeleton.points],
+            "segments": self.segments,
+            "torso_m": _num(self.torso_m),
+            "views": self.views,
+            "details": {name: a.to_dict() for name, a in self.limbs.items()},
+            "fields": {f: self.extremity(f).code for f in EXTREMITY_LIMBS},
+        }
+
+
+def _num(value: float) -> float | None:
+    """A float for JSON, None for NaN."""
+    return None if value is None or not math.isfinite(value) else round(float(value), 6)
+
+
+def _angular_spread_deg(point: np.ndarray, centres: np.ndarray) -> float:
+    """Largest angle between two viewing rays of the point: how independent its views are."""
+    if centres.shape[0] < 2:
+        return 0.0
+    rays = centres - point
+    rays = rays / np.maximum(np.linalg.norm(rays, axis=1, keepdims=True), 1e-12)
+    cosines = np.clip(rays @ rays.T, -1.0, 1.0)
+    return float(np.degrees(np.arccos(cosines.min())))
+
+
+def joint_quality(
+    name: str, skeleton: SkeletonFit, cameras: Sequence[Camera], config: AmputationConfig
+) -> JointQuality:
+    """Measure one joint's triangulation and decide whether the guard trusts it."""
+    fit = skeleton.joints[KP[name]]
+    if fit.point is None:
+        return JointQuality(name, 0, fit.candidates, 0.0, math.nan, math.nan, False, f"{name}: {fit.reason}")
+    used = np.flatnonzero(fit.inliers)
+    centres = np.array([cameras[i].centre for i in used])
+    spread = _angular_spread_deg(fit.point, centres)
+    depths = np.array([reproject(cameras[i].projection[None], fit.point)[1][0] for i in used])
+    focal = np.array([cameras[i].focal for i in used])
+    err_px = fit.errors[used]
+    rms_px = float(np.sqrt(np.mean(err_px**2)))
+    rms_m = float(np.sqrt(np.mean((err_px * depths / focal) ** 2)))
+    problems = []
+    if used.size < config.min_inlier_views:
+        problems.append(f"{used.size} inlier views < {config.min_inlier_views}")
+    if spread < config.min_spread_deg:
+        problems.append(f"views span {spread:.0f} deg < {config.min_spread_deg:.0f}")
+    if rms_m > config.max_rms_error_m:
+        problems.append(f"reprojection error {100 * rms_m:.1f} cm > {100 * config.max_rms_error_m:.1f}")
+    reason = f"{name}: {', '.join(problems)}" if problems else ""
+    return JointQuality(name, int(used.size), fit.candidates, spread, rms_px, rms_m, not problems, reason)
+
+
+def _length(points: np.ndarray, a: str, b: str) -> float:
+    return float(np.linalg.norm(points[KP[a]] - points[KP[b]]))
+
+
+def check_limbs(
+    skeleton: SkeletonFit, cameras: Sequence[Camera], *, config: AmputationConfig = AmputationConfig()
+) -> dict[str, LimbAssessment]:
+    """Apply the guard, then the intra-limb and left-right checks, to each of the four limbs."""
+    pts = skeleton.points
+    quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
+    testable = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
+    lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
+    out = {}
+    for name in LIMBS:
+        upper, lower = lengths[name]
+        other = OTHER_SIDE[name]
+        intra = lower / upper if upper > 1e-9 else math.nan
+        lr_upper = lr_lower = math.nan
+        if testable[other]:
+            o_upper, o_lower = lengths[other]
+            lr_upper = upper / o_upper if o_upper > 1e-9 else math.nan
+            lr_lower = lower / o_lower if o_lower > 1e-9 else math.nan
+        seg_up, seg_low = SEGMENT_NAMES[name.split("_")[1]]
+        if not testable[name]:
+            status, reason = "not_testable", "; ".join(q.reason for q in quality[name] if not q.trusted)
+        else:
+            findings = []
+            if not intra >= config.intra_ratio:
+                findings.append(f"{seg_low} {lower:.3f} m is {100 * intra:.0f} % of the {seg_up} {upper:.3f} m (< {100 * config.intra_ratio:.0f} %)")
+            for seg, ratio in ((seg_up, lr_upper), (seg_low, lr_lower)):
+                if math.isfinite(ratio) and ratio < config.left_right_ratio:
+                    findings.append(f"{seg} is {100 * ratio:.0f} % of the {other.replace('_', ' ')}'s (< {100 * config.left_right_ratio:.0f} %)")
+            if findings:
+                status, reason = "amputation", "; ".join(findings)
+            else:
+                checked = "intra-limb and left-right" if testable[other] else "intra-limb (other side not testable)"
+                status, reason = "normal", f"{seg_low}/{seg_up} {100 * intra:.0f} %, {checked} checks passed"
+        out[name] = LimbAssessment(name, status, reason, upper, lower, intra, lr_upper, lr_lower, quality[name])
+    return out
+
+
+def assess_amputations(
+    cameras: Sequence[Camera],
+    keypoints: np.ndarray,
+    *,
+    config: AmputationConfig = AmputationConfig(),
+    seed: int = 0,
+) -> AmputationAssessment:
+    """The whole pipeline on calibrated views: RANSAC triangulation, segment lengths, limb checks.
+
+    ``keypoints`` is views x 17 x (u, v, confidence); a view without a detection is all-zero confidence.
+    """
+    kp = np.asarray(keypoints, dtype=float)
+    if kp.ndim != 3 or kp.shape[1:] != (len(COCO_KEYPOINTS), 3) or kp.shape[0] != len(cameras):
+        raise ValueError(f"keypoints must be {len(cameras)} views x 17 x 3, got {kp.shape}")
+    skeleton = triangulate_skeleton(list(cameras), kp, config=config.ransac, seed=seed)
+    limbs = check_limbs(skeleton, cameras, config=config)
+    pts = skeleton.points
+    torsos = [_length(pts, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
+    torsos = [t for t in torsos if math.isfinite(t)]
+    torso = float(np.mean(torsos)) if torsos else math.nan
+    segments: dict[str, dict[str, float | None]] = {}
+    for name, a in limbs.items():
+        side, kind = name.split("_")
+        for seg, length in zip(SEGMENT_NAMES[kind], (a.upper_m, a.lower_m)):
+            segments[f"{side}_{seg}"] = {"length_m": _num(length), "normalised": _num(length / torso)}
+    return AmputationAssessment(limbs=limbs, skeleton=skeleton, segments=segments, torso_m=torso, views=len(cameras))
+
+
+def frames_to_views(
+    detector: KeypointDetector, frames: Sequence[CameraFrame]
+) -> tuple[list[Camera], np.ndarray, int]:
+    """Run the detector on each frame, keep the person nearest the image centre, pair it with its camera.
+
+    Returns the cameras, their keypoints (views x 17 x 3) and how many frames had nobody in them.
+    """
+    cameras, keypoints, empty = [], [], 0
+    for frame in frames:
+        intr = frame.intrinsics
+        person = central_person(detector.detect(frame), (intr.width, intr.height))
+        kp = None if person is None else np.asarray(person.keypoints, dtype=float)
+        if kp is None or kp.shape != (len(COCO_KEYPOINTS), 3):
+            empty += 1
+            continue
+        cameras.append(Camera.from_pose(intr.matrix(), frame.camera_to_world, convention="opencv"))
+        keypoints.append(kp)
+    stacked = np.array(keypoints) if keypoints else np.zeros((0, len(COCO_KEYPOINTS), 3))
+    return cameras, stacked, empty
+
+
+class AmputationSkill:
+    """The multi-view window's skill: frames with poses in, ``trauma_upper_ext`` / ``trauma_lower_ext`` out.
+
+    A field that is not testable is left out with its reason (a missing field costs nothing in scoring,
+    a wrong one costs a point); pass ``not_testable_code=3`` to report DTC's "not testable" code instead.
+    ``confidence`` is the share of the four limbs that were testable.
+    """
+
+    window = "multiview"
+
+    def __init__(
+        self,
+        detector: KeypointDetector,
+        *,
+        config: AmputationConfig = AmputationConfig(),
+        seed: int = 0,
+        not_testable_code: int | None = None,
+    ) -> None:
+        self.detector = detector
+        self.config = config
+        self.seed = seed
+        self.not_testable_code = not_testable_code
+
+    def analyse(self, frames: Sequence[CameraFrame]) -> SkillOutcome:
+        """Detect, triangulate and check limbs over the window's frames."""
+        try:
+            cameras, keypoints, empty = frames_to_views(self.detector, frames)
+        except ValueError as exc:
+            reason = f"bad camera in the window: {exc}"
+            return SkillOutcome(reasons={f: reason for f in EXTREMITY_LIMBS}, diagnostics={"error": reason})
+        result = assess_amputations(cameras, keypoints, config=self.config, seed=self.seed)
+        fields: dict[str, float | int] = {}
+        reasons: dict[str, str] = {}
+        for name in EXTREMITY_LIMBS:
+            call = result.extremity(name)
+            if call.code is not None:
+                fields[name] = call.code
+            else:
+                reasons[name] = f"not testable ({len(cameras)} views with a person, {empty} without): {call.reason}"
+                if self.not_testable_code is not None:
+                    fields[name] = self.not_testable_code
+        testable = sum(a.status != "not_testable" for a in result.limbs.values())
+        diagnostics = result.to_dict()
+        diagnostics["frames_without_person"] = empty
+        return SkillOutcome(fields=fields, confidence=testable / 4.0, reasons=reasons, diagnostics=diagnostics)

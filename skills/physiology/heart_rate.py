@@ -1,0 +1,354 @@
+"""Heart rate from face video (remote photoplethysmography): skin patches, POS/CHROM/GREEN, spectral peak.
+
+Blood volume changes tint the skin by a few tenths of a percent each beat. The skill registers the frames
+against head motion, keeps the skin, splits it into many small patches, turns each patch's RGB trace into
+a pulse signal (POS by default), and votes in the frequency domain: the patch spectra, each normalised and
+weighted by how peaked it is, are averaged and the peak of that average is the rate (with sub-bin
+precision). Averaging many patches rather than one skin mean roughly halves the error (pyVHR).
+
+A wrong rate costs a point in the DARPA scoring and a missing one costs nothing, so the confidence has to
+mean something. It multiplies three pieces of independent evidence, each in [0, 1]:
+
+* ``prominence``: how far the combined spectrum's peak (with its harmonic) stands above the rest of the
+  band (de Haan's SNR), mapped through a logistic calibrated on pulse-free clips;
+* ``agreement``: the share of spatially separate patch groups (face quadrants) whose own spectrum peaks
+  at the same rate; uncorrelated noise puts every group's peak somewhere else;
+* ``stability``: the share of overlapping sub-windows whose rate agrees; an artefact (motion, lighting,
+  compression) rarely holds one frequency for the whole window while a heart does.
+
+Below ``min_confidence`` no rate is returned and the reason names the weakest evidence.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+import cv2
+import numpy as np
+from scipy import interpolate
+
+from hardware.frames import CameraFrame
+from skills.outcome import SkillOutcome
+from skills.physiology.rppg_methods import METHODS
+from skills.physiology.rppg_spectrum import WindowSpectra, bandpass, peak_hz, snr_db, vote, window_spectra
+
+#: Plausible heart rates, 42-210 BPM (the issue's band).
+BAND_HZ = (0.7, 3.5)
+
+
+@dataclass(frozen=True)
+class HeartRateConfig:
+    """Tuning of the estimator; defaults follow the literature and the rendered calibration set.
+
+    ``working_px`` bounds the longer image side the frames are shrunk to (area averaging keeps the pulse
+    and makes long clips cheap); ``patch_px`` is the patch side at that size (None: 1/12 of the shorter
+    side); ``snr_mid_db``/``snr_scale_db`` place the prominence logistic (0.5 at ``snr_mid_db``).
+    """
+
+    method: str = "pos"
+    band_hz: tuple[float, float] = BAND_HZ
+    min_duration_s: float = 8.0
+    min_fps: float = 8.0
+    working_px: int = 96
+    patch_px: int | None = None
+    min_skin_fraction: float = 0.6
+    min_patches: int = 4
+    motion_compensation: bool = True
+    subwindow_s: float = 10.0
+    tolerance_bpm: float = 6.0
+    snr_mid_db: float = 0.0
+    snr_scale_db: float = 1.5
+    min_confidence: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"unknown rPPG method {self.method!r}; choose one of {sorted(METHODS)}")
+        lo, hi = self.band_hz
+        if not 0.0 < lo < hi:
+            raise ValueError(f"band_hz must be increasing and positive, got {self.band_hz}")
+        if not 0.0 <= self.min_confidence <= 1.0:
+            raise ValueError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
+
+
+@dataclass(frozen=True)
+class HeartRateEstimate:
+    """A heart rate (None when not confident enough), its confidence in [0, 1], why, and the evidence."""
+
+    bpm: float | None
+    confidence: float
+    reason: str
+    method: str
+    diagnostics: dict[str, Any] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------------------------- skin
+
+
+def skin_mask(image_bgr: np.ndarray) -> np.ndarray:
+    """Pixels that look like skin of any tone: the YCrCb box of Chai & Ngan, minus clipped pixels.
+
+    Chrominance, not brightness, separates skin from hair, eyes, lips' surroundings and most
+    backgrounds, and it holds from light to dark skin; pixels near 0 or 255 are clipped and cannot carry
+    a 0.3 % pulse, so they go too.
+    """
+    ycrcb = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2YCrCb)
+    y, cr, cb = ycrcb[..., 0], ycrcb[..., 1], ycrcb[..., 2]
+    chroma = (cr >= 133) & (cr <= 173) & (cb >= 77) & (cb <= 127)
+    unclipped = (image_bgr.max(axis=2) < 250) & (image_bgr.min(axis=2) > 1) & (y > 8)
+    mask = (chroma & unclipped).astype(np.uint8)
+    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
+
+
+@dataclass(frozen=True)
+class PatchTraces:
+    """Mean RGB of the skin in every voter region in every frame, with where and how big each region is.
+
+    Voters are the cells of a fine grid plus coarser cells (2 x 2 and 4 x 4 fine cells) and the whole skin:
+    fine cells resist local artefacts, coarse ones average more pixels when the noise is spatially
+    independent; the vote decides which to trust.
+    """
+
+    rgb: np.ndarray  # (voters, frames, 3), RGB order
+    centres: np.ndarray  # (voters, 2) x, y in working pixels
+    scale: np.ndarray  # (voters,) cell side in fine cells; 0 for the whole skin
+    skin_fraction: float  # mean share of the view that is skin
+
+
+def _working_frames(images: Iterable[np.ndarray], roi: tuple[int, int, int, int] | None, working_px: int
+                    ) -> np.ndarray:
+    """Crop to the ROI and shrink by area averaging, validating each image on the way."""
+    out: list[np.ndarray] = []
+    first_shape: tuple[int, ...] | None = None
+    size = (0, 0)
+    for k, image in enumerate(images):
+        image = np.asarray(image)
+        if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            raise ValueError(f"frame {k} must be H x W x 3 uint8 BGR, got shape {image.shape} dtype {image.dtype}")
+        if first_shape is None:
+            first_shape = image.shape
+        elif image.shape != first_shape:
+            raise ValueError(f"frame {k} is {image.shape[1]} x {image.shape[0]}, frame 0 was "
+                             f"{first_shape[1]} x {first_shape[0]}")
+        if roi is not None:
+            x, y, w, h = roi
+            if x < 0 or y < 0 or w < 4 or h < 4 or x + w > image.shape[1] or y + h > image.shape[0]:
+                raise ValueError(f"roi {roi} does not fit the {image.shape[1]} x {image.shape[0]} frames")
+            image = image[y : y + h, x : x + w]
+        if not out:
+            scale = min(1.0, working_px / max(image.shape[:2]))
+            size = (max(4, int(round(image.shape[1] * scale))), max(4, int(round(image.shape[0] * scale))))
+        same = size == (image.shape[1], image.shape[0])
+        out.append(image.copy() if same else cv2.resize(image, size, interpolation=cv2.INTER_AREA))
+    if not out:
+        return np.zeros((0, 4, 4, 3), np.uint8)
+    return np.stack(out)
+
+
+def _register(frames: np.ndarray) -> np.ndarray:
+    """Undo global translation (head sway) against the middle frame by phase correlation, in place.
+
+    A pulse of 0.3 % is tiny next to the intensity change when an edge moves across a patch, so patches
+    must stay on the same skin; a translation estimate with a weak correlation peak is ignored.
+    """
+    grey = [cv2.cvtColor(f, cv2.COLOR_BGR2GRAY).astype(np.float32) for f in frames]
+    ref = grey[len(grey) // 2]
+    h, w = ref.shape
+    window = cv2.createHanningWindow((w, h), cv2.CV_32F)
+    for k, g in enumerate(grey):
+        (dx, dy), response = cv2.phaseCorrelate(ref, g, window)
+        if response > 0.05 and abs(dx) < w / 4 and abs(dy) < h / 4 and (abs(dx) > 0.05 or abs(dy) > 0.05):
+            shift = np.float32([[1, 0, -dx], [0, 1, -dy]])
+            frames[k] = cv2.warpAffine(frames[k], shift, (w, h), flags=cv2.INTER_LINEAR,
+                                       borderMode=cv2.BORDER_REPLICATE)
+    return frames
+
+
+def _fill_gaps(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Per-voter traces from sums and pixel counts; frames where a voter had no skin are interpolated."""
+    out = np.empty_like(values)
+    t = np.arange(values.shape[1])
+    for v in range(values.shape[0]):
+        ok = counts[v] > 0
+        mean = values[v, ok] / counts[v, ok][:, None]
+        out[v] = np.stack([np.interp(t, t[ok], mean[:, c]) for c in range(3)], axis=1)
+    return out
+
+
+def patch_traces(frames: np.ndarray, *, patch_px: int, min_skin_fraction: float) -> PatchTraces:
+    """Average each frame's own skin pixels in every voter region (frames already registered).
+
+    The skin mask is recomputed per frame, so hair, brows or an eye drifting through a patch are left
+    out of it instead of adding their much larger intensity change to the trace.
+    """
+    n, h, w, _ = frames.shape
+    rows, cols = h // patch_px, w // patch_px
+    if rows == 0 or cols == 0 or n == 0:
+        return PatchTraces(np.zeros((0, n, 3)), np.zeros((0, 2)), np.zeros(0, int), 0.0)
+    hh, ww = rows * patch_px, cols * patch_px
+    sums = np.empty((n, rows, cols, 3))
+    counts = np.empty((n, rows, cols))
+    for k, frame in enumerate(frames):
+        mask = skin_mask(frame)[:hh, :ww]
+        masked = frame[:hh, :ww].astype(np.float32) * mask[..., None]
+        sums[k] = masked.reshape(rows, patch_px, cols, patch_px, 3).sum(axis=(1, 3))
+        counts[k] = mask.reshape(rows, patch_px, cols, patch_px).sum(axis=(1, 3))
+    values, pixels, centres, scales = [], [], [], []
+    for scale in (1, 2, 4):
+        r, c = rows // scale, cols // scale
+        if r == 0 or c == 0:
+            continue
+        s = sums[:, : r * scale, : c * scale].reshape(n, r, scale, c, scale, 3).sum(axis=(2, 4))
+        m = counts[:, : r * scale, : c * scale].reshape(n, r, scale, c, scale).sum(axis=(2, 4))
+        cell_px = (scale * patch_px) ** 2
+        keep = (m.mean(axis=0) >= min_skin_fraction * cell_px) & ((m > 0).mean(axis=0) >= 0.95)
+        if scale > 1 and keep.sum() < 2:
+            continue
+        ri, ci = np.nonzero(keep)
+        values.append(s[:, keep].transpose(1, 0, 2))
+        pixels.append(m[:, keep].T)
+        centres.append(np.stack([(ci + 0.5) * scale * patch_px, (ri + 0.5) * scale * patch_px], axis=1))
+        scales.append(np.full(len(ri), scale))
+    total = counts.sum(axis=(1, 2))
+    skin_fraction = float(total.mean() / (h * w))
+    if (total > 0).mean() >= 0.95 and total.mean() >= 4 * patch_px * patch_px:
+        values.append(sums.sum(axis=(1, 2))[None])
+        pixels.append(total[None])
+        centres.append(np.array([[w / 2.0, h / 2.0]]))
+        scales.append(np.zeros(1, int))
+    if not values:
+        return PatchTraces(np.zeros((0, n, 3)), np.zeros((0, 2)), np.zeros(0, int), skin_fraction)
+    rgb = _fill_gaps(np.concatenate(values), np.concatenate(pixels))[..., ::-1]
+    return PatchTraces(rgb=rgb, centres=np.concatenate(centres).astype(float), scale=np.concatenate(scales),
+                       skin_fraction=skin_fraction)
+
+
+def _uniform(rgb: np.ndarray, stamps: np.ndarray) -> tuple[np.ndarray, float]:
+    """Resample traces onto a uniform clock at the frames' median rate (camera timestamps jitter)."""
+    fs = 1.0 / float(np.median(np.diff(stamps)))
+    grid = stamps[0] + np.arange(int(np.floor((stamps[-1] - stamps[0]) * fs)) + 1) / fs
+    return interpolate.interp1d(stamps, rgb, axis=1, assume_sorted=True)(grid), fs
+
+
+def _quadrant_groups(centres: np.ndarray) -> list[np.ndarray]:
+    """Split voters into four spatial groups about their median position (left/right halves if few)."""
+    mx, my = np.median(centres, axis=0)
+    right, low = centres[:, 0] >= mx, centres[:, 1] >= my
+    if len(centres) < 16:
+        groups = [right, ~right]
+    else:
+        groups = [right & low, right & ~low, ~right & low, ~right & ~low]
+    return [np.nonzero(g)[0] for g in groups if g.any()]
+
+
+def _time_segments(spectra: WindowSpectra, count: int = 3) -> list[np.ndarray]:
+    """Windows grouped into ``count`` consecutive stretches of the clip (by window centre)."""
+    centres = spectra.centres_s
+    edges = np.linspace(centres[0], centres[-1] + 1e-9, count + 1)
+    segments = [np.nonzero((centres >= lo) & (centres < hi))[0] for lo, hi in zip(edges[:-1], edges[1:])]
+    return [s for s in segments if len(s) > 0]
+
+
+# --------------------------------------------------------------------------------------- estimator
+
+
+def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *,
+                        roi: tuple[int, int, int, int] | None = None,
+                        config: HeartRateConfig = HeartRateConfig()) -> HeartRateEstimate:
+    """Heart rate of the face (or skin) filmed in ``images`` (BGR uint8) taken at ``stamps`` (seconds).
+
+    ``images`` may be a generator (it is consumed once, before ``stamps`` is read). Raises ValueError
+    for malformed input (wrong image type, sizes that change, a ROI outside the frame, stamps that do not
+    match the frames or go backwards); returns ``bpm=None`` with the reason when the input is well-formed
+    but holds no measurable pulse (too short, no skin, a frozen picture, low confidence).
+    """
+    method = config.method
+    frames = _working_frames(images, roi, config.working_px)
+    t = np.asarray(stamps, dtype=float)
+    if t.ndim != 1 or len(t) != len(frames):
+        raise ValueError(f"got {len(frames)} frames but {t.size} timestamps")
+
+    def silent(reason: str, confidence: float = 0.0, **diag: Any) -> HeartRateEstimate:
+        return HeartRateEstimate(None, confidence, reason, method, {"method": method, **diag})
+
+    if len(t) < 2:
+        return silent(f"too few frames ({len(t)}) for a heart rate")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("frame timestamps must be strictly increasing")
+    duration = float(t[-1] - t[0])
+    fps = 1.0 / float(np.median(np.diff(t)))
+    if duration < config.min_duration_s:
+        return silent(f"clip too short: {duration:.1f} s, need {config.min_duration_s:.0f} s", duration_s=duration)
+    if fps < config.min_fps:
+        return silent(f"frame rate too low: {fps:.1f} fps, need {config.min_fps:.0f}", fps=fps)
+    if float(frames.std(axis=0).max()) < 0.5:
+        return silent("the picture does not change (frozen or uniform video): no pulse to see")
+
+    if config.motion_compensation:
+        frames = _register(frames)
+    patch_px = config.patch_px or max(3, min(frames.shape[1:3]) // 12)
+    traces = patch_traces(frames, patch_px=patch_px, min_skin_fraction=config.min_skin_fraction)
+    fine = np.nonzero(traces.scale == 1)[0]
+    if len(fine) < config.min_patches:
+        return silent(f"no skin found: {len(fine)} skin patches (skin {100 * traces.skin_fraction:.0f} % of view)",
+                      skin_fraction=traces.skin_fraction, patches=int(len(fine)))
+    rgb, fs = _uniform(traces.rgb, t)
+
+    band = (config.band_hz[0], min(config.band_hz[1], 0.45 * fs))
+    pulse = bandpass(METHODS[method](rgb, fs), fs, band)
+    window_s = min(config.subwindow_s, max(config.min_duration_s * 0.75, duration / 2.0))
+    spectra = window_spectra(pulse, fs, band, window_s=window_s, step_s=1.0)
+    hw = spectra.half_width_hz
+    combined = vote(spectra)
+    bpm = 60.0 * peak_hz(spectra.freqs, combined)
+    snr = snr_db(spectra.freqs, combined, bpm / 60.0, hw)
+    prominence = float(1.0 / (1.0 + np.exp(-(snr - config.snr_mid_db) / config.snr_scale_db)))
+
+    group_bpm = [60.0 * peak_hz(spectra.freqs, vote(spectra, voters=fine[g]))
+                 for g in _quadrant_groups(traces.centres[fine])]
+    agreement = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in group_bpm]))
+    segment_bpm = [60.0 * peak_hz(spectra.freqs, vote(spectra, windows=w)) for w in _time_segments(spectra)]
+    stability = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in segment_bpm]))
+
+    confidence = prominence * agreement * stability
+    diagnostics = {
+        "method": method, "fps": round(fs, 3), "duration_s": round(duration, 2), "patches": int(len(fine)),
+        "voters": int(len(traces.scale)), "patch_px": patch_px, "skin_fraction": round(traces.skin_fraction, 3),
+        "bpm_estimate": round(bpm, 2), "snr_db": round(snr, 2), "prominence": round(prominence, 3),
+        "agreement": round(agreement, 3), "stability": round(stability, 3), "window_s": round(window_s, 2),
+        "group_bpm": [round(b, 1) for b in group_bpm], "segment_bpm": [round(b, 1) for b in segment_bpm],
+    }
+    if confidence < config.min_confidence:
+        evidence = {"prominence": prominence, "agreement": agreement, "stability": stability}
+        weakest = min(evidence, key=evidence.__getitem__)
+        why = {
+            "prominence": f"spectral peak not prominent (SNR {snr:.1f} dB)",
+            "agreement": f"skin regions disagree ({100 * agreement:.0f} % agree)",
+            "stability": f"rate unstable over time ({100 * stability:.0f} % of the clip agrees)",
+        }[weakest]
+        return silent(f"low confidence {confidence:.2f}: {why}", confidence, **diagnostics)
+    return HeartRateEstimate(round(bpm, 1), confidence, "ok", method, diagnostics)
+
+
+class HeartRateSkill:
+    """The face window's skill: heart rate (``hr``) from the frames the mission collected of the face."""
+
+    window = "face"
+
+    def __init__(self, config: HeartRateConfig = HeartRateConfig(), roi: tuple[int, int, int, int] | None = None
+                 ) -> None:
+        self.config = config
+        self.roi = roi
+
+    def analyse(self, frames: Sequence[CameraFrame]) -> SkillOutcome:
+        """Estimate ``hr`` from the window; leave it out with the reason when not confident or malformed."""
+        try:
+            est = estimate_heart_rate([f.image for f in frames], [f.stamp for f in frames], roi=self.roi,
+                                      config=self.config)
+        except ValueError as exc:
+            return SkillOutcome(fields={}, confidence=0.0, reasons={"hr": f"bad face frames: {exc}"},
+                                diagnostics={"method": self.config.method})
+        if est.bpm is None:
+            return SkillOutcome(fields={}, confidence=est.confidence, reasons={"hr": est.reason},
+                                diagnostics=est.diagnostics)
+        return SkillOutcome(fields={"hr": est.bpm}, confidence=est.confidence, diagnostics=est.diagnostics)

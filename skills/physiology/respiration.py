@@ -1,0 +1,364 @@
+"""Respiration rate and breathing rhythm from a chest video: the robust default and the thesis' Algorithm 1.
+
+``method="robust"`` keeps the thesis' idea — dense Farneback flow, a spectrum per image location, a mask of
+the locations that breathe and a vote — and fixes what the thesis names as its limits:
+
+* resolution: a Lomb–Scargle power on a fine frequency grid plus a parabolic peak, not an FFT bin centre,
+  so a 12 s window still lands within ±3 BPM;
+* body motion: large-motion spans found on a coarse Laplacian level are removed from the fine-level signal
+  (Lomb–Scargle accepts the gaps) and reported;
+* confidence: the share of the voting cells' variance at the winning rate, how many cells agree, how many
+  voted and how much of the window survived; below ``min_confidence`` no rate is returned, with the reason;
+* memory: frames are consumed as they arrive. The flow of each frame is pooled into cells (and the camera's
+  common translation removed), then folded into running spectral sums; only a ring of short time blocks is
+  kept for the rhythm analysis, so memory does not grow with the window length.
+
+The flow components (u, v) are used instead of the thesis' angle atan2(v, u): the angle wraps at ±π for
+left/right motion and is pure noise where there is no motion, while the per-cell spectra are normalised by
+the cell's variance, which keeps the angle's insensitivity to motion amplitude.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import cv2
+import numpy as np
+
+from hardware.frames import CameraFrame
+from skills.outcome import SkillOutcome
+from skills.physiology.arrhythmia import ArrhythmiaParams, SegmentSpectrum, cell_power, judge_rhythm, segment_spectrum
+from skills.physiology.breathing_spectrum import SpectralSums, parabolic_peak
+from skills.physiology.motion_separation import LargeMotionDetector, MotionSeparationParams, merge_spans
+from skills.physiology.respiration_common import FarnebackParams, FrameChecks, RespirationResult, Roi, prepare_gray
+from skills.physiology.respiration_thesis import ThesisEstimator, ThesisParams
+
+METHODS = ("robust", "thesis")
+NORMAL_RR_BPM = (10.0, 30.0)
+
+
+@dataclass(frozen=True)
+class RobustParams:
+    """Settings of the robust estimator (defaults tuned on ``bench/respiration_eval.py``'s clips).
+
+    ``cell_px``: flow is averaged over cells of this many analysis pixels. ``freq_step_bpm``: spacing of the
+    trial rates in [rr_min, rr_max]. Mask: a cell votes when its dominant rate is inside the band and its
+    peak share of variance is at least the ``percentile``-th over cells and ``min_peak_share``.
+    ``agree_bpm``: a voter agrees with the winning rate within this distance. ``min_confidence`` is the
+    threshold below which no rate is returned; ``min_survival`` the share of the window that must survive
+    motion removal.
+    """
+
+    analysis_width: int = 160
+    rr_min_bpm: float = 5.0
+    rr_max_bpm: float = 60.0
+    freq_step_bpm: float = 0.5
+    cell_px: int = 8
+    percentile: float = 80.0
+    min_peak_share: float = 0.1
+    agree_bpm: float = 2.0
+    min_confidence: float = 0.3
+    min_survival: float = 0.4
+    min_duration_s: float = 5.0
+    max_gap_s: float = 1.0
+    batch: int = 16
+    farneback: FarnebackParams = field(default_factory=FarnebackParams)
+    motion: MotionSeparationParams = field(default_factory=MotionSeparationParams)
+    rhythm: ArrhythmiaParams = field(default_factory=ArrhythmiaParams)
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.rr_min_bpm < self.rr_max_bpm:
+            raise ValueError(f"need 0 < rr_min_bpm < rr_max_bpm, got {self.rr_min_bpm}, {self.rr_max_bpm}")
+        if self.analysis_width < 32 or self.cell_px < 2:
+            raise ValueError("analysis_width must be >= 32 and cell_px >= 2")
+
+    @property
+    def freqs_bpm(self) -> np.ndarray:
+        """The trial rates in BPM."""
+        n = int(round((self.rr_max_bpm - self.rr_min_bpm) / self.freq_step_bpm)) + 1
+        return np.linspace(self.rr_min_bpm, self.rr_max_bpm, n)
+
+
+class RespirationEstimator:
+    """The robust estimator, fed one frame at a time; ``result()`` may be asked at any point.
+
+    Memory is bounded by (cells x trial rates) x (a ring of rhythm blocks), whatever the window length or
+    the input resolution, so a chest window can also stop early once ``result()`` is stable.
+    """
+
+    method = "robust"
+
+    def __init__(self, params: RobustParams | None = None, *, roi: Roi | None = None) -> None:
+        self.params = params or RobustParams()
+        self.roi = roi
+        p = self.params
+        self.checks = FrameChecks(min_duration_s=p.min_duration_s)
+        self._freqs = p.freqs_bpm
+        self._omega = 2 * np.pi * self._freqs / 60.0
+        self._prev: np.ndarray | None = None
+        self._prev_stamp = 0.0
+        self._t0: float | None = None
+        self._grid: tuple[int, int] | None = None
+        self._detector: LargeMotionDetector | None = None
+        self._pending: deque[list[Any]] = deque()  # [tau, values, dropped]
+        self._batch_t: list[float] = []
+        self._batch_y: list[np.ndarray] = []
+        self._total: SpectralSums | None = None
+        self._block: SpectralSums | None = None
+        self._block_index = 0
+        self._ring_len = max(int(round(s / p.rhythm.hop_s)) for s in p.rhythm.segment_s)
+        self._ring: deque[SpectralSums | None] = deque(maxlen=self._ring_len)
+        self._segments: dict[float, list[SegmentSpectrum]] = {s: [] for s in p.rhythm.segment_s}
+        self._removed: list[float] = []
+        self._kept = 0
+        self._dt_sum = 0.0
+        self._pairs = 0
+
+    # ------------------------------------------------------------------ streaming
+    def push(self, stamp: float, image: np.ndarray) -> None:
+        """Consume one frame: flow from the previous frame, large-motion test, fold into the sums."""
+        p = self.params
+        gray = prepare_gray(image, width=p.analysis_width, roi=self.roi)
+        if not self.checks.accept(stamp, gray, self._prev):
+            return
+        prev, prev_stamp = self._prev, self._prev_stamp
+        self._prev, self._prev_stamp = gray, stamp
+        if self._t0 is None:
+            self._start(gray, stamp)
+        assert self._detector is not None
+        dt = stamp - prev_stamp
+        if prev is None or prev.shape != gray.shape or dt > p.max_gap_s:
+            self._detector.reset(gray)
+            return
+        score = self._detector.score(gray, dt)
+        flow = p.farneback.flow(prev, gray) / dt  # velocity, analysis px/s
+        flow -= np.median(flow.reshape(-1, 2), axis=0)  # the camera's common translation (shake)
+        gh, gw = self._grid
+        cells = cv2.resize(flow, (gw, gh), interpolation=cv2.INTER_AREA)
+        values = np.concatenate([cells[..., 0].ravel(), cells[..., 1].ravel()])
+        tau = 0.5 * (stamp + prev_stamp) - self._t0
+        self._dt_sum += dt
+        self._pairs += 1
+        if score is not None and self._detector.is_large(score):
+            guard = p.motion.guard_s
+            for entry in self._pending:
+                if entry[0] >= tau - guard:
+                    entry[2] = True
+            self._pending.append([tau, values, True])
+            self._last_large = tau
+        else:
+            self._pending.append([tau, values, tau - self._last_large < p.motion.guard_s])
+        while self._pending and self._pending[0][0] < tau - p.motion.guard_s:
+            self._commit(*self._pending.popleft())
+
+    def _start(self, gray: np.ndarray, stamp: float) -> None:
+        p = self.params
+        self._t0 = stamp
+        h, w = gray.shape
+        self._grid = (max(1, h // p.cell_px), max(1, w // p.cell_px))
+        n_signals = 2 * self._grid[0] * self._grid[1]
+        self._total = SpectralSums(self._omega, n_signals)
+        self._block = SpectralSums(self._omega, n_signals)
+        self._detector = LargeMotionDetector(p.motion, w)
+        self._detector.reset(gray)
+        self._last_large = -math.inf
+
+    def _commit(self, tau: float, values: np.ndarray, dropped: bool) -> None:
+        if dropped:
+            self._removed.append(tau)
+            return
+        index = int(tau // self.params.rhythm.hop_s)
+        while index > self._block_index:
+            self._close_block()
+        self._batch_t.append(tau)
+        self._batch_y.append(values)
+        self._kept += 1
+        if len(self._batch_t) >= self.params.batch:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._batch_t:
+            self._block.add(np.asarray(self._batch_t), np.stack(self._batch_y))
+            self._batch_t, self._batch_y = [], []
+
+    def _close_block(self) -> None:
+        """Finish the current time block: add it to the total and analyse every segment that ends here."""
+        self._flush()
+        block = self._block if self._block.count else None
+        if block is not None:
+            self._total += block
+        self._ring.append(block)
+        hop = self.params.rhythm.hop_s
+        fps = self._pairs / max(self._dt_sum, 1e-6)
+        for length in self._segments:
+            m = int(round(length / hop))
+            blocks = [b for b in list(self._ring)[-m:] if b is not None] if len(self._ring) >= m else []
+            if not blocks:
+                continue
+            seg = blocks[0].copy()
+            for b in blocks[1:]:
+                seg += b
+            end = (self._block_index + 1) * hop
+            coverage = seg.count / max(fps * m * hop, 1.0)
+            self._segments[length].append(segment_spectrum(seg, self._freqs, centre_s=end - 0.5 * m * hop,
+                                                           length_s=m * hop, coverage=min(coverage, 1.0)))
+        self._block_index += 1
+        self._block = SpectralSums(self._omega, self._block.n_signals)
+
+    # ------------------------------------------------------------------ estimate
+    def result(self) -> RespirationResult:
+        """The estimate from everything pushed so far (pending frames included; the stream is not altered)."""
+        p = self.params
+        problem = self.checks.problem()
+        if problem is None and (self._total is None or self._dt_sum <= 0.0):
+            problem = "no consecutive frame pairs to compute flow on"
+        if problem is not None:
+            return RespirationResult(None, 0.0, problem, None, problem, None, (), self.method)
+        total = self._total.copy()
+        total += self._block
+        tail = [(t, y) for t, y, dropped in self._pending if not dropped]
+        total.add(np.asarray(self._batch_t + [t for t, _ in tail]),
+                  np.stack(self._batch_y + [y for _, y in tail]) if (self._batch_y or tail) else np.empty((0, 1)))
+        removed = self._removed + [t for t, _, dropped in self._pending if dropped]
+        n_pairs = total.count + len(removed)
+        survival = total.count / max(n_pairs, 1)
+        spans = tuple((round(a - 0.5 * self._mean_dt, 3), round(b + 0.5 * self._mean_dt, 3))
+                      for a, b in merge_spans(removed, gap_s=2.5 * self._mean_dt))
+        kept_s = total.count * self._mean_dt
+        base = {"survival": round(survival, 3), "kept_s": round(kept_s, 2), "frames": self.checks.frames,
+                "motion_score_median": round(float(np.median(self._detector.scores)), 4)
+                if self._detector and self._detector.scores else None}
+        if kept_s < p.min_duration_s or survival < p.min_survival:
+            reason = (f"large body motion: only {kept_s:.1f} s ({100 * survival:.0f} %) of the window is "
+                      f"still enough to measure")
+            return RespirationResult(None, 0.0, reason, None, reason, None, spans, self.method, base)
+
+        explained, variance = cell_power(total)
+        step_hz = float(self._freqs[1] - self._freqs[0]) / 60.0
+        band_energy = explained.sum(axis=1) * step_hz * kept_s  # Parseval: the cell's in-band variance
+        share = np.minimum(explained / np.maximum(band_energy[:, None], 1e-12), 1.0)
+        idx = np.argmax(share, axis=1)
+        peak = share[np.arange(len(idx)), idx]
+        in_band = (idx > 0) & (idx < len(self._freqs) - 1)
+        gate = max(float(np.percentile(peak, p.percentile)), p.min_peak_share)
+        mask = in_band & (peak >= gate) & (variance > 1e-9)
+        if variance.max() <= 1e-9:
+            reason = "no motion at all in the window (static scene)"
+            return RespirationResult(None, 0.0, reason, None, reason, None, spans, self.method, base)
+        if mask.sum() < 3:
+            reason = f"only {int(mask.sum())} image cells show periodic motion in the breathing band"
+            return RespirationResult(None, 0.0, reason, None, reason, None, spans, self.method, base)
+
+        voters = share[mask]
+        spectrum = voters.mean(axis=0)
+        j = int(np.argmax(spectrum))
+        pos, height = parabolic_peak(spectrum, j)
+        step = float(self._freqs[1] - self._freqs[0])
+        rr = float(self._freqs[0] + pos * step)
+        dom = self._freqs[idx[mask]]
+        agreement = float(np.mean(np.abs(dom - rr) <= p.agree_bpm))
+        concentration = float(np.median(voters[:, j]))
+        expected_voters = max(3.0, (1.0 - p.percentile / 100.0) * len(idx))
+        voter_ratio = min(1.0, float(mask.sum()) / expected_voters)
+        confidence = (agreement * min(1.0, concentration / 0.4) * voter_ratio
+                      * min(1.0, survival / 0.8))
+        diagnostics = {**base, "voting_cells": int(mask.sum()), "cells": int(len(idx)),
+                       "agreement": round(agreement, 3), "concentration": round(concentration, 3),
+                       "voter_ratio": round(voter_ratio, 3), "raw_rr_bpm": round(rr, 2),
+                       "frequency_step_bpm": step}
+        verdict = judge_rhythm(self._segments, mask, rr if confidence >= p.min_confidence else None, p.rhythm)
+        diagnostics["rhythm"] = verdict.evidence
+        if confidence < p.min_confidence:
+            weakest = min((("voters disagree on the rate", agreement), ("little of the motion is periodic",
+                            min(1.0, concentration / 0.4)), ("few cells voted", voter_ratio),
+                           ("much of the window was removed", min(1.0, survival / 0.8))), key=lambda kv: kv[1])
+            reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: {weakest[0]}"
+            return RespirationResult(None, confidence, reason, verdict.arrhythmic, verdict.reason,
+                                     verdict.apnoea, spans, self.method, diagnostics)
+        return RespirationResult(rr, confidence, None, verdict.arrhythmic, verdict.reason, verdict.apnoea,
+                                 spans, self.method, diagnostics)
+
+    @property
+    def _mean_dt(self) -> float:
+        return self._dt_sum / max(self._pairs, 1)
+
+
+def make_estimator(method: str = "robust", *, roi: Roi | None = None,
+                   params: RobustParams | ThesisParams | None = None) -> RespirationEstimator | ThesisEstimator:
+    """The streaming estimator for ``method`` ("robust" or "thesis")."""
+    if method == "robust":
+        return RespirationEstimator(params if isinstance(params, RobustParams) else None, roi=roi)
+    if method == "thesis":
+        return ThesisEstimator(params if isinstance(params, ThesisParams) else None, roi=roi)
+    raise ValueError(f"unknown respiration method {method!r}; expected one of {METHODS}")
+
+
+def estimate_respiration(images: Sequence[np.ndarray], stamps: Sequence[float], *, method: str = "robust",
+                         roi: Roi | None = None,
+                         params: RobustParams | ThesisParams | None = None) -> RespirationResult:
+    """Respiration of one window of images with their stamps (seconds)."""
+    if len(images) != len(stamps):
+        raise ValueError(f"got {len(images)} images but {len(stamps)} stamps")
+    estimator = make_estimator(method, roi=roi, params=params)
+    for stamp, image in zip(stamps, images):
+        estimator.push(float(stamp), image)
+    return estimator.result()
+
+
+def respiratory_distress(result: RespirationResult) -> tuple[int | None, str]:
+    """The DTC ``respiratory_distress`` field from a respiration result, or None with the reason.
+
+    Rule: an apnoea pause, a rate outside the normal adult range (10–30 BPM, the bounds triage protocols
+    such as START use) or arrhythmic breathing means distress (1); a confident in-range rate with a regular
+    rhythm means none (0). Anything else is left out: a wrong value costs 4 points, a missing one nothing.
+    """
+    if result.apnoea:
+        return 1, "apnoea pause detected"
+    if result.rr_bpm is not None and not NORMAL_RR_BPM[0] <= result.rr_bpm <= NORMAL_RR_BPM[1]:
+        return 1, f"rate {result.rr_bpm:.1f} BPM outside {NORMAL_RR_BPM[0]:.0f}-{NORMAL_RR_BPM[1]:.0f} BPM"
+    if result.arrhythmic:
+        return 1, "arrhythmic breathing"
+    if result.rr_bpm is not None and result.arrhythmic is False:
+        return 0, "regular breathing at a normal rate"
+    return None, result.arrhythmia_reason or result.reason or "rhythm could not be judged"
+
+
+class RespirationSkill:
+    """Chest-window skill: ``rr`` and ``respiratory_distress`` from the window's timestamped frames."""
+
+    window = "chest"
+
+    def __init__(self, *, method: str = "robust", roi: Roi | None = None,
+                 params: RobustParams | ThesisParams | None = None) -> None:
+        make_estimator(method, roi=roi, params=params)  # validates the method early
+        self.method = method
+        self.roi = roi
+        self.params = params
+
+    def analyse(self, frames: Sequence[CameraFrame]) -> SkillOutcome:
+        """Run the estimator over ``frames`` (their ``stamp``s give the sample times)."""
+        estimator = make_estimator(self.method, roi=self.roi, params=self.params)
+        try:
+            for frame in frames:
+                estimator.push(float(frame.stamp), frame.image)
+        except ValueError as exc:
+            reason = f"unusable chest frames: {exc}"
+            return SkillOutcome(reasons={"rr": reason, "respiratory_distress": reason},
+                                diagnostics={"method": self.method})
+        result = estimator.result()
+        fields: dict[str, float | int] = {}
+        reasons: dict[str, str] = {}
+        if result.rr_bpm is not None:
+            fields["rr"] = round(result.rr_bpm, 1)
+        else:
+            reasons["rr"] = result.reason or "no rate"
+        distress, why = respiratory_distress(result)
+        if distress is None:
+            reasons["respiratory_distress"] = why
+        else:
+            fields["respiratory_distress"] = distress
+        diagnostics = {**result.to_json(), "distress_reason": why}
+        return SkillOutcome(fields=fields, confidence=result.confidence, reasons=reasons, diagnostics=diagnostics)

@@ -1,0 +1,92 @@
+"""Frequency-domain voting for rPPG: band-pass, sliding-window spectra, weighted vote, sub-bin peak.
+
+Every voter (a skin patch at some scale) contributes a Welch-style spectrum: the average of its
+normalised sliding-window spectra, so one burst of motion cannot dominate and each window counts alike.
+The vote weights each voter by how much of its power sits in its own peak and harmonic, so clean
+patches speak louder than ones swamped by noise, without any patch being thrown away by a hard rule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+
+@dataclass(frozen=True)
+class WindowSpectra:
+    """Normalised in-band power per voter and sliding window, plus when each window is centred."""
+
+    freqs: np.ndarray  # (F,) Hz, inside the band
+    power: np.ndarray  # (voters, windows, F), each row sums to 1
+    centres_s: np.ndarray  # (windows,) seconds from the first sample
+    window_s: float
+
+    @property
+    def half_width_hz(self) -> float:
+        """Half-width of a spectral peak for a window this long (the Hann main lobe's -6 dB half-width)."""
+        return 1.0 / self.window_s
+
+
+def bandpass(x: np.ndarray, fs: float, band: tuple[float, float]) -> np.ndarray:
+    """Zero-phase Butterworth band-pass along the last axis."""
+    sos = signal.butter(3, [band[0], band[1]], btype="bandpass", fs=fs, output="sos")
+    return signal.sosfiltfilt(sos, x, axis=-1)
+
+
+def window_spectra(x: np.ndarray, fs: float, band: tuple[float, float], window_s: float, step_s: float
+                   ) -> WindowSpectra:
+    """Hann-windowed spectra of sliding windows of every row of ``x`` (zero-padded to ~0.5 BPM bins)."""
+    n = x.shape[-1]
+    length = min(n, int(round(window_s * fs)))
+    step = max(1, int(round(step_s * fs)))
+    starts = np.arange(0, n - length + 1, step)
+    segments = np.stack([x[:, s : s + length] for s in starts], axis=1)
+    nfft = max(int(2 ** np.ceil(np.log2(fs * 120.0))), length)
+    freqs, power = signal.periodogram(segments, fs=fs, window="hann", nfft=nfft, detrend="constant", axis=-1)
+    inband = (freqs >= band[0]) & (freqs <= band[1])
+    power = power[..., inband]
+    power = power / np.maximum(power.sum(axis=-1, keepdims=True), 1e-30)
+    return WindowSpectra(freqs[inband], power, (starts + length / 2.0) / fs, length / fs)
+
+
+def peak_hz(freqs: np.ndarray, power: np.ndarray) -> float:
+    """Frequency of the spectral maximum, refined by a parabola through the log power of its neighbours."""
+    k = int(np.argmax(power))
+    if 0 < k < len(power) - 1:
+        a, b, c = np.log(np.maximum(power[k - 1 : k + 2], 1e-30))
+        denom = a - 2.0 * b + c
+        offset = 0.5 * (a - c) / denom if denom < 0 else 0.0
+        return float(freqs[k] + np.clip(offset, -0.5, 0.5) * (freqs[1] - freqs[0]))
+    return float(freqs[k])
+
+
+def peak_share(freqs: np.ndarray, power: np.ndarray, f0: np.ndarray | float, half_width_hz: float) -> np.ndarray:
+    """Share of (normalised) band power within ``half_width_hz`` of f0 and of its first harmonic.
+
+    This is de Haan's SNR numerator over the total; ``snr_db`` turns it into the usual decibels.
+    """
+    f0 = np.asarray(f0, dtype=float)[..., None]
+    near = (np.abs(freqs - f0) <= half_width_hz) | (np.abs(freqs - 2.0 * f0) <= half_width_hz)
+    total = power.sum(axis=-1)
+    return np.clip((power * near).sum(axis=-1) / np.maximum(total, 1e-30), 1e-9, 1.0 - 1e-9)
+
+
+def snr_db(freqs: np.ndarray, power: np.ndarray, f0: float, half_width_hz: float) -> float:
+    """Pulse-to-rest power ratio of a spectrum in dB (de Haan & Jeanne 2013)."""
+    share = float(peak_share(freqs, power, f0, half_width_hz))
+    return float(10.0 * np.log10(share / (1.0 - share)))
+
+
+def vote(spectra: WindowSpectra, voters: np.ndarray | slice = slice(None), windows: np.ndarray | slice = slice(None)
+         ) -> np.ndarray:
+    """The combined spectrum of a subset of voters over a subset of windows.
+
+    Each voter's Welch spectrum is weighted by the square of its own peak share: a patch whose power is
+    spread over the band (noise) weighs ~0.02, one with a clean pulse ~0.5.
+    """
+    per_voter = spectra.power[voters][:, windows].mean(axis=1)
+    own = spectra.freqs[np.argmax(per_voter, axis=-1)]
+    weight = peak_share(spectra.freqs, per_voter, own, spectra.half_width_hz) ** 2
+    return (weight[:, None] * per_voter).sum(axis=0) / weight.sum()
