@@ -101,11 +101,19 @@ class Camera(Device, Protocol):
 
 @dataclass(frozen=True)
 class ArkitReading:
-    """ARKit's body tracking: hip position in the camera frame (OpenCV axes) and the camera's pose."""
+    """ARKit's body tracking: joint positions in the camera frame (OpenCV axes) and the camera's pose.
+
+    ``joints_in_camera`` holds "hip", "chest" and "face" when a body is tracked, and is empty otherwise.
+    """
 
     stamp: float
-    hip_in_camera: np.ndarray | None
+    joints_in_camera: dict[str, np.ndarray]
     camera_to_world: np.ndarray
+
+    @property
+    def hip_in_camera(self) -> np.ndarray | None:
+        """The hip, the point the thesis' gimbal tracking keeps centred."""
+        return self.joints_in_camera.get("hip")
 
 
 class Arkit(Device, Protocol):

@@ -124,7 +124,7 @@ class SimCamera:
 
 
 class SimArkit:
-    """ARKit body tracking on the gimbal's iPhone: the nearest visible casualty's hip, with noise."""
+    """ARKit body tracking on the gimbal's iPhone: the casualty nearest the optical axis, with noise."""
 
     def __init__(self, *, world: World, clock: Clock, camera: SimCamera, seed: int,
                  noise_m: float = 0.01, max_range_m: float = 8.0) -> None:
@@ -136,24 +136,26 @@ class SimArkit:
         self.seed = seed
         self.noise_m = noise_m
         self.max_range_m = max_range_m
-        self._hips = [skeleton(c).hip_centre for c in world.casualties]
+        self._bodies = [{"hip": b.hip_centre, "chest": b.chest, "face": b.face}
+                        for b in (skeleton(c) for c in world.casualties)]
 
     def read(self) -> ArkitReading:
-        """The hip nearest the optical axis among casualties in view, in the camera's OpenCV frame."""
+        """Joints of the body whose hip is nearest the optical axis, in the camera's OpenCV frame."""
         true_pose, odom_pose = self.camera.pose()
         now = self.clock.now()
         world_to_cam = np.linalg.inv(true_pose)
-        half_fov = math.radians(self.camera.model.horizontal_fov_deg) / 2.0 / self.camera.zoom
+        half_fov = math.radians(self.camera.model.horizontal_fov_deg) / 2.0  # ARKit tracks on the wide lens
         best, best_angle = None, math.inf
-        for hip in self._hips:
-            p = world_to_cam[:3, :3] @ hip + world_to_cam[:3, 3]
-            dist = float(np.linalg.norm(p))
-            if p[2] <= 0 or dist > self.max_range_m:
+        for body in self._bodies:
+            p = world_to_cam[:3, :3] @ body["hip"] + world_to_cam[:3, 3]
+            if p[2] <= 0 or float(np.linalg.norm(p)) > self.max_range_m:
                 continue
             angle = math.atan2(math.hypot(p[0], p[1]), p[2])
             if angle < half_fov and angle < best_angle:
-                best, best_angle = p, angle
+                best, best_angle = body, angle
+        joints: dict[str, np.ndarray] = {}
         if best is not None:
             rng = np.random.default_rng((self.seed, int(round(now * 1000))))
-            best = best + rng.normal(0.0, self.noise_m, 3)
-        return ArkitReading(stamp=now, hip_in_camera=best, camera_to_world=odom_pose)
+            for name, point in best.items():
+                joints[name] = world_to_cam[:3, :3] @ point + world_to_cam[:3, 3] + rng.normal(0.0, self.noise_m, 3)
+        return ArkitReading(stamp=now, joints_in_camera=joints, camera_to_world=odom_pose)

@@ -28,7 +28,8 @@ class FaceViewConfig:
 
     ``pulse_amplitude`` is the relative green-channel change at a well-perfused skin point (0.003 =
     0.3 %); ``skin_tone`` runs from 0 (light) to 1 (dark); ``lighting_change`` is the relative amplitude of
-    slow global light changes and ``side_light`` of a moving left-right light gradient; ``head_motion_px``
+    slow global light changes, ``side_light`` of a moving left-right light gradient and ``light_flicker``
+    of white-light fluctuations inside the heart-rate band (shadows, a moving robot arm); ``head_motion_px``
     the head's translation amplitude in pixels; ``sensor_noise`` the per-pixel noise std in grey levels;
     ``jpeg_quality`` None for no compression. ``hrv_bpm`` is the amplitude of a slow wander of the rate
     around ``heart_rate_bpm`` (the mean rate stays ``heart_rate_bpm``).
@@ -40,6 +41,7 @@ class FaceViewConfig:
     skin_tone: float = 0.3
     lighting_change: float = 0.03
     side_light: float = 0.05
+    light_flicker: float = 0.002
     colour_drift: float = 0.01
     head_motion_px: float = 1.0
     head_motion_hz: float = 0.25
@@ -70,6 +72,8 @@ class FaceView:
         self._background = _background(config, rng)
         self._face_bgra, self._perfusion = _face_layers(config, rng)
         self._phases = rng.uniform(0.0, 2.0 * np.pi, size=12)
+        self._flicker_hz = rng.uniform(0.5, 3.0, size=5)
+        self._flicker_phase = rng.uniform(0.0, 2.0 * np.pi, size=5)
         h, w = config.height, config.width
         self._x_rel = np.broadcast_to((np.arange(w, dtype=np.float32) - w / 2) / w, (h, w))
         self._signature_bgr = np.array(PULSE_SIGNATURE_RGB[::-1], dtype=np.float32)
@@ -90,7 +94,7 @@ class FaceView:
         level = 1.0 + c.lighting_change * (
             0.6 * np.sin(2 * np.pi * 0.05 * t + ph[2]) + 0.3 * np.sin(2 * np.pi * 0.17 * t + ph[3])
             + 0.1 * np.sin(2 * np.pi * 0.45 * t + ph[4])
-        )
+        ) + c.light_flicker * float(np.mean(np.sin(2 * np.pi * self._flicker_hz * t + self._flicker_phase)) * 2.0)
         gradient = c.side_light * np.sin(2 * np.pi * 0.04 * t + ph[5])
         drift = 1.0 + c.colour_drift * np.sin(2 * np.pi * 0.03 * t + ph[6:9])
         return float(level), float(gradient), drift.astype(np.float32)

@@ -34,8 +34,10 @@ PARENT = {
     "left_knee": "left_hip", "right_knee": "right_hip",
     "left_ankle": "left_knee", "right_ankle": "right_knee",
 }
-#: Left/right joint pairs a detector can confuse.
-MIRROR_PAIRS = tuple((KP[f"left_{j}"], KP[f"right_{j}"]) for j in ("elbow", "wrist", "knee", "ankle"))
+#: Joint -> its left/right mirror, the limb a detector most often confuses it with.
+_MIRROR = {KP[f"{a}_{j}"]: KP[f"{b}_{j}"] for j in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
+           for a, b in (("left", "right"), ("right", "left"))}
+_BODY_JOINTS = np.arange(KP["left_shoulder"], 17)
 _OCCLUSION_MARGIN_M = 0.04
 _RAY_SAMPLES = 40
 
@@ -96,10 +98,10 @@ def _stamp_seed(stamp: float) -> int:
 class SimKeypointModel:
     """Simulated pose model over the casualties' true skeletons.
 
-    ``noise_frac`` is the pixel noise as a share of the body's height in pixels for a clear view;
-    ``occluded_noise_frac`` the same for hidden joints; ``outlier_rate`` the chance per joint and view of a
-    confident prediction on another joint (half the time its left/right mirror); ``swap_rate`` the chance
-    per left/right pair and view of a confident left/right confusion, tripled for edge-on views;
+    ``noise_frac`` is the pixel noise as a share of the body's height in pixels for a clear view (plus
+    ``pixel_floor`` pixels); ``occluded_noise_frac`` the same for hidden joints; ``outlier_rate`` the mean
+    chance per joint and view of a confident prediction on the wrong limb (half the time its left/right
+    mirror, else another body joint), 0.6 times that for a square-on view and 1.4 times for an edge-on one;
     ``min_person_px`` the smallest body height in pixels the model still detects.
     """
 
@@ -111,8 +113,7 @@ class SimKeypointModel:
         noise_frac: float = 0.01,
         pixel_floor: float = 1.0,
         occluded_noise_frac: float = 0.06,
-        outlier_rate: float = 0.02,
-        swap_rate: float = 0.03,
+        outlier_rate: float = 0.05,
         min_person_px: float = 40.0,
     ) -> None:
         self._truth = [(c.height_m, skeleton(c)) for c in casualties]
@@ -121,7 +122,6 @@ class SimKeypointModel:
         self._pixel_floor = float(pixel_floor)
         self._occluded_noise_frac = float(occluded_noise_frac)
         self._outlier_rate = float(outlier_rate)
-        self._swap_rate = float(swap_rate)
         self._min_person_px = float(min_person_px)
 
     def detect(self, frame: CameraFrame) -> list[SimPersonKeypoints]:
@@ -156,11 +156,11 @@ class SimKeypointModel:
         facing = abs(float(np.dot(view_dir / max(np.linalg.norm(view_dir), 1e-9), _front_normal(body))))
         grazing = 1.0 - facing
         small = max(0.0, 1.0 - scale_px / 150.0)
-        sigma = self._noise_frac * scale_px * (1.0 + 1.5 * grazing) + self._pixel_floor
+        sigma = self._noise_frac * scale_px * (1.0 + 0.8 * grazing) + self._pixel_floor
         hidden = self_occluded(body, centre)
 
         uv = true_uv + rng.normal(0.0, sigma, size=(17, 2))
-        conf = np.clip(0.92 - 0.25 * grazing - 0.3 * small + rng.normal(0.0, 0.04, size=17), 0.3, 0.99)
+        conf = np.clip(0.92 - 0.2 * grazing - 0.3 * small + rng.normal(0.0, 0.04, size=17), 0.3, 0.99)
 
         for name, parent in PARENT.items():
             j, p = KP[name], KP[parent]
@@ -171,22 +171,10 @@ class SimKeypointModel:
         uv[hidden] += rng.normal(0.0, occ_sigma, size=(int(hidden.sum()), 2))
         conf[hidden] = 0.8 * rng.beta(2.0, 4.0, size=int(hidden.sum()))
 
-        swap_p = min(1.0, self._swap_rate * (1.0 + 2.0 * grazing))
-        for left, right in MIRROR_PAIRS:
-            if rng.random() < swap_p:
-                kind = rng.integers(3)
-                if kind == 0:
-                    uv[[left, right]] = uv[[right, left]]
-                    conf[[left, right]] = conf[[right, left]]
-                else:
-                    dst, src = (left, right) if kind == 1 else (right, left)
-                    uv[dst] = true_uv[src] + rng.normal(0.0, sigma, size=2)
-                    conf[dst] = rng.uniform(0.6, 0.95)
-
-        outliers = np.flatnonzero(rng.random(17) < self._outlier_rate)
-        for j in outliers:
-            mirror = next((b if a == j else a for a, b in MIRROR_PAIRS if j in (a, b)), None)
-            other = mirror if mirror is not None and rng.random() < 0.5 else int(rng.choice(np.arange(5, 17)))
+        wrong = np.flatnonzero(rng.random(17) < min(1.0, self._outlier_rate * (0.6 + 0.8 * grazing)))
+        for j in wrong:
+            mirror = _MIRROR.get(int(j))
+            other = mirror if mirror is not None and rng.random() < 0.5 else int(rng.choice(_BODY_JOINTS))
             uv[j] = true_uv[other] + rng.normal(0.0, sigma, size=2)
             conf[j] = rng.uniform(0.6, 0.97)
 

@@ -162,8 +162,8 @@ class BodyEnvelope:
 
 
 DEFAULT_ENVELOPES: tuple[BodyEnvelope, ...] = (
-    BodyEnvelope("lying", (0.12, 0.55), (0.45, 2.3), 1.0),
-    BodyEnvelope("seated", (0.55, 1.3), (0.25, 1.45), 1.1),
+    BodyEnvelope("lying", (0.12, 0.72), (0.45, 2.3), 1.0),
+    BodyEnvelope("seated", (0.5, 1.3), (0.25, 1.45), 1.1),
     BodyEnvelope("standing", (1.3, 2.2), (0.15, 1.1), 0.95),
 )
 
@@ -179,7 +179,8 @@ class ClusterShape:
     long_m: float
     short_m: float
     flat_top: float
-    column_spread_m: float
+    top_relief_m: float
+    column_depth_m: float
 
 
 class ClassicalPeopleDetector:
@@ -189,7 +190,7 @@ class ClassicalPeopleDetector:
                  max_object_height_m: float = 3.0, min_points: int = 6, link_m: float = 0.3, link_per_m: float = 0.02,
                  max_bottom_m: float = 0.3, max_flat_top: float = 0.72, min_score: float = 0.3,
                  envelopes: Sequence[BodyEnvelope] = DEFAULT_ENVELOPES, vertical_fov_deg: float = 45.0,
-                 surface_depth_m: float = 0.1) -> None:
+                 surface_depth_m: float = 0.1, min_top_relief_m: float = 0.02, min_column_depth_m: float = 0.07) -> None:
         self.min_range_m, self.max_range_m = min_range_m, max_range_m
         self.ground_clearance_m, self.max_object_height_m = ground_clearance_m, max_object_height_m
         self.min_points, self.link_m, self.link_per_m = min_points, link_m, link_per_m
@@ -197,6 +198,7 @@ class ClassicalPeopleDetector:
         self.envelopes = tuple(envelopes)
         self.vertical_fov_rad = np.radians(vertical_fov_deg)
         self.surface_depth_m = surface_depth_m
+        self.min_top_relief_m, self.min_column_depth_m = min_top_relief_m, min_column_depth_m
 
     def detect(self, frame: LidarFrame) -> Detections:
         """People in one panorama (see the module docstring for the method)."""
@@ -243,7 +245,7 @@ class ClassicalPeopleDetector:
             pix = sel[order[bounds[k]:bounds[k + 1]]]
             pts = xyz.reshape(-1, 3)[pix]
             g = pts @ rot.T
-            shape = self._shape(g[:, :2], height.reshape(-1)[pix], pix % r.shape[1], pixel_step)
+            shape = self._shape(g[:, :2], height.reshape(-1)[pix], pix, r, pixel_step)
             if shape.range_m > self.max_range_m:
                 rejected["range"] = rejected.get("range", 0) + 1
                 continue
@@ -266,8 +268,33 @@ class ClassicalPeopleDetector:
                 diagnostics={k2: round(float(v), 3) for k2, v in vars(shape).items()}))
         return people, rejected
 
-    def _shape(self, ground_xy: np.ndarray, h: np.ndarray, cols: np.ndarray, pixel_step: float) -> ClusterShape:
+    @staticmethod
+    def _top_relief(h: np.ndarray, rho: np.ndarray, rows: np.ndarray, cols: np.ndarray, range_img: np.ndarray,
+                    pixel_step: float) -> float:
+        """How far the top heights of two columns provably differ, beyond the beam spacing.
+
+        In each column the topmost point bounds the object's height there from below and the next beam up,
+        which missed the object, bounds it from above. A flat-topped box fits one height between all these
+        bounds (relief <= 0); a body does not (head above shoulders, torso above legs).
+        """
+        order = np.lexsort((rows, cols))
+        c_sorted = cols[order]
+        first = np.concatenate([[True], c_sorted[1:] != c_sorted[:-1]])
+        top = order[first]
+        lo = h[top]
+        v_top, u_top = rows[top], cols[top]
+        above = np.where(v_top > 0, range_img[np.maximum(v_top - 1, 0), u_top], 0.0)
+        pt_range = range_img[v_top, u_top]
+        open_above = (v_top > 0) & ((above == 0) | (above > pt_range - 0.3))
+        hi = lo + rho[top] * pixel_step
+        if lo.size < 2 or not np.any(open_above):
+            return 0.0
+        return float(np.percentile(lo, 90) - np.percentile(hi[open_above], 10))
+
+    def _shape(self, ground_xy: np.ndarray, h: np.ndarray, pix: np.ndarray, range_img: np.ndarray,
+               pixel_step: float) -> ClusterShape:
         """Extents on the principal horizontal axes, top and bottom heights and the flat-top share."""
+        rows, cols = np.divmod(pix, range_img.shape[1])
         centre = ground_xy.mean(axis=0)
         d = ground_xy - centre
         cov = d.T @ d / max(len(d) - 1, 1)
@@ -284,11 +311,17 @@ class ClassicalPeopleDetector:
         tol = 0.04 + 0.7 * rng_m * pixel_step * min(1.0, max(0.0, top - 0.4) / 0.4)
         flat = float(np.mean(cell_top >= top - tol))
         col_uniq, col_inv = np.unique(cols, return_inverse=True)
-        col_top = np.full(col_uniq.size, -np.inf)
-        np.maximum.at(col_top, col_inv, h)
+        rho = np.hypot(ground_xy[:, 0], ground_xy[:, 1])
+        rho_hi = np.full(col_uniq.size, -np.inf)
+        rho_lo = np.full(col_uniq.size, np.inf)
+        np.maximum.at(rho_hi, col_inv, rho)
+        np.minimum.at(rho_lo, col_inv, rho)
+        per_col = np.bincount(col_inv)
+        spread = (rho_hi - rho_lo)[per_col >= 3]
+        depth = float(np.median(spread)) if spread.size else float("nan")
         return ClusterShape(points=int(h.size), range_m=rng_m, top_m=top, bottom_m=float(h.min()),
                             long_m=float(np.ptp(a)), short_m=float(np.ptp(b)), flat_top=flat,
-                            column_spread_m=float(np.ptp(col_top)))
+                            top_relief_m=self._top_relief(h, rho, rows, cols, range_img, pixel_step), column_depth_m=depth)
 
     def _judge(self, s: ClusterShape, sensor_height_m: float) -> tuple[str, BodyEnvelope | None]:
         """The body envelope the shape fits, or the reason it fits none."""
@@ -297,11 +330,14 @@ class ClassicalPeopleDetector:
         fits = [e for e in self.envelopes if e.top_m[0] <= s.top_m < e.top_m[1]]
         if not fits:
             return "height", None
-        e = fits[0]
-        if not (e.long_m[0] <= s.long_m <= e.long_m[1]) or s.short_m > e.short_max_m:
+        sized = [e for e in fits if e.long_m[0] <= s.long_m <= e.long_m[1] and s.short_m <= e.short_max_m]
+        if not sized:
             return "extent", None
+        e = sized[0]
         if s.flat_top > self.max_flat_top:
             return "flat_top", None
+        if s.top_relief_m < self.min_top_relief_m and not s.column_depth_m >= self.min_column_depth_m:
+            return "box_faces", None
         return "person", e
 
     def _score(self, s: ClusterShape, e: BodyEnvelope) -> float:

@@ -50,7 +50,7 @@ class AmputationConfig:
     left_right_ratio: float = 0.50
     min_inlier_views: int = 4
     min_spread_deg: float = 30.0
-    max_rms_error_m: float = 0.035
+    max_rms_error_m: float = 0.08
     ransac: RansacConfig = field(default_factory=RansacConfig)
 
 

@@ -86,16 +86,17 @@ class HeartRateEstimate:
 
 
 def skin_mask(image_bgr: np.ndarray) -> np.ndarray:
-    """Pixels that look like skin of any tone: the YCrCb box of Chai & Ngan, minus clipped pixels.
+    """Pixels that look like skin of any tone: the YCrCb box of Chai & Ngan, minus saturated pixels.
 
-    Chrominance, not brightness, separates skin from hair, eyes, lips' surroundings and most
-    backgrounds, and it holds from light to dark skin; pixels near 0 or 255 are clipped and cannot carry
-    a 0.3 % pulse, so they go too.
+    Chrominance, not brightness, separates skin from hair, eyes, lips and most backgrounds, and it holds
+    from light to dark skin; a saturated pixel cannot follow a 0.3 % pulse, so it goes (dark pixels stay:
+    averaged over many pixels their quantisation dithers out, and the confidence judges what is left).
     """
     ycrcb = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2YCrCb)
-    y, cr, cb = ycrcb[..., 0], ycrcb[..., 1], ycrcb[..., 2]
+    cr, cb = ycrcb[..., 1], ycrcb[..., 2]
     chroma = (cr >= 133) & (cr <= 173) & (cb >= 77) & (cb <= 127)
-    unclipped = (image_bgr.max(axis=2) < 250) & (image_bgr.min(axis=2) > 1) & (y > 8)
+    brightest = image_bgr.max(axis=2)
+    unclipped = (brightest < 250) & (brightest > 4)
     mask = (chroma & unclipped).astype(np.uint8)
     return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
 
@@ -281,7 +282,8 @@ def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *
         return silent(f"clip too short: {duration:.1f} s, need {config.min_duration_s:.0f} s", duration_s=duration)
     if fps < config.min_fps:
         return silent(f"frame rate too low: {fps:.1f} fps, need {config.min_fps:.0f}", fps=fps)
-    if float(frames.std(axis=0).max()) < 0.5:
+    sample = frames[:: max(1, len(frames) // 60)].astype(np.int16)
+    if int(np.abs(sample - sample[0]).max()) <= 1:
         return silent("the picture does not change (frozen or uniform video): no pulse to see")
 
     if config.motion_compensation:

@@ -134,11 +134,11 @@ class RespirationEstimator:
             self._detector.reset(gray)
             return
         score = self._detector.score(gray, dt)
-        flow = p.farneback.flow(prev, gray) / dt  # velocity, analysis px/s
-        flow -= np.median(flow.reshape(-1, 2), axis=0)  # the camera's common translation (shake)
+        flow = p.farneback.flow(prev, gray)
         gh, gw = self._grid
-        cells = cv2.resize(flow, (gw, gh), interpolation=cv2.INTER_AREA)
-        values = np.concatenate([cells[..., 0].ravel(), cells[..., 1].ravel()])
+        cells = cv2.resize(flow, (gw, gh), interpolation=cv2.INTER_AREA).reshape(-1, 2) / dt  # velocity, px/s
+        cells -= np.median(cells, axis=0)  # the camera's common translation (shake)
+        values = np.concatenate([cells[:, 0], cells[:, 1]])
         tau = 0.5 * (stamp + prev_stamp) - self._t0
         self._dt_sum += dt
         self._pairs += 1

@@ -76,10 +76,13 @@ class ThesisEstimator:
         fs = (self.checks.frames - 1) / self.checks.duration_s
         theta = uniform_filter1d(theta, size=max(1, p.smooth_frames), axis=0, mode="nearest")
         flat = theta.reshape(n, -1)
-        spectrum = np.abs(np.fft.rfft(flat, axis=0))[1:n // 2 + 1]  # positive frequencies 1..N/2
-        k = np.argmax(spectrum, axis=0)
+        k = np.empty(flat.shape[1], np.int64)
+        a_dom = np.empty(flat.shape[1], np.float32)
+        for start in range(0, flat.shape[1], 4096):  # pixel chunks: the FFT need not copy the whole stack
+            part = np.abs(np.fft.rfft(flat[:, start:start + 4096], axis=0))[1:n // 2 + 1]  # k = 1..N/2
+            k[start:start + 4096] = np.argmax(part, axis=0)
+            a_dom[start:start + 4096] = part[k[start:start + 4096], np.arange(part.shape[1])]
         f_dom = (k + 1) * fs / n
-        a_dom = spectrum[k, np.arange(flat.shape[1])]
         rr = 60.0 * f_dom
         t_p = np.percentile(a_dom, p.percentile)
         mask = (rr >= p.rr_min_bpm) & (rr <= p.rr_max_bpm) & (a_dom >= t_p) & (a_dom > 0)

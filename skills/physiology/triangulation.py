@@ -103,14 +103,25 @@ def reproject(projections: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, n
     return homogeneous[:, :2] / safe[:, None], depth
 
 
-def _reprojection_errors(projections: np.ndarray, pixels: np.ndarray, homogeneous: np.ndarray) -> np.ndarray:
-    """Errors (batch, n) in pixels of homogeneous points (batch, 4) in n views; inf behind a camera."""
+def _errors(projections: np.ndarray, pixels: np.ndarray, homogeneous: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel errors and depths (batch, n) of homogeneous points (batch, 4) in n views; error inf behind."""
     proj = np.einsum("nij,bj->bni", projections, homogeneous)
     w = homogeneous[:, 3:4]
-    depth = proj[..., 2] * np.sign(np.where(w == 0.0, 1.0, w))
+    depth = proj[..., 2] / np.where(w == 0.0, 1e-12, w)
     safe = np.where(np.abs(proj[..., 2]) < 1e-12, 1e-12, proj[..., 2])
     err = np.linalg.norm(proj[..., :2] / safe[..., None] - pixels[None], axis=-1)
-    return np.where(depth > 0.0, err, np.inf)
+    return np.where(depth > 0.0, err, np.inf), depth
+
+
+def _reprojection_errors(projections: np.ndarray, pixels: np.ndarray, homogeneous: np.ndarray) -> np.ndarray:
+    """Pixel errors (batch, n); inf behind a camera."""
+    return _errors(projections, pixels, homogeneous)[0]
+
+
+def _metric_errors(projections: np.ndarray, pixels: np.ndarray, focals: np.ndarray, homogeneous: np.ndarray) -> np.ndarray:
+    """Reprojection errors as metres at the point's depth (pixel error x depth / focal), (batch, n)."""
+    err, depth = _errors(projections, pixels, homogeneous)
+    return err * np.abs(depth) / focals
 
 
 @dataclass(frozen=True)
@@ -136,12 +147,16 @@ class JointFit:
 
 @dataclass(frozen=True)
 class RansacConfig:
-    """The thesis' RANSAC parameters, plus a final trim the thesis does not have (``trim_factor``).
+    """The thesis' RANSAC parameters, plus two refinements the thesis does not have.
 
-    ``trim_factor`` drops, after the thesis' final DLT, any inlier whose reprojection error exceeds
-    ``trim_factor`` times the median inlier error (and ``trim_floor_px``), then re-triangulates: with 30 %
-    confident outliers every 70 % sample holds some, and the 75th-percentile inlier set keeps a few. None
-    gives the thesis' procedure exactly.
+    ``trim_factor``: after the thesis' final DLT, drop any inlier whose reprojection error exceeds
+    ``trim_factor`` times the median inlier error (and ``trim_floor_px``), then re-triangulate.
+    ``consensus_m``: verify the result against a minimal-sample consensus. Pairs of confident views are
+    triangulated, the pair whose point lies within ``consensus_m`` metres (reprojection error times depth
+    over focal) of the most rays wins, and that consensus replaces the thesis' inliers when it is larger
+    than the thesis' own point's consensus. Both exist because with 30 % confident wrong-limb predictions
+    every 70 % sample holds some and the 75th-percentile inlier set keeps them; both set to None give the
+    thesis' procedure exactly.
     """
 
     min_confidence: float = 0.5
@@ -151,6 +166,8 @@ class RansacConfig:
     iterations: int = 48
     trim_factor: float | None = 3.0
     trim_floor_px: float = 1.5
+    consensus_m: float | None = 0.08
+    consensus_pairs: int = 96
 
 
 def ransac_triangulate(
@@ -158,20 +175,24 @@ def ransac_triangulate(
     pixels: np.ndarray,
     confidences: np.ndarray,
     *,
+    focals: np.ndarray | None = None,
     config: RansacConfig = RansacConfig(),
     rng: np.random.Generator | None = None,
 ) -> JointFit:
-    """Triangulate one joint from n views as thesis section 2.4 prescribes.
+    """Triangulate one joint from n views as thesis section 2.4 prescribes, then refine (see RansacConfig).
 
     Drop detections under ``min_confidence``; keep the top ``keep_fraction`` by confidence as candidates;
     each iteration samples ``sample_fraction`` of them, triangulates by DLT, reprojects into every candidate
     and counts as inliers those under the ``inlier_percentile`` of the errors; the iteration with the most
-    inliers, then the lowest mean inlier error, wins and its inliers give the final DLT.
+    inliers, then the lowest mean inlier error, wins and its inliers give the final DLT. ``focals``
+    (pixels, per view) enables the consensus check; projections must then be K [R | t] so that the third
+    row gives depth.
     """
     p = np.asarray(projections, dtype=float)
     x = np.asarray(pixels, dtype=float)
     c = np.asarray(confidences, dtype=float)
     n = p.shape[0]
+    rng = rng if rng is not None else np.random.default_rng(0)
     inliers = np.zeros(n, dtype=bool)
     errors = np.full(n, np.nan)
     usable = np.isfinite(c) & np.all(np.isfinite(x), axis=1) & (c >= config.min_confidence)
@@ -179,39 +200,92 @@ def ransac_triangulate(
     if order.size < 2:
         return JointFit(None, inliers, errors, int(order.size), f"{order.size} confident view(s), need 2")
     keep = max(2, int(round(config.keep_fraction * order.size)))
-    cand = order[:keep]
-    best = cand
-    if keep > 2:
-        rng = rng if rng is not None else np.random.default_rng(0)
-        m = min(keep, max(2, int(round(config.sample_fraction * keep))))
-        samples = np.argsort(rng.random((config.iterations, keep)), axis=1)[:, :m]
-        h = _dlt_homogeneous(p[cand][samples], x[cand][samples])
-        err = _reprojection_errors(p[cand], x[cand], h)
-        finite_err = np.where(np.isfinite(err), err, 1e30)
-        threshold = np.percentile(finite_err, config.inlier_percentile, axis=1, keepdims=True)
-        is_in = (finite_err <= threshold) & np.isfinite(err)
-        count = is_in.sum(axis=1)
-        mean_err = np.where(count > 0, np.where(is_in, finite_err, 0.0).sum(axis=1) / np.maximum(count, 1), np.inf)
-        winner = np.lexsort((mean_err, -count))[0]
-        if count[winner] >= 2:
-            best = cand[is_in[winner]]
+    best = _thesis_inliers(p, x, order[:keep], config, rng)
     point = _fit(p, x, best)
+    if point is not None and config.trim_factor is not None:
+        best, point = _trim(p, x, best, point, config)
+    if config.consensus_m is not None and focals is not None:
+        f = np.asarray(focals, dtype=float)
+        own = 0 if point is None else int((_metric_errors(p[order], x[order], f[order], np.append(point, 1.0)[None])[0] < config.consensus_m).sum())
+        found = _consensus(p, x, f, order, config, rng)
+        if found is not None and found[0].size > own:
+            best, point = found
     if point is None:
         return JointFit(None, inliers, errors, int(order.size), "rays are parallel or behind the cameras")
-    if config.trim_factor is not None:
-        for _ in range(3):
-            err_best = _reprojection_errors(p[best], x[best], np.append(point, 1.0)[None])[0]
-            limit = max(config.trim_factor * float(np.median(err_best)), config.trim_floor_px)
-            kept = best[err_best <= limit]
-            if kept.size == best.size or kept.size < 2:
-                break
-            refit = _fit(p, x, kept)
-            if refit is None:
-                break
-            best, point = kept, refit
     inliers[best] = True
     errors[usable] = _reprojection_errors(p[usable], x[usable], np.append(point, 1.0)[None])[0]
     return JointFit(point, inliers, errors, int(order.size), "")
+
+
+def _thesis_inliers(
+    p: np.ndarray, x: np.ndarray, cand: np.ndarray, config: RansacConfig, rng: np.random.Generator
+) -> np.ndarray:
+    """The thesis' RANSAC over the candidate views: the winning iteration's percentile inliers."""
+    keep = cand.size
+    if keep <= 2:
+        return cand
+    m = min(keep, max(2, int(round(config.sample_fraction * keep))))
+    samples = np.argsort(rng.random((config.iterations, keep)), axis=1)[:, :m]
+    h = _dlt_homogeneous(p[cand][samples], x[cand][samples])
+    err = _reprojection_errors(p[cand], x[cand], h)
+    finite_err = np.where(np.isfinite(err), err, 1e30)
+    threshold = np.percentile(finite_err, config.inlier_percentile, axis=1, keepdims=True)
+    is_in = (finite_err <= threshold) & np.isfinite(err)
+    count = is_in.sum(axis=1)
+    mean_err = np.where(is_in, finite_err, 0.0).sum(axis=1) / np.maximum(count, 1)
+    mean_err = np.where(count > 0, mean_err, np.inf)
+    winner = np.lexsort((mean_err, -count))[0]
+    return cand[is_in[winner]] if count[winner] >= 2 else cand
+
+
+def _trim(
+    p: np.ndarray, x: np.ndarray, best: np.ndarray, point: np.ndarray, config: RansacConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Drop inliers far above the median error and re-triangulate, up to three times."""
+    for _ in range(3):
+        err = _reprojection_errors(p[best], x[best], np.append(point, 1.0)[None])[0]
+        limit = max(float(config.trim_factor) * float(np.median(err)), config.trim_floor_px)
+        kept = best[err <= limit]
+        if kept.size == best.size or kept.size < 2:
+            break
+        refit = _fit(p, x, kept)
+        if refit is None:
+            break
+        best, point = kept, refit
+    return best, point
+
+
+def _consensus(
+    p: np.ndarray, x: np.ndarray, focals: np.ndarray, views: np.ndarray, config: RansacConfig,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Minimal-sample (two-view) consensus: the largest set of rays passing within ``consensus_m``."""
+    tol = float(config.consensus_m)
+    first, second = np.triu_indices(views.size, 1)
+    if first.size > config.consensus_pairs:
+        pick = rng.choice(first.size, config.consensus_pairs, replace=False)
+        first, second = first[pick], second[pick]
+    pairs = np.stack([views[first], views[second]], axis=1)
+    err = _metric_errors(p[views], x[views], focals[views], _dlt_homogeneous(p[pairs], x[pairs]))
+    is_in = err < tol
+    count = is_in.sum(axis=1)
+    mean_err = np.where(is_in, err, 0.0).sum(axis=1) / np.maximum(count, 1)
+    winner = np.lexsort((mean_err, -count))[0]
+    chosen, point = views[is_in[winner]], None
+    for _ in range(3):
+        if chosen.size < 2:
+            return None
+        point = _fit(p, x, chosen)
+        if point is None:
+            return None
+        again = views[_metric_errors(p[views], x[views], focals[views], np.append(point, 1.0)[None])[0] < tol]
+        if np.array_equal(again, chosen):
+            break
+        chosen = again
+    if chosen.size < 2:
+        return None
+    point = _fit(p, x, chosen)
+    return None if point is None else (chosen, point)
 
 
 def _fit(projections: np.ndarray, pixels: np.ndarray, views: np.ndarray) -> np.ndarray | None:
@@ -253,11 +327,12 @@ def triangulate_skeleton(
     shift = np.eye(4)
     shift[:3, 3] = origin
     projections = np.stack([cam.projection @ shift for cam in cameras])
+    focals = np.array([cam.focal for cam in cameras])
     rng = np.random.default_rng(seed)
     fits = []
     points = np.full((kp.shape[1], 3), np.nan)
     for j in range(kp.shape[1]):
-        fit = ransac_triangulate(projections, kp[:, j, :2], kp[:, j, 2], config=config, rng=rng)
+        fit = ransac_triangulate(projections, kp[:, j, :2], kp[:, j, 2], focals=focals, config=config, rng=rng)
         if fit.point is not None:
             fit = JointFit(fit.point + origin, fit.inliers, fit.errors, fit.candidates, fit.reason)
             points[j] = fit.point

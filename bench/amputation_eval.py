@@ -1,0 +1,184 @@
+"""Evaluate the amputation pipeline on generated multi-view captures and print a table.
+
+Each case draws a casualty (posture, heading, stature, none / one / two amputations above or below the
+elbow or knee), a capture (8-24 views on a circle of 2-4 m at 0.6-1.6 m height, or a one-sided arc of
+90-150 deg centred on the casualty's left or right), a simulated keypoint model with 10-30 % confident
+outliers, camera-pose noise (up to 0.5 deg, 2 cm per view, ARKit-like), and a convention: OpenCV poses through
+``AmputationSkill.analyse`` or ARKit poses (y-up world) through the CLI's VIEWS.json parser.
+
+Scoring: a full-circle case is exact when all four limbs match the truth; a one-sided case is exact when
+no limb gets a wrong verdict (``not_testable`` is right for a side the robot never saw). A false amputation
+is an intact limb called ``amputation``. Targets: >= 98 % exact, zero false amputations.
+
+    /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+
+from hardware.frames import CameraFrame, Intrinsics
+from hardware.sim.body import KP, skeleton
+from hardware.sim.keypoint_model import SimKeypointModel
+from hardware.sim.world import LIMBS, POSTURES, Amputation, Casualty, Injuries
+from mission.commands.amputation import parse_views
+from skills.physiology.amputation import AmputationSkill, assess_amputations
+
+INTRINSICS = Intrinsics(fx=520.0, fy=520.0, cx=320.0, cy=240.0, width=640, height=480)
+_IMAGE = np.zeros((INTRINSICS.height, INTRINSICS.width, 3), dtype=np.uint8)
+_SITE_TO_ARKIT = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0], [0, -1.0, 0, 0], [0, 0, 0, 1.0]])
+_OPENCV_TO_ARKIT_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, roll: float = 0.0) -> np.ndarray:
+    """OpenCV-convention camera-to-world pose at ``eye`` looking at ``target`` (z up in the world)."""
+    z = target - eye
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, (0.0, 0.0, 1.0))
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    c, s = np.cos(roll), np.sin(roll)
+    x, y = c * x + s * y, -s * x + c * y
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, y, z])
+    pose[:3, 3] = eye
+    return pose
+
+
+@dataclass(frozen=True)
+class Case:
+    """One generated capture and its truth."""
+
+    casualty: Casualty
+    true_poses: tuple[np.ndarray, ...]
+    noisy_poses: tuple[np.ndarray, ...]
+    one_sided: bool
+    convention: str
+    outlier_rate: float
+    seed: int
+
+
+def generate_case(seed: int) -> Case:
+    """Draw one case from ``seed`` (see the module docstring for the distribution)."""
+    rng = np.random.default_rng(seed)
+    posture = str(rng.choice(POSTURES))
+    kind = rng.choice(["none", "single", "double"], p=[0.4, 0.35, 0.25])
+    limbs = list(rng.choice(LIMBS, size={"none": 0, "single": 1, "double": 2}[kind], replace=False))
+    amputations = tuple(Amputation(limb, str(rng.choice(["below", "above"]))) for limb in limbs)
+    casualty = Casualty(
+        name=f"case{seed}", x=float(rng.uniform(-30, 30)), y=float(rng.uniform(-30, 30)),
+        heading=float(rng.uniform(0, 2 * np.pi)), posture=posture,  # type: ignore[arg-type]
+        height_m=float(rng.uniform(1.55, 1.95)), injuries=Injuries(amputations=amputations),
+    )
+    body = skeleton(casualty)
+    hip = body.hip_centre
+    views = int(rng.integers(8, 25))
+    radius = float(rng.uniform(2.0, 4.0))
+    height = float(rng.uniform(0.6, 1.6))
+    one_sided = bool(rng.random() < 0.25)
+    lateral = body.points[KP["left_hip"]] - body.points[KP["right_hip"]]
+    if one_sided:
+        side = lateral if rng.random() < 0.5 else -lateral
+        centre = float(np.arctan2(side[1], side[0]))
+        if np.hypot(side[0], side[1]) < 1e-6:  # lying on the side: lateral is vertical, pick front or back
+            front = body.points[KP["nose"]] - hip
+            centre = float(np.arctan2(front[1], front[0])) + float(rng.choice([0.0, np.pi]))
+        arc = np.radians(rng.uniform(90, 150))
+        angles = centre + np.linspace(-arc / 2, arc / 2, views)
+    else:
+        angles = rng.uniform(0, 2 * np.pi) + np.linspace(0, 2 * np.pi, views, endpoint=False)
+        angles = angles + rng.normal(0, 0.05, views)
+    true_poses, noisy_poses = [], []
+    rot_sigma, trans_sigma = np.radians(rng.uniform(0, 0.5)), rng.uniform(0, 0.02)
+    for a in angles:
+        r = radius + rng.normal(0, 0.1)
+        eye = np.array([hip[0] + r * np.cos(a), hip[1] + r * np.sin(a), height + rng.normal(0, 0.05)])
+        target = hip + rng.normal(0, 0.08, 3)
+        pose = look_at(eye, target, roll=float(rng.normal(0, 0.03)))
+        noisy = pose.copy()
+        noisy[:3, :3] = cv2.Rodrigues(rng.normal(0, rot_sigma, 3))[0] @ pose[:3, :3]
+        noisy[:3, 3] += rng.normal(0, trans_sigma, 3)
+        true_poses.append(pose)
+        noisy_poses.append(noisy)
+    return Case(
+        casualty=casualty, true_poses=tuple(true_poses), noisy_poses=tuple(noisy_poses), one_sided=one_sided,
+        convention=str(rng.choice(["opencv", "arkit"])), outlier_rate=float(rng.uniform(0.10, 0.30)), seed=seed,
+    )
+
+
+class _TruePoseDetector:
+    """Detects with the true camera pose while the skill sees the noisy one (as with ARKit drift)."""
+
+    def __init__(self, model: SimKeypointModel, truth: dict[float, np.ndarray]) -> None:
+        self._model, self._truth = model, truth
+
+    def detect(self, frame: CameraFrame):  # noqa: ANN201 - returns the sim's people
+        return self._model.detect(replace(frame, camera_to_world=self._truth[frame.stamp]))
+
+
+def run_case(case: Case) -> dict[str, str]:
+    """Limb verdicts for one case, through the skill (OpenCV) or the VIEWS.json path (ARKit)."""
+    model = SimKeypointModel([case.casualty], seed=case.seed, outlier_rate=case.outlier_rate)
+    stamps = [0.4 * i for i in range(len(case.true_poses))]
+    if case.convention == "opencv":
+        frames = [CameraFrame(t, _IMAGE, INTRINSICS, p) for t, p in zip(stamps, case.noisy_poses)]
+        outcome = AmputationSkill(_TruePoseDetector(model, dict(zip(stamps, case.true_poses)))).analyse(frames)
+        return outcome.diagnostics["limbs"]
+    views = []
+    for t, true_pose, noisy in zip(stamps, case.true_poses, case.noisy_poses):
+        people = model.detect(CameraFrame(t, _IMAGE, INTRINSICS, true_pose))
+        if not people:
+            continue
+        views.append({
+            "intrinsics": {"fx": INTRINSICS.fx, "fy": INTRINSICS.fy, "cx": INTRINSICS.cx, "cy": INTRINSICS.cy},
+            "camera_to_world": (_SITE_TO_ARKIT @ noisy @ _OPENCV_TO_ARKIT_CAMERA).tolist(),
+            "keypoints": people[0].keypoints.tolist(),
+            "image_size": [INTRINSICS.width, INTRINSICS.height],
+        })
+    cameras, keypoints = parse_views({"keypoint_format": "coco17", "camera_convention": "arkit", "views": views})
+    return {name: a.status for name, a in assess_amputations(cameras, keypoints).limbs.items()}
+
+
+def main() -> None:
+    """Generate, run and tabulate."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=int, default=400)
+    parser.add_argument("--seed", type=int, default=1, help="base seed; case i uses seed * 100000 + i")
+    args = parser.parse_args()
+    rows: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    start = time.perf_counter()
+    for i in range(args.cases):
+        case = generate_case(args.seed * 100_000 + i)
+        verdict = run_case(case)
+        truth = {limb: "amputation" if case.casualty.injuries.amputated(limb) else "normal" for limb in LIMBS}
+        wrong = [l for l in LIMBS if verdict[l] not in (truth[l], "not_testable")]
+        untested = [l for l in LIMBS if verdict[l] == "not_testable"]
+        exact = not wrong and (case.one_sided or not untested)
+        arc = "one-sided" if case.one_sided else "full"
+        for key in (f"{case.casualty.posture:<8} {arc}", f"all      {arc}", "all"):
+            row = rows[key]
+            row["cases"] += 1
+            row["exact"] += exact
+            row["false_amp"] += sum(truth[l] == "normal" and verdict[l] == "amputation" for l in LIMBS)
+            row["missed_amp"] += sum(truth[l] == "amputation" and verdict[l] == "normal" for l in LIMBS)
+            row["amp_limbs"] += sum(truth[l] == "amputation" for l in LIMBS)
+            row["amp_found"] += sum(truth[l] == "amputation" and verdict[l] == "amputation" for l in LIMBS)
+            row["not_testable"] += len(untested)
+    elapsed = time.perf_counter() - start
+    print(f"amputation_eval: {args.cases} cases, seed {args.seed}, {1000 * elapsed / args.cases:.1f} ms per case")
+    print(f"{'set':<19}{'cases':>6}{'exact %':>9}{'false amp':>10}{'missed':>8}{'amp found':>11}{'not testable':>14}")
+    for key in sorted(rows, key=lambda k: (k == "all", k.startswith("all"), k)):
+        r = rows[key]
+        found = f"{r['amp_found']}/{r['amp_limbs']}"
+        print(f"{key:<19}{r['cases']:>6}{100 * r['exact'] / r['cases']:>9.1f}{r['false_amp']:>10}"
+              f"{r['missed_amp']:>8}{found:>11}{r['not_testable']:>14}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""People detection running beside the mission, choosing whom to inspect, and reading the AprilTag."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from py_trees.common import Status
+
+from mission.behaviours.base import MissionBehaviour
+from mission.context import MissionContext
+from mission.registry import FALLBACK_ID_BASE, CasualtyRecord
+from skills.identification import TagVote, read_tags
+from skills.navigation.gimbal_tracking import HipTracker
+
+
+class DetectPeople(MissionBehaviour):
+    """Every tick: read the people sensor and fold its sightings into the casualty tracks. Never finishes."""
+
+    def update(self) -> Status:
+        pose = self.ctx.devices.base.odom_pose()
+        for s in self.ctx.devices.people_sensor.sightings():
+            x, y = pose.to_world(s.x, s.y)
+            track = self.ctx.registry.observe(x, y, s.z, s.stamp)
+            if track.hits == 2:
+                self.ctx.journal({"t": round(self.now, 3), "event": "track_confirmed", "track": track.track_id,
+                                  "odom": [round(track.x, 2), round(track.y, 2)]})
+        n = sum(t.confirmed for t in self.ctx.registry.tracks)
+        self.feedback_message = f"{n} people tracked"
+        return Status.RUNNING
+
+
+class SelectCasualty(MissionBehaviour):
+    """Pick the nearest confirmed casualty not yet inspected and open its record."""
+
+    WRITES = ("target",)
+
+    def update(self) -> Status:
+        pending = self.ctx.registry.pending()
+        if not pending:
+            self.feedback_message = "no casualty waiting"
+            return Status.FAILURE
+        pose = self.ctx.devices.base.odom_pose()
+        track = min(pending, key=lambda t: (math.hypot(t.x - pose.x, t.y - pose.y), t.track_id))
+        track.state = "inspecting"
+        track.record = CasualtyRecord(track_id=track.track_id, position_odom=(track.x, track.y), observed_at=self.now)
+        self.bb.set("target", track.track_id)
+        self.feedback_message = f"track {track.track_id} at ({track.x:.1f}, {track.y:.1f})"
+        return Status.SUCCESS
+
+
+def aim_gimbal(ctx: MissionContext, tracker: HipTracker, point_odom: np.ndarray, joint: str | None = None) -> str:
+    """One gimbal command toward ``joint`` as ARKit tracks it, or toward an odometry point when it does not.
+
+    Returns which measurement steered ("arkit" or "map").
+    """
+    reading = ctx.devices.arkit.read()
+    measured = reading.joints_in_camera.get(joint) if joint else None
+    source = "arkit"
+    if measured is None:
+        cam_to_odom = reading.camera_to_world
+        measured = np.linalg.inv(cam_to_odom)[:3, :] @ np.append(point_odom, 1.0)
+        source = "map"
+    cmd = tracker.command(measured, ctx.devices.gimbal.joint_angles().yaw, reading.stamp)
+    ctx.devices.gimbal.command_rates(cmd.roll_rate, cmd.pitch_rate, cmd.yaw_rate)
+    return source
+
+
+class ReadTag(MissionBehaviour):
+    """Point the zoomed gimbal camera at the ground beside the casualty and decode its tag36h11 id.
+
+    Succeeds when one id near the casualty has been read twice; fails with the reason after
+    ``identify_s`` seconds on the clock.
+    """
+
+    READS = ("target",)
+    AIM_OFFSETS_M = (0.0, 0.7, -0.7)
+    ZOOM = 2.0
+
+    def initialise(self) -> None:
+        track = self.ctx.registry.track(self.bb.get("target"))
+        self._start = self.now
+        self._vote = TagVote(near_xy=(track.x, track.y))
+        self._tracker = HipTracker(yaw_limit_rad=self.ctx.devices.gimbal.yaw_limit)
+        self._centre = np.array([track.x, track.y, 0.0])
+        self.ctx.devices.gimbal_camera.set_zoom(self.ZOOM)
+        self.ctx.devices.gimbal_camera.read_new(max_frames=0)
+
+    def _aim_point(self) -> np.ndarray:
+        """Sweep the aim across the casualty so a tag on either side comes into the zoomed view."""
+        pose = self.ctx.devices.base.odom_pose()
+        to_casualty = self._centre[:2] - np.array([pose.x, pose.y])
+        lateral = np.array([-to_casualty[1], to_casualty[0]]) / max(np.linalg.norm(to_casualty), 1e-6)
+        phase = int((self.now - self._start) / 2.0) % len(self.AIM_OFFSETS_M)
+        return self._centre + np.append(lateral * self.AIM_OFFSETS_M[phase], 0.0)
+
+    def update(self) -> Status:
+        aim_gimbal(self.ctx, self._tracker, self._aim_point())
+        for frame in self.ctx.devices.gimbal_camera.read_new(max_frames=2):
+            self._vote.add(read_tags(frame))
+        tag = self._vote.decided()
+        rec = self.record()
+        if tag is not None and rec is not None:
+            if tag in self.ctx.registry.used_ids():
+                return self.fail(f"tag {tag} was already reported for another casualty")
+            rec.casualty_id, rec.id_source = tag, "tag"
+            self.feedback_message = f"tag {tag}"
+            return Status.SUCCESS
+        if self.now - self._start >= self.ctx.params.windows.identify_s:
+            seen = dict(self._vote.counts)
+            detail = f" (reads {seen})" if seen else ""
+            return self.fail(f"no tag read in {self.ctx.params.windows.identify_s:.0f} s{detail}")
+        self.feedback_message = f"looking for the tag ({self.now - self._start:.0f} s)"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        self.ctx.devices.gimbal.command_rates(0.0, 0.0, 0.0)
+        self.ctx.devices.gimbal_camera.set_zoom(1.0)
+
+
+class UseTrackId(MissionBehaviour):
+    """Fallback identity: the track id, offset past the tag range, and the reason it was needed."""
+
+    READS = ("target", "failure")
+
+    def update(self) -> Status:
+        rec = self.record()
+        if rec is None:
+            return self.fail("no casualty selected")
+        rec.casualty_id, rec.id_source = FALLBACK_ID_BASE + rec.track_id, "track"
+        failure = self.bb.get("failure") if self.bb.exists("failure") else None
+        rec.reasons["casualty_id"] = f"track id used: {failure.reason if failure else 'no tag read'}"
+        self.feedback_message = f"casualty_id {rec.casualty_id} (track)"
+        return Status.SUCCESS

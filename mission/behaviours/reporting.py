@@ -1,0 +1,60 @@
+"""Aggregate and report: journal the body first, then send it; flush whatever is left when time runs out."""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from mission.behaviours.base import MissionBehaviour
+from mission.dtc import report_body
+from mission.registry import FALLBACK_ID_BASE, CasualtyRecord, Track
+
+
+def send_report(behaviour: MissionBehaviour, track: Track) -> str | None:
+    """Journal then send one casualty's report; returns the delivery error, if any."""
+    ctx = behaviour.ctx
+    rec = track.record
+    assert rec is not None
+    if rec.casualty_id is None:
+        rec.casualty_id, rec.id_source = FALLBACK_ID_BASE + rec.track_id, "track"
+        rec.reasons.setdefault("casualty_id", "inspection ended before the tag was read")
+    body = report_body(rec, origin=ctx.origin, team=ctx.params.team, system=ctx.params.system, now=behaviour.now,
+                       report_not_testable=ctx.params.report_not_testable)
+    ctx.journal({"t": round(behaviour.now, 3), "event": "report", "body": body})
+    error = ctx.reporter.send(body)
+    track.state = "reported"
+    ctx.registry.reports.append(body)
+    return error
+
+
+class Report(MissionBehaviour):
+    """Send the current casualty's report; a delivery error is recorded, the report is kept."""
+
+    READS = ("target",)
+
+    def update(self) -> Status:
+        track = self.ctx.registry.track(self.bb.get("target"))
+        error = send_report(self, track)
+        if error:
+            track.record.failures.append(f"delivery: {error}")
+            return self.fail(f"report for casualty {track.record.casualty_id} not delivered: {error}")
+        self.feedback_message = f"casualty {track.record.casualty_id} reported"
+        return Status.SUCCESS
+
+
+class FlushReports(MissionBehaviour):
+    """At the end: report the casualty under inspection and every confirmed track never reached (location only)."""
+
+    def update(self) -> Status:
+        sent = 0
+        for track in self.ctx.registry.tracks:
+            if track.state in ("pending", "inspecting"):
+                if track.record is None:
+                    track.record = CasualtyRecord(track_id=track.track_id, position_odom=(track.x, track.y),
+                                                  observed_at=track.last_seen)
+                    track.record.failures.append("not inspected: the mission ended first")
+                else:
+                    track.record.failures.append("inspection cut short: the mission ended")
+                send_report(self, track)
+                sent += 1
+        self.feedback_message = f"{sent} unfinished casualties reported"
+        return Status.SUCCESS

@@ -1,0 +1,195 @@
+"""Timed capture windows: a clock-driven timer, gimbal tracking, arm gaze, frame capture, then the skill.
+
+A window is a py_trees Parallel that succeeds when its timer (or its polygon walk) does; tracking and
+capture run beside it and are terminated with it. ``AnalyseWindow`` then hands the frames to the skill
+registered for the window and copies its fields, or the reason there are none, into the record.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+
+from hardware.command import CommandHandle, CommandStatus
+from mission.behaviours.base import MissionBehaviour
+from mission.behaviours.motion import MoveQueue
+from mission.behaviours.perception import aim_gimbal
+from mission.skill_executor import SkillJob
+from skills.navigation.gimbal_tracking import HipTracker
+from skills.navigation.polygon_traversal import gaze_target_odom, polygon_steps
+from skills.outcome import SkillOutcome
+
+INSTRUCTIONS = {
+    "face": "zoom in and hold the face in view",
+    "chest": "hold the chest in view, keep still",
+    "multiview": "walk the polygon, gimbal on the hip, arm gazing at the casualty",
+}
+
+
+class WindowTimer(MissionBehaviour):
+    """Succeeds ``duration_s`` after it starts, on the mission clock; publishes the countdown."""
+
+    WRITES = ("window",)
+
+    def __init__(self, name: str, window: str, duration_s: float) -> None:
+        super().__init__(name)
+        self.window, self.duration_s = window, duration_s
+
+    def initialise(self) -> None:
+        self._end = self.now + self.duration_s
+
+    def update(self) -> Status:
+        remaining = self._end - self.now
+        self.bb.set("window", {"name": self.window, "remaining_s": round(max(remaining, 0.0), 1),
+                               "instruction": INSTRUCTIONS.get(self.window, "")})
+        if remaining <= 1e-9:
+            self.feedback_message = f"{self.window} window closed"
+            return Status.SUCCESS
+        self.feedback_message = f"{remaining:.0f} s left: {INSTRUCTIONS.get(self.window, '')}"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        self.bb.set("window", None)
+
+
+class TrackJoint(MissionBehaviour):
+    """Keep a body joint centred with the thesis' PD gimbal law at every tick (20 Hz); never finishes."""
+
+    READS = ("target",)
+
+    def __init__(self, name: str, joint: str, zoom: float = 1.0) -> None:
+        super().__init__(name)
+        self.joint, self.zoom = joint, zoom
+
+    def initialise(self) -> None:
+        track = self.ctx.registry.track(self.bb.get("target"))
+        self._point = np.array([track.x, track.y, 0.2])
+        self._tracker = HipTracker(yaw_limit_rad=self.ctx.devices.gimbal.yaw_limit)
+        self.ctx.devices.gimbal_camera.set_zoom(self.zoom)
+
+    def update(self) -> Status:
+        source = aim_gimbal(self.ctx, self._tracker, self._point, self.joint)
+        self.feedback_message = f"tracking {self.joint} ({source})"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        self.ctx.devices.gimbal.command_rates(0.0, 0.0, 0.0)
+        self.ctx.devices.gimbal_camera.set_zoom(1.0)
+
+
+class CaptureFrames(MissionBehaviour):
+    """Keep the frames of a window (after a settling time) at ``fps``; skipped when no skill would use them."""
+
+    def __init__(self, name: str, window: str, cameras: tuple[str, ...], fps: float, settle_s: float = 0.0) -> None:
+        super().__init__(name)
+        self.window, self.cameras, self.fps, self.settle_s = window, cameras, fps, settle_s
+
+    def initialise(self) -> None:
+        self._start = self.now
+        self._last: dict[str, float] = {}
+        self.ctx.evidence[self.window] = []
+        for name in self.cameras:
+            getattr(self.ctx.devices, name).read_new(max_frames=0)
+
+    def update(self) -> Status:
+        if self.window not in self.ctx.skills:
+            self.feedback_message = f"no {self.window} skill registered: nothing to capture"
+            return Status.RUNNING
+        frames = self.ctx.evidence[self.window]
+        for name in self.cameras:
+            for frame in getattr(self.ctx.devices, name).read_new():
+                if frame.stamp < self._start + self.settle_s:
+                    continue
+                if frame.stamp - self._last.get(name, -1e9) >= 1.0 / self.fps - 1e-6:
+                    frames.append(frame)
+                    self._last[name] = frame.stamp
+        self.feedback_message = f"{len(frames)} frames"
+        return Status.RUNNING
+
+
+class ArmGaze(MissionBehaviour):
+    """Hold the arm's gaze on the casualty, fixed in odometry, until terminated (thesis Alg. 2)."""
+
+    READS = ("target",)
+
+    def initialise(self) -> None:
+        track = self.ctx.registry.track(self.bb.get("target"))
+        pose = self.ctx.devices.base.odom_pose()
+        local = pose.to_local(track.x, track.y)
+        self._handle: CommandHandle = self.ctx.devices.arm.gaze_at(gaze_target_odom((local[0], local[1], 0.2), pose))
+
+    def update(self) -> Status:
+        if self._handle.status in (CommandStatus.FAILED, CommandStatus.CANCELLED):
+            return self.fail(f"arm gaze {self._handle.status.value}: {self._handle.reason}")
+        self.feedback_message = f"gazing {self._handle.feedback.get('gaze_error_deg', '')}"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        self._handle.cancel()
+
+
+class PolygonWalk(MoveQueue):
+    """N sides of forward c, rotate theta (thesis 3.4), in the configured direction."""
+
+    def plan(self) -> str | None:
+        p = self.ctx.params
+        for step in polygon_steps(p.radius_m, p.polygon_steps, p.direction):
+            self.moves += [step.forward, step.rotate]
+        return None
+
+
+class AnalyseWindow(MissionBehaviour):
+    """Run the window's skill on its frames (off the tick loop on a real robot) and file the outcome."""
+
+    READS = ("target",)
+
+    def __init__(self, name: str, window: str, fields: tuple[str, ...]) -> None:
+        super().__init__(name)
+        self.window, self.fields = window, fields
+
+    def initialise(self) -> None:
+        self._job: SkillJob | None = None
+        skill = self.ctx.skills.get(self.window)
+        if skill is not None:
+            self._job = self.ctx.executor.submit(skill.analyse, list(self.ctx.evidence.get(self.window, [])))
+
+    def _file(self, outcome: SkillOutcome, observed_at: float) -> None:
+        rec = self.record()
+        if rec is None:
+            return
+        for name in self.fields:
+            if name in outcome.fields:
+                rec.set_field(name, outcome.fields[name], observed_at)
+            else:
+                rec.reasons[name] = outcome.reasons.get(name, f"the {self.window} skill gave no {name}")
+        rec.windows[self.window] = {"frames": len(self.ctx.evidence.get(self.window, [])),
+                                    "confidence": round(float(outcome.confidence), 3),
+                                    "fields": dict(outcome.fields), "reasons": dict(outcome.reasons),
+                                    "diagnostics": outcome.diagnostics}
+
+    def update(self) -> Status:
+        frames = self.ctx.evidence.get(self.window, [])
+        observed_at = frames[-1].stamp if frames else self.now
+        if self._job is None:
+            reason = f"no skill registered for the {self.window} window"
+            self._file(SkillOutcome(reasons={f: reason for f in self.fields}), observed_at)
+            self.feedback_message = reason
+            return Status.SUCCESS
+        if not self._job.done:
+            self.feedback_message = "analysing"
+            return Status.RUNNING
+        try:
+            outcome = self._job.result()
+        except Exception as exc:  # a skill's error is a missing measurement, never a lost mission
+            reason = f"{self.window} skill failed: {type(exc).__name__}: {exc}"
+            self._file(SkillOutcome(reasons={f: reason for f in self.fields}), observed_at)
+            self.feedback_message = reason
+            return Status.SUCCESS
+        self._file(outcome, observed_at)
+        got = ", ".join(f"{k}={v}" for k, v in outcome.fields.items()) or "no value"
+        self.feedback_message = f"{got} (confidence {outcome.confidence:.2f})"
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status is Status.INVALID and self._job is not None:
+            self._job.cancel()

@@ -1,0 +1,57 @@
+"""Snapshots of the running mission: what the operator terminal draws and the journal stores."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import py_trees
+
+from mission.context import MissionContext
+
+
+def tree_nodes(root: py_trees.behaviour.Behaviour) -> list[list[Any]]:
+    """[depth, name, status, feedback] for every node, depth first."""
+    out: list[list[Any]] = []
+
+    def walk(node: py_trees.behaviour.Behaviour, depth: int) -> None:
+        out.append([depth, node.name, node.status.value, node.feedback_message])
+        for child in node.children:
+            walk(child, depth + 1)
+
+    walk(root, 0)
+    return out
+
+
+def take_snapshot(ctx: MissionContext, root: py_trees.behaviour.Behaviour) -> dict[str, Any]:
+    """Everything the operator view shows at this instant, JSON-serialisable."""
+    pose = ctx.devices.base.odom_pose()
+    window = py_trees.blackboard.Blackboard.storage.get("/mission/window")
+    casualties = []
+    for t in ctx.registry.tracks:
+        if not t.confirmed:
+            continue
+        rec = t.record
+        casualties.append({
+            "track": t.track_id, "state": t.state, "odom": [round(t.x, 2), round(t.y, 2)],
+            "casualty_id": rec.casualty_id if rec else None,
+            "fields": {k: v[0] for k, v in sorted(rec.fields.items())} if rec else {},
+        })
+    return {
+        "t": round(ctx.clock.now(), 3),
+        "nodes": tree_nodes(root),
+        "window": window,
+        "gimbal": {"yaw_deg": round(math.degrees(ctx.devices.gimbal.joint_angles().yaw), 1),
+                   "limit_deg": round(math.degrees(ctx.devices.gimbal.yaw_limit), 1)},
+        "robot": {"x": round(pose.x, 2), "y": round(pose.y, 2), "yaw_deg": round(math.degrees(pose.yaw), 1),
+                  "state": ctx.devices.base.lifecycle.state},
+        "casualties": casualties,
+        "reports": len(ctx.registry.reports),
+    }
+
+
+def status_changes(previous: list[list[Any]] | None, current: list[list[Any]]) -> list[tuple[str, str, str]]:
+    """(name, new status, feedback) for every node whose status changed to something other than INVALID."""
+    before = {(n[0], n[1]): n[2] for n in previous or []}
+    return [(n[1], n[2], n[3]) for n in current
+            if before.get((n[0], n[1])) != n[2] and n[2] != py_trees.common.Status.INVALID.value]
