@@ -25,7 +25,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: parse, dispatch, return the exit code (0 done, 2 bad input, 1 failure)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    return int(args.handler(args))
+    try:
+        return int(args.handler(args))
+    except BrokenPipeError:  # output piped into `head` and closed: not a failure of ours
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

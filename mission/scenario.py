@@ -160,7 +160,7 @@ def _robot(node: Node, site: Site) -> RobotConfig:
     drift = optional(e, "odometry_drift", lambda n: n.number(minimum=0, maximum=0.2), 0.005)
     base = BaseLimits(max_speed_mps=optional(e, "max_speed_mps", lambda n: n.number(positive=True, maximum=3.0), 1.2),
                       max_yaw_rate_rps=math.radians(optional(e, "max_yaw_rate_dps", lambda n: n.number(positive=True, maximum=360), 60.0)),
-                      odometry_scale_error=drift, odometry_yaw_error=drift)
+                      odometry_scale_error=drift, odometry_yaw_error=drift / 10.0)
     gimbal = GimbalLimits(yaw_limit_rad=math.radians(optional(e, "gimbal_yaw_limit_deg", lambda n: n.number(minimum=30, maximum=360), 170.0)))
     return RobotConfig(start=start, base=base, gimbal=gimbal)
 

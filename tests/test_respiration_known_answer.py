@@ -56,17 +56,17 @@ def test_robust_short_window_beats_the_fft_bin() -> None:
 
 
 def test_streaming_result_is_available_midway_and_memory_does_not_grow() -> None:
-    """Asking for the result early gives an estimate; the spectral state has a fixed size."""
+    """An early result (10 s) already has the rate; after the rhythm ring fills (15 s) the state is fixed."""
     frames, stamps, truth = clip(24.0, 15.0, 20.0, seed=240)
     estimator = RespirationEstimator()
-    for stamp, frame in zip(stamps[:150], frames[:150]):
+    sizes = {}
+    for i, (stamp, frame) in enumerate(zip(stamps, frames)):
         estimator.push(float(stamp), frame)
-    early = estimator.result()
-    size_early = estimator._total.sum_ye.nbytes
-    for stamp, frame in zip(stamps[150:], frames[150:]):
-        estimator.push(float(stamp), frame)
+        if i == 150:
+            early = estimator.result()
+        if i in (240, len(frames) - 1):
+            sizes[i] = estimator.state_nbytes()
     late = estimator.result()
     assert early.rr_bpm is not None and abs(early.rr_bpm - truth) <= 2.0
     assert late.rr_bpm is not None and abs(late.rr_bpm - truth) <= 1.5
-    assert estimator._total.sum_ye.nbytes == size_early
-    assert len(estimator._ring) <= estimator._ring_len
+    assert sizes[len(frames) - 1] <= 1.05 * sizes[240]

@@ -4,7 +4,7 @@
 the simulator) works without it.
 """
 
-from hardware.ouster.npz import load_npz, save_npz
+from hardware.ouster.driver import OusterError, OusterSource, open_ouster, read_frames
 from hardware.ouster.npz import load_npz, save_npz
 
 __all__ = ["OusterError", "OusterSource", "open_ouster", "read_frames", "load_npz", "save_npz"]

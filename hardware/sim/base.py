@@ -22,7 +22,7 @@ class BaseLimits:
     max_speed_mps: float = 1.2
     max_yaw_rate_rps: float = math.radians(60.0)
     odometry_scale_error: float = 0.005
-    odometry_yaw_error: float = 0.005
+    odometry_yaw_error: float = 0.0005
     body_radius_m: float = 0.35
     power_on_s: float = 2.0
     stand_s: float = 3.0

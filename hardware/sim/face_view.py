@@ -111,6 +111,12 @@ class FaceView:
         affine[:, 2] += (dx, dy)
         return affine
 
+    def skin_region(self, t: float) -> np.ndarray:
+        """Where pulsing skin is at ``t`` (bool H x W): the ground truth for skin selection."""
+        c = self.config
+        moved = cv2.warpAffine(self._perfusion, self._head_pose(t), (c.width, c.height), flags=cv2.INTER_NEAREST)
+        return moved > 0
+
     def frame(self, t: float) -> np.ndarray:
         """The image at ``t``: a pure function of (config, t)."""
         c = self.config
@@ -186,10 +192,10 @@ def _face_layers(config: FaceViewConfig, rng: np.random.Generator) -> tuple[np.n
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
     skin = np.ones(shape, dtype=np.float32)
 
-    def paint(mask: np.ndarray, colour_rgb: tuple[float, float, float], grain: float) -> None:
+    def paint(mask: np.ndarray, colour_rgb: tuple[float, float, float], grain: float, pulses: bool = False) -> None:
         tex = 1.0 + grain * _smooth_noise(rng, shape, 1.0)
         rgb[mask] = np.array(colour_rgb)[None, :] * tex[mask][:, None]
-        skin[mask] = 0.0
+        skin[mask] = 1.0 if pulses else 0.0
 
     hairline = cy - 0.55 * ay + 0.06 * ay * np.sin(xx / w * 9.0 + rng.uniform(0, 6.28))
     scalp = (_ellipse(shape, (cx, cy - 0.1 * ay), (ax * 1.08, ay * 1.02)) < 1.0) & (yy < cy - 0.35 * ay)
@@ -202,7 +208,7 @@ def _face_layers(config: FaceViewConfig, rng: np.random.Generator) -> tuple[np.n
         paint(_ellipse(shape, (ex, ey), (0.17 * ax, 0.07 * ay)) < 1.0, (232.0, 230.0, 226.0), 0.03)
         paint(_ellipse(shape, (ex, ey), (0.06 * ax, 0.06 * ay)) < 1.0, (60.0, 80.0, 95.0), 0.1)
         paint(_ellipse(shape, (ex, ey), (0.025 * ax, 0.025 * ay)) < 1.0, (12.0, 12.0, 14.0), 0.05)
-    paint(_ellipse(shape, (cx, cy + 0.52 * ay), (0.28 * ax, 0.06 * ay)) < 1.0, (150.0, 70.0, 75.0), 0.05)
+    paint(_ellipse(shape, (cx, cy + 0.52 * ay), (0.28 * ax, 0.06 * ay)) < 1.0, (150.0, 70.0, 75.0), 0.05, pulses=True)  # lips
 
     cheeks = np.exp(-(_ellipse(shape, (cx - 0.45 * ax, cy + 0.15 * ay), (0.3 * ax, 0.25 * ay))))
     cheeks += np.exp(-(_ellipse(shape, (cx + 0.45 * ax, cy + 0.15 * ay), (0.3 * ax, 0.25 * ay))))

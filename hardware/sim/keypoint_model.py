@@ -39,6 +39,7 @@ _MIRROR = {KP[f"{a}_{j}"]: KP[f"{b}_{j}"] for j in ("shoulder", "elbow", "wrist"
            for a, b in (("left", "right"), ("right", "left"))}
 _BODY_JOINTS = np.arange(KP["left_shoulder"], 17)
 _OCCLUSION_MARGIN_M = 0.04
+_FACE_RADIUS_M = 0.03
 _RAY_SAMPLES = 40
 
 
@@ -63,15 +64,22 @@ def _segment_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray)
 def self_occluded(body: Skeleton, camera_centre: np.ndarray) -> np.ndarray:
     """Which of the 17 joints the body itself hides from a camera at ``camera_centre`` (site frame).
 
-    A joint is hidden when the ray to it passes through a body capsule more than a few centimetres before
-    reaching it. A joint lying inside a capsule (a hip in the torso) is hidden by that capsule only when the
-    ray passes closer to its axis than the joint itself, i.e. from the far side.
+    A detector sees a joint through the surface around it, so the test point is the joint moved towards
+    the camera by the radius of its own limb (a few centimetres for the face). The joint is hidden when the
+    ray to that point passes through a body capsule more than a few centimetres before reaching it; a
+    point inside a capsule (a hip inside the torso) is hidden by it only when the ray passes closer to the
+    capsule's axis than the point itself, i.e. from the far side.
     """
     parts = capsules(body)
     starts = np.array([c.start for c in parts])
     ends = np.array([c.end for c in parts])
     radii = np.array([c.radius for c in parts])
-    joints = body.points
+    endpoint = (np.linalg.norm(body.points[:, None] - starts, axis=-1) < 1e-3) | (
+        np.linalg.norm(body.points[:, None] - ends, axis=-1) < 1e-3)
+    own_radius = np.where(endpoint, radii, _FACE_RADIUS_M).max(axis=1)
+    towards = camera_centre - body.points
+    towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-9)
+    joints = body.points + own_radius[:, None] * towards
     t = np.linspace(0.0, 1.0, _RAY_SAMPLES)[1:-1]
     samples = camera_centre + t[None, :, None] * (joints[:, None, :] - camera_centre)
     far_from_joint = np.linalg.norm(samples - joints[:, None, :], axis=-1) > _OCCLUSION_MARGIN_M
@@ -98,11 +106,11 @@ def _stamp_seed(stamp: float) -> int:
 class SimKeypointModel:
     """Simulated pose model over the casualties' true skeletons.
 
-    ``noise_frac`` is the pixel noise as a share of the body's height in pixels for a clear view (plus
-    ``pixel_floor`` pixels); ``occluded_noise_frac`` the same for hidden joints; ``outlier_rate`` the mean
-    chance per joint and view of a confident prediction on the wrong limb (half the time its left/right
-    mirror, else another body joint), 0.6 times that for a square-on view and 1.4 times for an edge-on one;
-    ``min_person_px`` the smallest body height in pixels the model still detects.
+    ``noise_frac`` is the pixel noise as a share of the body's height in pixels for a square-on view (up to
+    1.8 times that edge-on), plus ``pixel_floor`` pixels; ``occluded_noise_frac`` the same for hidden
+    joints; ``outlier_rate`` the chance per joint and view of a confident prediction on the wrong limb
+    (half the time its left/right mirror, else another body joint); ``min_person_px`` the smallest body
+    height in pixels the model still detects.
     """
 
     def __init__(
@@ -171,7 +179,7 @@ class SimKeypointModel:
         uv[hidden] += rng.normal(0.0, occ_sigma, size=(int(hidden.sum()), 2))
         conf[hidden] = 0.8 * rng.beta(2.0, 4.0, size=int(hidden.sum()))
 
-        wrong = np.flatnonzero(rng.random(17) < min(1.0, self._outlier_rate * (0.6 + 0.8 * grazing)))
+        wrong = np.flatnonzero(rng.random(17) < self._outlier_rate)
         for j in wrong:
             mirror = _MIRROR.get(int(j))
             other = mirror if mirror is not None and rng.random() < 0.5 else int(rng.choice(_BODY_JOINTS))

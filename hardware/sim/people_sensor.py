@@ -34,12 +34,14 @@ class SensorModel:
 def line_of_sight(world: World, a: tuple[float, float], b: tuple[float, float], height: float = SENSOR_HEIGHT_M) -> bool:
     """Whether the straight line from ``a`` to ``b`` clears every obstacle taller than ``height``."""
     dist = math.hypot(b[0] - a[0], b[1] - a[1])
-    steps = max(2, int(dist / 0.1))
-    tall = [box for box in world.obstacles if box.height > height]
-    for i in range(1, steps):
-        f = i / steps
-        x, y = a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])
-        if any(box.contains(x, y) for box in tall):
+    f = np.linspace(0.0, 1.0, max(2, int(dist / 0.1)) + 1)[1:-1]
+    xs, ys = a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])
+    for box in world.obstacles:
+        if box.height <= height:
+            continue
+        c, s = math.cos(box.yaw), math.sin(box.yaw)
+        lx, ly = c * (xs - box.x) + s * (ys - box.y), -s * (xs - box.x) + c * (ys - box.y)
+        if np.any((np.abs(lx) <= box.size_x / 2.0) & (np.abs(ly) <= box.size_y / 2.0)):
             return False
     return True
 

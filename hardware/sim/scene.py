@@ -76,30 +76,48 @@ def _draw_tag(img: np.ndarray, casualty: Casualty, world_to_cam: np.ndarray, k: 
         return
     if uv[:, 0].max() < 0 or uv[:, 1].max() < 0 or uv[:, 0].min() > k.width or uv[:, 1].min() > k.height:
         return
+    # Warp only into the tag's bounding box: a full-frame warp per tag costs more than the rest of the scene.
+    x0, y0 = int(max(0, np.floor(uv[:, 0].min()))), int(max(0, np.floor(uv[:, 1].min())))
+    x1, y1 = int(min(k.width, np.ceil(uv[:, 0].max()) + 1)), int(min(k.height, np.ceil(uv[:, 1].max()) + 1))
+    if x1 <= x0 or y1 <= y0:
+        return
     src = np.array([[0, 0], [TAG_PIXELS, 0], [TAG_PIXELS, TAG_PIXELS], [0, TAG_PIXELS]], dtype=np.float32)
-    hmat = cv2.getPerspectiveTransform(src, uv.astype(np.float32))
+    hmat = cv2.getPerspectiveTransform(src, (uv - [x0, y0]).astype(np.float32))
     tag = tag_image(casualty.tag_id)
-    warped = cv2.warpPerspective(tag, hmat, (k.width, k.height), flags=cv2.INTER_AREA, borderValue=0)
-    mask = cv2.warpPerspective(np.full_like(tag, 255), hmat, (k.width, k.height), flags=cv2.INTER_LINEAR, borderValue=0)
+    size = (x1 - x0, y1 - y0)
+    warped = cv2.warpPerspective(tag, hmat, size, flags=cv2.INTER_AREA, borderValue=0)
+    mask = cv2.warpPerspective(np.full_like(tag, 255), hmat, size, flags=cv2.INTER_LINEAR, borderValue=0)
     alpha = (mask.astype(np.float32) / 255.0)[..., None]
-    img[:] = img * (1 - alpha) + warped[..., None].astype(np.float32) * alpha
+    roi = img[y0:y1, x0:x1]
+    roi[:] = roi * (1 - alpha) + warped[..., None].astype(np.float32) * alpha
     if occluded:  # debris lies across the tag's middle
         debris = (uv[0] * 0.55 + uv[2] * 0.45, uv[1] * 0.45 + uv[3] * 0.55)
         cv2.line(img, tuple(int(v) for v in debris[0]), tuple(int(v) for v in debris[1]), (40, 60, 80),
                  thickness=max(3, int(np.linalg.norm(uv[0] - uv[1]) * 0.45)))
 
 
+@lru_cache(maxsize=64)
+def _world_capsules(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every casualty's capsules as arrays (starts, ends, radii), built once per world."""
+    caps = [cap for c in world.casualties for cap in capsules(skeleton(c))]
+    if not caps:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    return (np.array([c.start for c in caps]), np.array([c.end for c in caps]), np.array([c.radius for c in caps]))
+
+
 def _draw_bodies(img: np.ndarray, world: World, world_to_cam: np.ndarray, k: Intrinsics) -> None:
-    parts = []
-    for casualty in world.casualties:
-        for cap in capsules(skeleton(casualty)):
-            uv, z = _project(np.stack([cap.start, cap.end]), world_to_cam, k)
-            if np.all(z > 0.2):
-                parts.append((float(z.mean()), uv, cap.radius * k.fx / float(z.mean())))
-    for _, uv, radius_px in sorted(parts, key=lambda p: -p[0]):
-        a, b = tuple(int(v) for v in uv[0]), tuple(int(v) for v in uv[1])
-        if max(abs(a[0]), abs(a[1]), abs(b[0]), abs(b[1])) < 20000:
-            cv2.line(img, a, b, _CLOTHES, thickness=max(1, int(2 * radius_px)), lineType=cv2.LINE_AA)
+    starts, ends, radii = _world_capsules(world)
+    if not len(radii):
+        return
+    uv_a, z_a = _project(starts, world_to_cam, k)
+    uv_b, z_b = _project(ends, world_to_cam, k)
+    depth = (z_a + z_b) / 2.0
+    visible = (z_a > 0.2) & (z_b > 0.2) & (np.abs(uv_a).max(axis=1) < 20000) & (np.abs(uv_b).max(axis=1) < 20000)
+    for n in np.argsort(-depth):
+        if visible[n]:
+            thickness = max(1, int(2 * radii[n] * k.fx / depth[n]))
+            cv2.line(img, (int(uv_a[n, 0]), int(uv_a[n, 1])), (int(uv_b[n, 0]), int(uv_b[n, 1])), _CLOTHES,
+                     thickness=thickness, lineType=cv2.LINE_AA)
 
 
 def _draw_boxes(img: np.ndarray, world: World, world_to_cam: np.ndarray, k: Intrinsics) -> None:

@@ -76,10 +76,12 @@ class ReadTag(MissionBehaviour):
     READS = ("target",)
     AIM_OFFSETS_M = (0.0, 0.7, -0.7)
     ZOOM = 2.0
+    READ_HZ = 5.0
 
     def initialise(self) -> None:
         track = self.ctx.registry.track(self.bb.get("target"))
         self._start = self.now
+        self._last_read = -1e9
         self._vote = TagVote(near_xy=(track.x, track.y))
         self._tracker = HipTracker(yaw_limit_rad=self.ctx.devices.gimbal.yaw_limit)
         self._centre = np.array([track.x, track.y, 0.0])
@@ -96,8 +98,11 @@ class ReadTag(MissionBehaviour):
 
     def update(self) -> Status:
         aim_gimbal(self.ctx, self._tracker, self._aim_point())
-        for frame in self.ctx.devices.gimbal_camera.read_new(max_frames=2):
-            self._vote.add(read_tags(frame))
+        if self.now - self._last_read >= 1.0 / self.READ_HZ - 1e-6:  # render and decode only when due
+            frames = self.ctx.devices.gimbal_camera.read_new(max_frames=1)
+            if frames:
+                self._vote.add(read_tags(frames[-1]))
+                self._last_read = self.now
         tag = self._vote.decided()
         rec = self.record()
         if tag is not None and rec is not None:

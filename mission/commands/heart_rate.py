@@ -71,10 +71,10 @@ def read_video(path: Path) -> tuple[Iterator[np.ndarray], np.ndarray]:
     def frames() -> Iterator[np.ndarray]:
         capture = cv2.VideoCapture(str(path))
         try:
-            for _ in range(len(t)):
+            for decoded in range(len(t)):
                 ok, image = capture.read()
                 if not ok:
-                    raise VideoError(f"{path}: decoding stopped after {_} of {len(t)} frames")
+                    raise VideoError(f"{path}: decoding stopped after {decoded} of {len(t)} frames")
                 yield image
         finally:
             capture.release()

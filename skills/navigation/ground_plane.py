@@ -48,12 +48,13 @@ def fit_ground_plane(xyz: np.ndarray, valid: np.ndarray, *, max_tilt_deg: float 
 
     ``xyz`` is H x W x 3 (sensor frame), ``valid`` the H x W mask of returns to consider.
     """
-    pts = xyz[valid]
+    stride = max(1, int(np.sqrt(valid.size / (8 * sample))))
+    pts = xyz[::stride, ::stride][valid[::stride, ::stride]]
     if pts.shape[0] == 0:
         return None
     horizontal = np.hypot(pts[:, 0], pts[:, 1])
     below = pts[(pts[:, 2] < -0.1) & (horizontal < max_distance_m) & (horizontal > 0.3)]
-    if below.shape[0] < min_inliers:
+    if below.shape[0] < min_inliers // stride**2:
         return None
     step = max(1, below.shape[0] // sample)
     cand = below[::step].astype(np.float64)
@@ -75,11 +76,11 @@ def fit_ground_plane(xyz: np.ndarray, valid: np.ndarray, *, max_tilt_deg: float 
     normal, offset = normals[best], offsets[best]
     for _ in range(2):
         inl = below[np.abs(below @ normal + offset) < inlier_m].astype(np.float64)
-        if inl.shape[0] < min_inliers:
+        if inl.shape[0] < min_inliers // stride**2:
             return None
         centre = inl.mean(axis=0)
-        _, _, vt = np.linalg.svd(inl - centre, full_matrices=False)
-        normal = vt[2] * np.sign(vt[2][2] + 1e-12)
+        _, vecs = np.linalg.eigh(np.cov((inl - centre).T))
+        normal = vecs[:, 0] * np.sign(vecs[2, 0] + 1e-12)
         offset = -float(normal @ centre)
     if normal[2] < np.cos(np.radians(max_tilt_deg)) or offset <= 0.0:
         return None

@@ -180,7 +180,6 @@ class ClusterShape:
     short_m: float
     flat_top: float
     top_relief_m: float
-    column_depth_m: float
 
 
 class ClassicalPeopleDetector:
@@ -190,7 +189,7 @@ class ClassicalPeopleDetector:
                  max_object_height_m: float = 3.0, min_points: int = 6, link_m: float = 0.3, link_per_m: float = 0.02,
                  max_bottom_m: float = 0.3, max_flat_top: float = 0.72, min_score: float = 0.3,
                  envelopes: Sequence[BodyEnvelope] = DEFAULT_ENVELOPES, vertical_fov_deg: float = 45.0,
-                 surface_depth_m: float = 0.1, min_top_relief_m: float = 0.02, min_column_depth_m: float = 0.07) -> None:
+                 surface_depth_m: float = 0.1, min_top_relief_m: float = -0.015) -> None:
         self.min_range_m, self.max_range_m = min_range_m, max_range_m
         self.ground_clearance_m, self.max_object_height_m = ground_clearance_m, max_object_height_m
         self.min_points, self.link_m, self.link_per_m = min_points, link_m, link_per_m
@@ -198,7 +197,7 @@ class ClassicalPeopleDetector:
         self.envelopes = tuple(envelopes)
         self.vertical_fov_rad = np.radians(vertical_fov_deg)
         self.surface_depth_m = surface_depth_m
-        self.min_top_relief_m, self.min_column_depth_m = min_top_relief_m, min_column_depth_m
+        self.min_top_relief_m = min_top_relief_m
 
     def detect(self, frame: LidarFrame) -> Detections:
         """People in one panorama (see the module docstring for the method)."""
@@ -214,6 +213,7 @@ class ClassicalPeopleDetector:
         height = (xyz @ plane.normal.astype(np.float32)) + np.float32(plane.offset)
         candidate = valid & (r < self.max_range_m + 2.0) & (height > self.ground_clearance_m) & (height < self.max_object_height_m)
         labels = cluster_range_image(xyz, r, candidate, link_m=self.link_m, link_per_m=self.link_per_m)
+        labels = self._attach_floating(labels, xyz, height, plane)
         people, rejected = self._classify(frame, xyz, r, height, labels, plane)
         diagnostics = {"ground": {"sensor_height_m": round(plane.sensor_height_m, 3), "tilt_deg": round(plane.diagnostics["tilt_deg"], 2),
                                   "rmse_m": round(plane.rmse_m, 4)},
@@ -221,6 +221,36 @@ class ClassicalPeopleDetector:
         return Detections(people=tuple(people), stamp=frame.stamp, reason=None, diagnostics=diagnostics)
 
     # ---- internals ------------------------------------------------------------------------------------
+    def _attach_floating(self, labels: np.ndarray, xyz: np.ndarray, height: np.ndarray, plane: GroundPlane) -> np.ndarray:
+        """Join a cluster hanging in the air (a head cut from the shoulders by a beam passing behind the
+        neck) to the grounded cluster right below it."""
+        flat = labels.reshape(-1)
+        sel = np.flatnonzero(flat >= 0)
+        if sel.size == 0:
+            return labels
+        lab = flat[sel]
+        n = np.bincount(lab).astype(float)
+        g = xyz.reshape(-1, 3)[sel] @ plane.to_ground_frame()[:2].T.astype(np.float32)
+        cx, cy = np.bincount(lab, g[:, 0]) / np.maximum(n, 1), np.bincount(lab, g[:, 1]) / np.maximum(n, 1)
+        hs = height.reshape(-1)[sel]
+        bottom = np.full(n.size, np.inf)
+        top = np.full(n.size, -np.inf)
+        np.minimum.at(bottom, lab, hs)
+        np.maximum.at(top, lab, hs)
+        floating = np.flatnonzero((n >= 3) & (bottom > self.max_bottom_m) & (bottom < 2.2))
+        grounded = np.flatnonzero((n >= self.min_points) & (bottom <= self.max_bottom_m))
+        if floating.size == 0 or grounded.size == 0:
+            return labels
+        remap = np.arange(n.size)
+        for f in floating:
+            d = np.hypot(cx[grounded] - cx[f], cy[grounded] - cy[f])
+            ok = (d < 0.45) & (top[grounded] > bottom[f] - 0.4) & (top[grounded] < bottom[f] + 0.1)
+            if np.any(ok):
+                remap[f] = grounded[ok][np.argmin(d[ok])]
+        out = labels.copy()
+        out.reshape(-1)[sel] = remap[lab]
+        return out
+
     def _classify(self, frame: LidarFrame, xyz: np.ndarray, r: np.ndarray, height: np.ndarray, labels: np.ndarray,
                   plane: GroundPlane) -> tuple[list[PersonDetection], dict[str, int]]:
         flat_labels = labels.reshape(-1)
@@ -300,7 +330,8 @@ class ClassicalPeopleDetector:
         cov = d.T @ d / max(len(d) - 1, 1)
         _, vecs = np.linalg.eigh(cov)
         a, b = d @ vecs[:, 1], d @ vecs[:, 0]
-        rng_m = float(np.median(np.hypot(ground_xy[:, 0], ground_xy[:, 1])))
+        rho = np.hypot(ground_xy[:, 0], ground_xy[:, 1])
+        rng_m = float(np.median(rho))
         top = float(h.max())
         cell = max(0.1, 1.5 * rng_m * pixel_step)
         keys = np.floor(ground_xy / cell).astype(np.int64)
@@ -310,18 +341,9 @@ class ClassicalPeopleDetector:
         np.maximum.at(cell_top, inv, h)
         tol = 0.04 + 0.7 * rng_m * pixel_step * min(1.0, max(0.0, top - 0.4) / 0.4)
         flat = float(np.mean(cell_top >= top - tol))
-        col_uniq, col_inv = np.unique(cols, return_inverse=True)
-        rho = np.hypot(ground_xy[:, 0], ground_xy[:, 1])
-        rho_hi = np.full(col_uniq.size, -np.inf)
-        rho_lo = np.full(col_uniq.size, np.inf)
-        np.maximum.at(rho_hi, col_inv, rho)
-        np.minimum.at(rho_lo, col_inv, rho)
-        per_col = np.bincount(col_inv)
-        spread = (rho_hi - rho_lo)[per_col >= 3]
-        depth = float(np.median(spread)) if spread.size else float("nan")
         return ClusterShape(points=int(h.size), range_m=rng_m, top_m=top, bottom_m=float(h.min()),
                             long_m=float(np.ptp(a)), short_m=float(np.ptp(b)), flat_top=flat,
-                            top_relief_m=self._top_relief(h, rho, rows, cols, range_img, pixel_step), column_depth_m=depth)
+                            top_relief_m=self._top_relief(h, rho, rows, cols, range_img, pixel_step))
 
     def _judge(self, s: ClusterShape, sensor_height_m: float) -> tuple[str, BodyEnvelope | None]:
         """The body envelope the shape fits, or the reason it fits none."""
@@ -336,7 +358,7 @@ class ClassicalPeopleDetector:
         e = sized[0]
         if s.flat_top > self.max_flat_top:
             return "flat_top", None
-        if s.top_relief_m < self.min_top_relief_m and not s.column_depth_m >= self.min_column_depth_m:
+        if s.top_relief_m < self.min_top_relief_m:
             return "box_faces", None
         return "person", e
 

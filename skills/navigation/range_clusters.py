@@ -27,23 +27,21 @@ def cluster_range_image(xyz: np.ndarray, range_m: np.ndarray, candidate: np.ndar
         return labels
     node = np.full(h * w, -1, dtype=np.int64)
     node[idx] = np.arange(idx.size)
-    node = node.reshape(h, w)
+    rows, cols = np.divmod(idx, w)
+    pts = xyz.reshape(-1, 3)[idx]
+    limit = link_m + link_per_m * range_m.reshape(-1)[idx]
     src, dst = [], []
     for dv, du in ((0, 1), (0, 2), (1, 0), (2, 0), (1, 1), (1, -1)):
-        if dv >= h:
-            continue
-        a = (slice(0, h - dv), slice(None))
-        b_rows = slice(dv, h)
-        na, nb = node[a], np.roll(node, -du, axis=1)[b_rows]
-        pa, pb = xyz[a], np.roll(xyz, -du, axis=1)[b_rows]
-        ra = range_m[a]
-        both = (na >= 0) & (nb >= 0)
-        if not np.any(both):
-            continue
-        gap = np.linalg.norm(pa[both] - pb[both], axis=1)
-        linked = gap < link_m + link_per_m * ra[both]
-        src.append(na[both][linked])
-        dst.append(nb[both][linked])
+        nv = rows + dv
+        inside = nv < h
+        nb = np.full(idx.size, -1, dtype=np.int64)
+        nb[inside] = node[nv[inside] * w + (cols[inside] + du) % w]
+        has = np.flatnonzero(nb >= 0)
+        other = nb[has]
+        gap = np.linalg.norm(pts[has] - pts[other], axis=1)
+        linked = gap < limit[has]
+        src.append(has[linked])
+        dst.append(other[linked])
     s = np.concatenate(src) if src else np.zeros(0, dtype=np.int64)
     d = np.concatenate(dst) if dst else np.zeros(0, dtype=np.int64)
     graph = coo_matrix((np.ones(s.size, dtype=np.int8), (s, d)), shape=(idx.size, idx.size))

@@ -33,6 +33,9 @@ LIMBS: dict[str, tuple[str, str, str]] = {
 }
 OTHER_SIDE = {"left_arm": "right_arm", "right_arm": "left_arm", "left_leg": "right_leg", "right_leg": "left_leg"}
 SEGMENT_NAMES = {"arm": ("upper_arm", "forearm"), "leg": ("thigh", "shank")}
+#: Typical segment length over torso length (same-side shoulder to hip), after Drillis and Contini.
+TYPICAL_PROPORTION = {"upper_arm": 0.63, "forearm": 0.50, "thigh": 0.83, "shank": 0.84}
+TORSO_JOINTS = ("left_shoulder", "right_shoulder", "left_hip", "right_hip")
 EXTREMITY_LIMBS = {"trauma_upper_ext": ("left_arm", "right_arm"), "trauma_lower_ext": ("left_leg", "right_leg")}
 #: DTC codes for trauma_upper_ext / trauma_lower_ext (dtc_report.md).
 CODE_NORMAL, CODE_AMPUTATION, CODE_NOT_TESTABLE = 0, 2, 3
@@ -42,13 +45,21 @@ CODE_NORMAL, CODE_AMPUTATION, CODE_NOT_TESTABLE = 0, 2, 3
 class AmputationConfig:
     """Thresholds: the thesis' two ratios, and the view guard that keeps poor views from calling amputations.
 
-    A joint is trusted when it has at least ``min_inlier_views`` inlier views whose viewing directions span
-    ``min_spread_deg`` or more, and an RMS reprojection error under ``max_rms_error_m`` metres at the joint.
+    ``torso_ratio`` adds a third check the thesis' "normalised lengths" suggest: a segment shorter than that
+    share of its typical length for the measured torso. It catches an above-elbow or above-knee amputation,
+    where both segments are short so their ratio looks normal, on both sides at once.
+
+    A joint is trusted when at least ``min_views`` views, and ``min_view_fraction`` of the views with a
+    person, agree on it (their rays pass within the consensus tolerance), their viewing directions span
+    ``min_spread_deg`` or more, and the RMS reprojection error of its inliers is under ``max_rms_error_m``
+    metres at the joint.
     """
 
     intra_ratio: float = 0.40
     left_right_ratio: float = 0.50
-    min_inlier_views: int = 4
+    torso_ratio: float = 0.50
+    min_views: int = 4
+    min_view_fraction: float = 0.25
     min_spread_deg: float = 30.0
     max_rms_error_m: float = 0.08
     ransac: RansacConfig = field(default_factory=RansacConfig)
@@ -60,6 +71,7 @@ class JointQuality:
 
     joint: str
     inliers: int
+    support: int
     candidates: int
     spread_deg: float
     rms_error_px: float
@@ -70,7 +82,7 @@ class JointQuality:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
         return {
-            "joint": self.joint, "inliers": self.inliers, "candidates": self.candidates,
+            "joint": self.joint, "inliers": self.inliers, "support": self.support, "candidates": self.candidates,
             "spread_deg": _num(self.spread_deg), "rms_error_px": _num(self.rms_error_px),
             "rms_error_m": _num(self.rms_error_m), "trusted": self.trusted, "reason": self.reason,
         }
@@ -169,28 +181,36 @@ def joint_quality(
     """Measure one joint's triangulation and decide whether the guard trusts it."""
     fit = skeleton.joints[KP[name]]
     if fit.point is None:
-        return JointQuality(name, 0, fit.candidates, 0.0, math.nan, math.nan, False, f"{name}: {fit.reason}")
+        return JointQuality(name, 0, 0, fit.candidates, 0.0, math.nan, math.nan, False, f"{name}: {fit.reason}")
     used = np.flatnonzero(fit.inliers)
-    centres = np.array([cameras[i].centre for i in used])
-    spread = _angular_spread_deg(fit.point, centres)
+    agree = fit.supporting
+    spread = _angular_spread_deg(fit.point, np.array([cameras[i].centre for i in agree]).reshape(-1, 3))
     depths = np.array([reproject(cameras[i].projection[None], fit.point)[1][0] for i in used])
     focal = np.array([cameras[i].focal for i in used])
     err_px = fit.errors[used]
     rms_px = float(np.sqrt(np.mean(err_px**2)))
     rms_m = float(np.sqrt(np.mean((err_px * depths / focal) ** 2)))
+    need = max(config.min_views, int(math.ceil(config.min_view_fraction * len(cameras))))
     problems = []
-    if used.size < config.min_inlier_views:
-        problems.append(f"{used.size} inlier views < {config.min_inlier_views}")
+    if agree.size < need:
+        problems.append(f"{agree.size} of {len(cameras)} views agree, need {need}")
     if spread < config.min_spread_deg:
         problems.append(f"views span {spread:.0f} deg < {config.min_spread_deg:.0f}")
     if rms_m > config.max_rms_error_m:
         problems.append(f"reprojection error {100 * rms_m:.1f} cm > {100 * config.max_rms_error_m:.1f}")
     reason = f"{name}: {', '.join(problems)}" if problems else ""
-    return JointQuality(name, int(used.size), fit.candidates, spread, rms_px, rms_m, not problems, reason)
+    return JointQuality(name, int(used.size), int(agree.size), fit.candidates, spread, rms_px, rms_m, not problems, reason)
 
 
 def _length(points: np.ndarray, a: str, b: str) -> float:
     return float(np.linalg.norm(points[KP[a]] - points[KP[b]]))
+
+
+def torso_length(points: np.ndarray) -> float:
+    """Mean same-side shoulder-to-hip distance: the scale segment lengths are normalised by (NaN if none)."""
+    sides = [_length(points, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
+    sides = [t for t in sides if math.isfinite(t)]
+    return float(np.mean(sides)) if sides else math.nan
 
 
 def check_limbs(
@@ -201,6 +221,8 @@ def check_limbs(
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
     testable = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
     lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
+    torso_ok = all(joint_quality(j, skeleton, cameras, config).trusted for j in TORSO_JOINTS)
+    torso = torso_length(pts) if torso_ok else math.nan
     out = {}
     for name in LIMBS:
         upper, lower = lengths[name]
@@ -221,6 +243,10 @@ def check_limbs(
             for seg, ratio in ((seg_up, lr_upper), (seg_low, lr_lower)):
                 if math.isfinite(ratio) and ratio < config.left_right_ratio:
                     findings.append(f"{seg} is {100 * ratio:.0f} % of the {other.replace('_', ' ')}'s (< {100 * config.left_right_ratio:.0f} %)")
+            for seg, length in ((seg_up, upper), (seg_low, lower)):
+                share = length / (TYPICAL_PROPORTION[seg] * torso) if math.isfinite(torso) and torso > 0 else math.nan
+                if math.isfinite(share) and share < config.torso_ratio:
+                    findings.append(f"{seg} {length:.3f} m is {100 * share:.0f} % of its typical length for a {torso:.2f} m torso (< {100 * config.torso_ratio:.0f} %)")
             if findings:
                 status, reason = "amputation", "; ".join(findings)
             else:
@@ -246,10 +272,7 @@ def assess_amputations(
         raise ValueError(f"keypoints must be {len(cameras)} views x 17 x 3, got {kp.shape}")
     skeleton = triangulate_skeleton(list(cameras), kp, config=config.ransac, seed=seed)
     limbs = check_limbs(skeleton, cameras, config=config)
-    pts = skeleton.points
-    torsos = [_length(pts, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
-    torsos = [t for t in torsos if math.isfinite(t)]
-    torso = float(np.mean(torsos)) if torsos else math.nan
+    torso = torso_length(skeleton.points)
     segments: dict[str, dict[str, float | None]] = {}
     for name, a in limbs.items():
         side, kind = name.split("_")

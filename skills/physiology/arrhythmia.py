@@ -25,18 +25,20 @@ class ArrhythmiaParams:
     ``segment_s`` are the candidate segment lengths (the shortest with ``min_cycles`` breaths at the
     estimated rate is used; the shortest of all for apnoea). A cell is irregular when the standard deviation
     of its dominant rate over segments exceeds ``std_threshold_bpm``; the window is arrhythmic when more than
-    ``cell_share`` of the breathing cells are. Apnoea: some segment's median breathing amplitude is below
-    ``apnoea_ratio`` x the median over segments.
+    ``cell_share`` of the breathing cells are. Apnoea: in segments holding ``apnoea_cycles`` breaths, some
+    segment's median breathing amplitude is below ``apnoea_ratio`` x the median over segments.
+    Segments with less than ``min_coverage`` of their frames (after motion removal) are not used.
     """
 
-    segment_s: tuple[float, ...] = (6.0, 9.0, 12.0)
+    segment_s: tuple[float, ...] = (6.0, 9.0, 12.0, 15.0)
     hop_s: float = 1.5
-    min_cycles: float = 2.5
+    min_cycles: float = 2.0
     min_segments: int = 3
     min_coverage: float = 0.7
-    std_threshold_bpm: float = 2.5
+    std_threshold_bpm: float = 1.5
     cell_share: float = 0.5
     apnoea_ratio: float = 0.3
+    apnoea_cycles: float = 1.5
 
 
 @dataclass(frozen=True)
@@ -90,7 +92,7 @@ def judge_rhythm(segments: dict[float, list[SegmentSpectrum]], mask: np.ndarray,
     if not mask.any():
         return RhythmVerdict(None, None, "no breathing cells to judge the rhythm on", {})
     evidence: dict[str, Any] = {}
-    apnoea, apnoea_reason = _apnoea(segments, mask, params, evidence)
+    apnoea, apnoea_reason = _apnoea(segments, mask, rate_bpm, params, evidence)
     if rate_bpm is None:
         return RhythmVerdict(None, apnoea, "no confident rate to choose the rhythm segment length", evidence)
     usable = {length: [s for s in segs if s.coverage >= params.min_coverage] for length, segs in segments.items()}
@@ -110,10 +112,17 @@ def judge_rhythm(segments: dict[float, list[SegmentSpectrum]], mask: np.ndarray,
     return RhythmVerdict(share > params.cell_share, apnoea, apnoea_reason, evidence)
 
 
-def _apnoea(segments: dict[float, list[SegmentSpectrum]], mask: np.ndarray, params: ArrhythmiaParams,
-            evidence: dict[str, Any]) -> tuple[bool | None, str | None]:
-    """A pause: the breathing amplitude of some short segment collapses against the window's median."""
-    shortest = min(segments) if segments else None
+def _apnoea(segments: dict[float, list[SegmentSpectrum]], mask: np.ndarray, rate_bpm: float | None,
+            params: ArrhythmiaParams, evidence: dict[str, Any]) -> tuple[bool | None, str | None]:
+    """A pause: the breathing amplitude of some short segment collapses against the window's median.
+
+    The segment is the shortest that holds ``apnoea_cycles`` breaths, so a slow breath's own trough is not
+    mistaken for a pause.
+    """
+    lengths = sorted(segments)
+    if rate_bpm is not None:
+        lengths = [ln for ln in lengths if ln * rate_bpm / 60.0 >= params.apnoea_cycles] or lengths[-1:]
+    shortest = lengths[0] if lengths else None
     segs = [s for s in segments.get(shortest, []) if s.coverage >= params.min_coverage] if shortest else []
     if len(segs) < params.min_segments:
         return None, "too few short segments to look for apnoea pauses"

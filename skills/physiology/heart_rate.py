@@ -1,19 +1,21 @@
 """Heart rate from face video (remote photoplethysmography): skin patches, POS/CHROM/GREEN, spectral peak.
 
 Blood volume changes tint the skin by a few tenths of a percent each beat. The skill registers the frames
-against head motion, keeps the skin, splits it into many small patches, turns each patch's RGB trace into
-a pulse signal (POS by default), and votes in the frequency domain: the patch spectra, each normalised and
-weighted by how peaked it is, are averaged and the peak of that average is the rate (with sub-bin
-precision). Averaging many patches rather than one skin mean roughly halves the error (pyVHR).
+against head motion, keeps each frame's skin pixels, and forms voters: the cells of a fine grid, coarser
+cells and the whole skin. Each voter's RGB trace becomes a pulse signal (POS by default), its sliding-window
+spectra are averaged (Welch), and the voters vote in the frequency domain: each normalised spectrum is
+weighted by how peaked it is, and the peak of the weighted average is the rate, with sub-bin precision.
+Combining many small patches rather than one skin mean roughly halves the error (pyVHR).
 
 A wrong rate costs a point in the DARPA scoring and a missing one costs nothing, so the confidence has to
 mean something. It multiplies three pieces of independent evidence, each in [0, 1]:
 
 * ``prominence``: how far the combined spectrum's peak (with its harmonic) stands above the rest of the
-  band (de Haan's SNR), mapped through a logistic calibrated on pulse-free clips;
-* ``agreement``: the share of spatially separate patch groups (face quadrants) whose own spectrum peaks
-  at the same rate; uncorrelated noise puts every group's peak somewhere else;
-* ``stability``: the share of overlapping sub-windows whose rate agrees; an artefact (motion, lighting,
+  band (de Haan's SNR), through a logistic calibrated on rendered clips with and without a pulse;
+* ``agreement``: the share of spatially separate patch groups (face quadrants) whose own vote peaks at
+  the same rate, each group counted by the clean evidence it holds (so a shadowed cheek counts less);
+  uncorrelated noise puts every group's peak somewhere else;
+* ``stability``: the share of the clip's thirds whose own vote agrees; an artefact (motion, lighting,
   compression) rarely holds one frequency for the whole window while a heart does.
 
 Below ``min_confidence`` no rate is returned and the reason names the weakest evidence.
@@ -39,7 +41,11 @@ BAND_HZ = (0.7, 3.5)
 
 @dataclass(frozen=True)
 class HeartRateConfig:
-    """Tuning of the estimator; defaults follow the literature and the rendered calibration set.
+    """Tuning of the estimator; defaults follow the literature and a rendered calibration set.
+
+    The prominence logistic and ``min_confidence`` were set on rendered clips (seeds the tests and the
+    bench do not use), 30 % of them pulse-free, so that POS reported no wrong rate and no rate on a
+    pulse-free clip; nothing is fitted to the real clips.
 
     ``working_px`` bounds the longer image side the frames are shrunk to (area averaging keeps the pulse
     and makes long clips cheap); ``patch_px`` is the patch side at that size (None: 1/12 of the shorter
@@ -57,8 +63,8 @@ class HeartRateConfig:
     motion_compensation: bool = True
     subwindow_s: float = 10.0
     tolerance_bpm: float = 6.0
-    snr_mid_db: float = 0.0
-    snr_scale_db: float = 1.5
+    snr_mid_db: float = -3.5
+    snr_scale_db: float = 1.0
     min_confidence: float = 0.5
 
     def __post_init__(self) -> None:
@@ -98,7 +104,8 @@ def skin_mask(image_bgr: np.ndarray) -> np.ndarray:
     brightest = image_bgr.max(axis=2)
     unclipped = (brightest < 250) & (brightest > 4)
     mask = (chroma & unclipped).astype(np.uint8)
-    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    return cv2.erode(mask, np.ones((3, 3), np.uint8)).astype(bool)  # edges mix skin with what moves past
 
 
 @dataclass(frozen=True)
@@ -301,15 +308,17 @@ def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *
     window_s = min(config.subwindow_s, max(config.min_duration_s * 0.75, duration / 2.0))
     spectra = window_spectra(pulse, fs, band, window_s=window_s, step_s=1.0)
     hw = spectra.half_width_hz
-    combined = vote(spectra)
+    combined, _ = vote(spectra)
     bpm = 60.0 * peak_hz(spectra.freqs, combined)
     snr = snr_db(spectra.freqs, combined, bpm / 60.0, hw)
     prominence = float(1.0 / (1.0 + np.exp(-(snr - config.snr_mid_db) / config.snr_scale_db)))
 
-    group_bpm = [60.0 * peak_hz(spectra.freqs, vote(spectra, voters=fine[g]))
-                 for g in _quadrant_groups(traces.centres[fine])]
-    agreement = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in group_bpm]))
-    segment_bpm = [60.0 * peak_hz(spectra.freqs, vote(spectra, windows=w)) for w in _time_segments(spectra)]
+    groups = [vote(spectra, voters=fine[g]) for g in _quadrant_groups(traces.centres[fine])]
+    group_bpm = [60.0 * peak_hz(spectra.freqs, spectrum) for spectrum, _ in groups]
+    group_weight = np.array([weight for _, weight in groups])
+    agrees = np.array([abs(b - bpm) <= config.tolerance_bpm for b in group_bpm])
+    agreement = float((group_weight * agrees).sum() / group_weight.sum())
+    segment_bpm = [60.0 * peak_hz(spectra.freqs, vote(spectra, windows=w)[0]) for w in _time_segments(spectra)]
     stability = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in segment_bpm]))
 
     confidence = prominence * agreement * stability

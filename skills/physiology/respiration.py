@@ -269,8 +269,13 @@ class RespirationEstimator:
                        "agreement": round(agreement, 3), "concentration": round(concentration, 3),
                        "voter_ratio": round(voter_ratio, 3), "raw_rr_bpm": round(rr, 2),
                        "frequency_step_bpm": step}
-        verdict = judge_rhythm(self._segments, mask, rr if confidence >= p.min_confidence else None, p.rhythm)
+        verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
         diagnostics["rhythm"] = verdict.evidence
+        if verdict.apnoea or verdict.arrhythmic:
+            what = "apnoea pauses" if verdict.apnoea else "arrhythmic breathing"
+            reason = f"{what}: the dominant rhythm ({rr:.1f} BPM) is not the window's mean rate"
+            return RespirationResult(None, confidence, reason, verdict.arrhythmic, verdict.reason,
+                                     verdict.apnoea, spans, self.method, diagnostics)
         if confidence < p.min_confidence:
             weakest = min((("voters disagree on the rate", agreement), ("little of the motion is periodic",
                             min(1.0, concentration / 0.4)), ("few cells voted", voter_ratio),
@@ -280,6 +285,12 @@ class RespirationEstimator:
                                      verdict.apnoea, spans, self.method, diagnostics)
         return RespirationResult(rr, confidence, None, verdict.arrhythmic, verdict.reason, verdict.apnoea,
                                  spans, self.method, diagnostics)
+
+    def state_nbytes(self) -> int:
+        """Bytes held by the spectral state (sums, rhythm blocks, pending frames): fixed for a resolution."""
+        sums = [s for s in (self._total, self._block, *self._ring) if s is not None]
+        arrays = sum(s.sum_ye.nbytes + s.sum_y.nbytes + s.sum_yy.nbytes for s in sums)
+        return arrays + sum(entry[1].nbytes for entry in self._pending) + sum(y.nbytes for y in self._batch_y)
 
     @property
     def _mean_dt(self) -> float:

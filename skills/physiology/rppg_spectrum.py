@@ -80,13 +80,14 @@ def snr_db(freqs: np.ndarray, power: np.ndarray, f0: float, half_width_hz: float
 
 
 def vote(spectra: WindowSpectra, voters: np.ndarray | slice = slice(None), windows: np.ndarray | slice = slice(None)
-         ) -> np.ndarray:
-    """The combined spectrum of a subset of voters over a subset of windows.
+         ) -> tuple[np.ndarray, float]:
+    """The combined spectrum of a subset of voters over a subset of windows, and its total weight.
 
     Each voter's Welch spectrum is weighted by the square of its own peak share: a patch whose power is
-    spread over the band (noise) weighs ~0.02, one with a clean pulse ~0.5.
+    spread over the band (noise) weighs ~0.02, one with a clean pulse ~0.5. The total weight says how
+    much clean evidence the subset holds.
     """
     per_voter = spectra.power[voters][:, windows].mean(axis=1)
     own = spectra.freqs[np.argmax(per_voter, axis=-1)]
     weight = peak_share(spectra.freqs, per_voter, own, spectra.half_width_hz) ** 2
-    return (weight[:, None] * per_voter).sum(axis=0) / weight.sum()
+    return (weight[:, None] * per_voter).sum(axis=0) / weight.sum(), float(weight.sum())

@@ -10,7 +10,7 @@ length, and leaves the exact (noiseless) solution unchanged.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -130,7 +130,8 @@ class JointFit:
 
     ``inliers`` and ``errors`` are indexed like the views given; ``errors`` is the final point's
     reprojection error in pixels (NaN for a view without a usable detection). ``candidates`` counts the
-    views that passed the confidence filter.
+    views that passed the confidence filter; ``support`` marks the confident views whose ray passes within
+    the consensus tolerance of the point (the inliers when no tolerance is set): how many views agree.
     """
 
     point: np.ndarray | None
@@ -138,6 +139,12 @@ class JointFit:
     errors: np.ndarray
     candidates: int
     reason: str
+    support: np.ndarray | None = None
+
+    @property
+    def supporting(self) -> np.ndarray:
+        """Indices of the views that agree with the point."""
+        return np.flatnonzero(self.inliers if self.support is None else self.support)
 
     @property
     def inlier_count(self) -> int:
@@ -214,7 +221,11 @@ def ransac_triangulate(
         return JointFit(None, inliers, errors, int(order.size), "rays are parallel or behind the cameras")
     inliers[best] = True
     errors[usable] = _reprojection_errors(p[usable], x[usable], np.append(point, 1.0)[None])[0]
-    return JointFit(point, inliers, errors, int(order.size), "")
+    support = None
+    if config.consensus_m is not None and focals is not None:
+        support = np.zeros(n, dtype=bool)
+        support[order] = _metric_errors(p[order], x[order], f[order], np.append(point, 1.0)[None])[0] < config.consensus_m
+    return JointFit(point, inliers, errors, int(order.size), "", support)
 
 
 def _thesis_inliers(
@@ -334,7 +345,7 @@ def triangulate_skeleton(
     for j in range(kp.shape[1]):
         fit = ransac_triangulate(projections, kp[:, j, :2], kp[:, j, 2], focals=focals, config=config, rng=rng)
         if fit.point is not None:
-            fit = JointFit(fit.point + origin, fit.inliers, fit.errors, fit.candidates, fit.reason)
+            fit = replace(fit, point=fit.point + origin)
             points[j] = fit.point
         fits.append(fit)
     return SkeletonFit(points, tuple(fits))
