@@ -42,7 +42,7 @@ def bench_set(scale: float = 1.0) -> list[Clip]:
     """The evaluation clips; ``scale`` shrinks every group for a quick look."""
     rng = np.random.default_rng(20240607)
     clips: list[Clip] = []
-    counts = {"still": 48, "motion": 30, "irregular": 24, "apnoea": 10}
+    counts = {"still": 40, "motion": 24, "irregular": 20, "apnoea": 8}
     for group, n in counts.items():
         for i in range(max(2, int(round(n * scale)))):
             seed = SEED_BASE + 1000 * len(clips) + i

@@ -8,15 +8,22 @@ each frame into fixed-size spectral sums. Frames are rendered on the fly so the 
     python bench/respiration_memory.py --quick  # 30/60 s and 160/240 px only
 
 Tables: peak traced memory (MB) per run, the robust/baseline ratio, growth against the first row; then
-time per second of video for the whole robust skill against bare Farneback flow on the same frames.
+CPU time per second of video for the whole robust skill against bare Farneback flow on the same frames, on one
+core (OpenCV and BLAS limited to one thread).
 """
 
 from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one core, as the issue asks: no BLAS thread pool in the CPU time
 
 import argparse
 import time
 import tracemalloc
 
+import cv2
 import numpy as np
 
 from hardware.sim.chest_view import ChestView, ChestViewConfig
@@ -67,6 +74,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter windows and fewer resolutions")
     args = parser.parse_args()
+    cv2.setNumThreads(1)
     lengths = (30.0, 60.0) if args.quick else (30.0, 60.0, 120.0)
     widths = (160, 240) if args.quick else (160, 240, 320)
     runs = [(s, 160) for s in lengths] + [(30.0, w) for w in widths[1:]]

@@ -31,8 +31,9 @@ class Base(Device, Protocol):
         """Where the base thinks it is (odometry drifts from the truth)."""
         ...
 
-    def move_relative(self, move: SE2) -> CommandHandle:
-        """Walk to ``move`` expressed in the body frame at the time of the call."""
+    def move_relative(self, move: SE2, max_speed_mps: float | None = None,
+                      max_yaw_rate_rps: float | None = None) -> CommandHandle:
+        """Walk to ``move`` expressed in the body frame at the time of the call, within the given caps."""
         ...
 
     def set_velocity(self, vx: float, vy: float, yaw_rate: float) -> CommandHandle:

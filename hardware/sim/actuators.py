@@ -67,6 +67,14 @@ class SimGimbal:
         self._home = handle
         return handle
 
+    def stabilise_yaw(self, delta: float) -> None:
+        """Counter-rotate the yaw joint by ``delta`` (heading hold), stopping at the cable-wrap limit."""
+        if self.clock.now() < self.stalled_until:
+            return
+        yaw = self._angles[2] + delta
+        self.hit_limit = abs(yaw) > self.limits.yaw_limit_rad
+        self._angles[2] = min(max(yaw, -self.limits.yaw_limit_rad), self.limits.yaw_limit_rad)
+
     def step(self, dt: float) -> None:
         """Advance the joints by ``dt`` seconds."""
         if self.clock.now() < self.stalled_until:

@@ -45,6 +45,7 @@ class SimBase:
         self._odom = start
         self._goal: SE2 | None = None
         self._velocity: tuple[float, float, float] | None = None
+        self._caps = (limits.max_speed_mps, limits.max_yaw_rate_rps)
         self._handle: CommandHandle | None = None
         self._timed: tuple[CommandHandle, float, str] | None = None
         self.distance_walked_m = 0.0
@@ -59,14 +60,21 @@ class SimBase:
         self._handle = handle
         return handle
 
-    def move_relative(self, move: SE2) -> CommandHandle:
-        """Walk to ``move`` in the current body frame (Spot's trajectory command in odom)."""
+    def move_relative(self, move: SE2, max_speed_mps: float | None = None,
+                      max_yaw_rate_rps: float | None = None) -> CommandHandle:
+        """Walk to ``move`` in the current body frame (Spot's trajectory command in odom).
+
+        ``max_speed_mps`` and ``max_yaw_rate_rps`` cap this move below the base's limits, as Spot's
+        mobility parameters do.
+        """
         handle = CommandHandle(f"move({move.x:.2f}, {move.y:.2f}, {math.degrees(move.yaw):.0f} deg)")
         refused = self.lifecycle.require("standing")
         if refused:
             handle.fail(refused)
             return handle
         self._goal, self._velocity = self._odom.compose(move), None
+        self._caps = (min(self.limits.max_speed_mps, max_speed_mps or math.inf),
+                      min(self.limits.max_yaw_rate_rps, max_yaw_rate_rps or math.inf))
         return self._replace(handle)
 
     def set_velocity(self, vx: float, vy: float, yaw_rate: float) -> CommandHandle:
@@ -118,8 +126,9 @@ class SimBase:
         dyaw = wrap_angle(self._goal.yaw - self._odom.yaw)
         if dist <= POSITION_TOLERANCE_M and abs(dyaw) <= YAW_TOLERANCE_RAD:
             return None
-        step = min(dist, lim.max_speed_mps * dt)
-        turn = max(-lim.max_yaw_rate_rps * dt, min(lim.max_yaw_rate_rps * dt, dyaw))
+        step = min(dist, self._caps[0] * dt)
+        max_turn = self._caps[1] * dt
+        turn = max(-max_turn, min(max_turn, dyaw))
         wx, wy = (dx / dist * step, dy / dist * step) if dist > 0 else (0.0, 0.0)
         c, s = math.cos(self._odom.yaw), math.sin(self._odom.yaw)
         return SE2(c * wx + s * wy, -s * wx + c * wy, turn)

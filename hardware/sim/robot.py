@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 
 from hardware.clock import Clock
-from hardware.geometry import BODY_FROM_OPTICAL, SE2, look_rotation, rot_y, rot_z
+from hardware.geometry import BODY_FROM_OPTICAL, SE2, look_rotation, rot_y, rot_z, wrap_angle
 from hardware.sim.actuators import GimbalLimits, SimArm, SimGimbal, SimSpeaker
 from hardware.sim.base import BaseLimits, SimBase
 from hardware.sim.cameras import CameraModel, SimArkit, SimCamera
@@ -124,7 +124,10 @@ class SimRobot:
     def step(self, dt: float) -> None:
         """Advance every device by ``dt`` seconds of the clock."""
         self._apply_faults()
+        yaw_before = self.base.true_pose.yaw
         self.base.step(dt)
+        # The gimbal is stabilised: its yaw joint holds heading against the base's turn, as a 3-axis gimbal does.
+        self.gimbal.stabilise_yaw(-wrap_angle(self.base.true_pose.yaw - yaw_before))
         self.gimbal.step(dt)
         self.arm.step(dt, self._arm_direction())
         self.speaker.step(dt)

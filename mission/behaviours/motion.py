@@ -24,6 +24,8 @@ class MoveQueue(MissionBehaviour, abc.ABC):
     def __init__(self, name: str) -> None:
         super().__init__(name)
         self.moves: list[SE2 | tuple[float, float]] = []
+        self.max_speed_mps: float | None = None
+        self.max_yaw_rate_rps: float | None = None
         self._handle: CommandHandle | None = None
         self._index = 0
 
@@ -37,13 +39,13 @@ class MoveQueue(MissionBehaviour, abc.ABC):
 
     def _send(self, move: SE2 | tuple[float, float]) -> CommandHandle:
         base = self.ctx.devices.base
-        if isinstance(move, SE2):
-            return base.move_relative(move)
-        pose = base.odom_pose()
-        heading = math.atan2(move[1] - pose.y, move[0] - pose.x)
-        if math.hypot(move[0] - pose.x, move[1] - pose.y) < 0.05:
-            heading = pose.yaw
-        return base.move_relative(SE2(move[0], move[1], heading).relative_to(pose))
+        if not isinstance(move, SE2):
+            pose = base.odom_pose()
+            heading = math.atan2(move[1] - pose.y, move[0] - pose.x)
+            if math.hypot(move[0] - pose.x, move[1] - pose.y) < 0.05:
+                heading = pose.yaw
+            move = SE2(move[0], move[1], heading).relative_to(pose)
+        return base.move_relative(move, self.max_speed_mps, self.max_yaw_rate_rps)
 
     def update(self) -> Status:
         if self._plan_error:

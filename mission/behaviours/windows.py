@@ -16,7 +16,7 @@ from mission.behaviours.motion import MoveQueue
 from mission.behaviours.perception import aim_gimbal
 from mission.skill_executor import SkillJob
 from skills.navigation.gimbal_tracking import HipTracker
-from skills.navigation.polygon_traversal import gaze_target_odom, polygon_steps
+from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, polygon_steps
 from skills.outcome import SkillOutcome
 
 INSTRUCTIONS = {
@@ -129,12 +129,14 @@ class ArmGaze(MissionBehaviour):
 
 
 class PolygonWalk(MoveQueue):
-    """N sides of forward c, rotate theta (thesis 3.4), in the configured direction."""
+    """N sides of forward c, rotate theta (thesis 3.4), at the pace the gimbal tracker can follow."""
 
     def plan(self) -> str | None:
         p = self.ctx.params
         for step in polygon_steps(p.radius_m, p.polygon_steps, p.direction):
             self.moves += [step.forward, step.rotate]
+        pace = inspection_pace(p.radius_m, p.polygon_steps)
+        self.max_speed_mps, self.max_yaw_rate_rps = pace.speed_mps, pace.yaw_rate_rps
         return None
 
 

@@ -19,11 +19,17 @@ class PolygonStep:
     rotate: SE2
 
 
-def polygon_steps(radius_m: float, steps: int, direction: str = "ccw") -> list[PolygonStep]:
+def polygon_steps(radius_m: float, steps: int, direction: str = "ccw", centred: bool = True) -> list[PolygonStep]:
     """theta = 2 pi / N and c = 2 |r| sin(theta / 2); at each step move forward c, then rotate theta.
 
     Counter-clockwise (casualty on the left, after tangent alignment with -pi/2) turns left; clockwise
     turns right. After N steps the robot is back where it started, facing the same way.
+
+    Read literally (``centred=False``), the thesis walks the first chord along the tangent, which puts the
+    polygon's centre 2 r sin(theta / 4) off the casualty (0.77 r for N = 4, 0.26 r for N = 12) and brings the
+    robot that much closer to it. ``centred=True`` (the default) turns theta / 2 before the first chord and
+    theta / 2 after the last, so every vertex lies on the inspection circle around the casualty; the moves
+    in between are the thesis' own.
     """
     if steps < 3:
         raise ValueError(f"a polygon needs at least 3 steps, got {steps}")
@@ -34,14 +40,40 @@ def polygon_steps(radius_m: float, steps: int, direction: str = "ccw") -> list[P
     theta = 2.0 * math.pi / steps
     chord = 2.0 * abs(radius_m) * math.sin(theta / 2.0)
     turn = theta if direction == "ccw" else -theta
-    return [PolygonStep(i, SE2(chord, 0.0, 0.0), SE2(0.0, 0.0, turn)) for i in range(steps)]
+    out = [PolygonStep(i, SE2(chord, 0.0, 0.0), SE2(0.0, 0.0, turn)) for i in range(steps)]
+    if centred:
+        out[0] = PolygonStep(0, SE2(0.0, 0.0, turn / 2.0).compose(SE2(chord, 0.0, 0.0)), SE2(0.0, 0.0, turn))
+        out[-1] = PolygonStep(steps - 1, out[-1].forward, SE2(0.0, 0.0, turn / 2.0))
+    return out
 
 
-def viewpoints(start: SE2, radius_m: float, steps: int, direction: str = "ccw") -> list[SE2]:
+@dataclass(frozen=True)
+class InspectionPace:
+    """Speed caps for the polygon walk."""
+
+    speed_mps: float
+    yaw_rate_rps: float
+
+
+def inspection_pace(radius_m: float, steps: int, *, kp: float = 2.0, error_budget_rad: float = math.radians(3.5),
+                    camera_lever_m: float = 0.3) -> InspectionPace:
+    """The fastest polygon walk a proportional gimbal tracker follows within ``error_budget_rad``.
+
+    A P tracker lags a bearing ramp by rate / K_P. Walking at v past the casualty at distance d turns its
+    bearing at up to v / d, and the centred polygon comes no closer than d = r cos(pi / N), mid-chord.
+    Turning in place at w swings a camera mounted ``camera_lever_m`` from the turning centre sideways at
+    w * lever, which turns the bearing at w * lever / d (a stabilised gimbal cancels the turn itself).
+    """
+    d_min = abs(radius_m) * math.cos(math.pi / steps)
+    bearing_rate = kp * error_budget_rad
+    return InspectionPace(speed_mps=bearing_rate * d_min, yaw_rate_rps=bearing_rate * d_min / camera_lever_m)
+
+
+def viewpoints(start: SE2, radius_m: float, steps: int, direction: str = "ccw", centred: bool = True) -> list[SE2]:
     """The poses the traversal visits, starting pose first, in the frame of ``start``'s parent."""
     poses = [start]
     pose = start
-    for step in polygon_steps(radius_m, steps, direction):
+    for step in polygon_steps(radius_m, steps, direction, centred):
         pose = pose.compose(step.forward)
         poses.append(pose)
         pose = pose.compose(step.rotate)

@@ -49,6 +49,9 @@ class AmputationConfig:
     share of its typical length for the measured torso. It catches an above-elbow or above-knee amputation,
     where both segments are short so their ratio looks normal, on both sides at once.
 
+    ``max_intra_ratio`` and ``max_torso_share`` bound what an intact limb can look like; beyond them the
+    triangulation, not the body, is wrong.
+
     A joint is trusted when at least ``min_views`` views, and ``min_view_fraction`` of the views with a
     person, agree on it (their rays pass within the consensus tolerance), their viewing directions span
     ``min_spread_deg`` or more, and the RMS reprojection error of its inliers is under ``max_rms_error_m``
@@ -58,6 +61,8 @@ class AmputationConfig:
     intra_ratio: float = 0.40
     left_right_ratio: float = 0.50
     torso_ratio: float = 0.50
+    max_intra_ratio: float = 1.6
+    max_torso_share: float = 1.6
     min_views: int = 4
     min_view_fraction: float = 0.25
     min_spread_deg: float = 30.0
@@ -213,46 +218,72 @@ def torso_length(points: np.ndarray) -> float:
     return float(np.mean(sides)) if sides else math.nan
 
 
+def _shares(limb: str, upper: float, lower: float, torso: float) -> tuple[float, float]:
+    """Each segment's length over its typical length for this torso (NaN without a trusted torso)."""
+    seg_up, seg_low = SEGMENT_NAMES[limb.split("_")[1]]
+    if not (math.isfinite(torso) and torso > 0):
+        return math.nan, math.nan
+    return upper / (TYPICAL_PROPORTION[seg_up] * torso), lower / (TYPICAL_PROPORTION[seg_low] * torso)
+
+
+def _implausible(intra: float, shares: tuple[float, float], config: AmputationConfig) -> str:
+    """Why a limb's proportions are anatomically impossible (too long, never too short), or ''."""
+    if math.isfinite(intra) and intra > config.max_intra_ratio:
+        return f"lower segment {100 * intra:.0f} % of the upper (> {100 * config.max_intra_ratio:.0f} %)"
+    long = [s for s in shares if math.isfinite(s) and s > config.max_torso_share]
+    if long:
+        return f"a segment is {100 * max(long):.0f} % of its typical length (> {100 * config.max_torso_share:.0f} %)"
+    return ""
+
+
 def check_limbs(
     skeleton: SkeletonFit, cameras: Sequence[Camera], *, config: AmputationConfig = AmputationConfig()
 ) -> dict[str, LimbAssessment]:
-    """Apply the guard, then the intra-limb and left-right checks, to each of the four limbs."""
+    """Apply the guard, then the intra-limb, left-right and torso checks, to each of the four limbs.
+
+    The left-right check compares against the other side only when that side is testable and plausible
+    (no segment impossibly long): a wrongly triangulated long forearm there must not make this one look
+    amputated. A testable limb with impossible proportions is not testable rather than normal.
+    """
     pts = skeleton.points
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
-    testable = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
-    lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
     torso_ok = all(joint_quality(j, skeleton, cameras, config).trusted for j in TORSO_JOINTS)
     torso = torso_length(pts) if torso_ok else math.nan
+    lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
+    intra = {name: lo / up if up > 1e-9 else math.nan for name, (up, lo) in lengths.items()}
+    shares = {name: _shares(name, *lengths[name], torso) for name in LIMBS}
+    testable = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
+    implausible = {name: _implausible(intra[name], shares[name], config) for name in LIMBS}
     out = {}
     for name in LIMBS:
         upper, lower = lengths[name]
         other = OTHER_SIDE[name]
-        intra = lower / upper if upper > 1e-9 else math.nan
+        seg_up, seg_low = SEGMENT_NAMES[name.split("_")[1]]
         lr_upper = lr_lower = math.nan
-        if testable[other]:
+        reference = testable[other] and not implausible[other]
+        if reference:
             o_upper, o_lower = lengths[other]
             lr_upper = upper / o_upper if o_upper > 1e-9 else math.nan
             lr_lower = lower / o_lower if o_lower > 1e-9 else math.nan
-        seg_up, seg_low = SEGMENT_NAMES[name.split("_")[1]]
+        findings = []
+        if not intra[name] >= config.intra_ratio:
+            findings.append(f"{seg_low} {lower:.3f} m is {100 * intra[name]:.0f} % of the {seg_up} {upper:.3f} m (< {100 * config.intra_ratio:.0f} %)")
+        for seg, ratio in ((seg_up, lr_upper), (seg_low, lr_lower)):
+            if math.isfinite(ratio) and ratio < config.left_right_ratio:
+                findings.append(f"{seg} is {100 * ratio:.0f} % of the {other.replace('_', ' ')}'s (< {100 * config.left_right_ratio:.0f} %)")
+        for seg, length, share in ((seg_up, upper, shares[name][0]), (seg_low, lower, shares[name][1])):
+            if math.isfinite(share) and share < config.torso_ratio:
+                findings.append(f"{seg} {length:.3f} m is {100 * share:.0f} % of its typical length for a {torso:.2f} m torso (< {100 * config.torso_ratio:.0f} %)")
         if not testable[name]:
             status, reason = "not_testable", "; ".join(q.reason for q in quality[name] if not q.trusted)
+        elif findings:
+            status, reason = "amputation", "; ".join(findings)
+        elif implausible[name]:
+            status, reason = "not_testable", f"implausible proportions: {implausible[name]}"
         else:
-            findings = []
-            if not intra >= config.intra_ratio:
-                findings.append(f"{seg_low} {lower:.3f} m is {100 * intra:.0f} % of the {seg_up} {upper:.3f} m (< {100 * config.intra_ratio:.0f} %)")
-            for seg, ratio in ((seg_up, lr_upper), (seg_low, lr_lower)):
-                if math.isfinite(ratio) and ratio < config.left_right_ratio:
-                    findings.append(f"{seg} is {100 * ratio:.0f} % of the {other.replace('_', ' ')}'s (< {100 * config.left_right_ratio:.0f} %)")
-            for seg, length in ((seg_up, upper), (seg_low, lower)):
-                share = length / (TYPICAL_PROPORTION[seg] * torso) if math.isfinite(torso) and torso > 0 else math.nan
-                if math.isfinite(share) and share < config.torso_ratio:
-                    findings.append(f"{seg} {length:.3f} m is {100 * share:.0f} % of its typical length for a {torso:.2f} m torso (< {100 * config.torso_ratio:.0f} %)")
-            if findings:
-                status, reason = "amputation", "; ".join(findings)
-            else:
-                checked = "intra-limb and left-right" if testable[other] else "intra-limb (other side not testable)"
-                status, reason = "normal", f"{seg_low}/{seg_up} {100 * intra:.0f} %, {checked} checks passed"
-        out[name] = LimbAssessment(name, status, reason, upper, lower, intra, lr_upper, lr_lower, quality[name])
+            checked = "intra-limb and left-right" if reference else "intra-limb (no usable other side)"
+            status, reason = "normal", f"{seg_low}/{seg_up} {100 * intra[name]:.0f} %, {checked} checks passed"
+        out[name] = LimbAssessment(name, status, reason, upper, lower, intra[name], lr_upper, lr_lower, quality[name])
     return out
 
 

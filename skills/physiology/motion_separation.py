@@ -8,6 +8,7 @@ with a guard on both sides, from the fine-level signal before the spectral estim
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import cv2
@@ -20,14 +21,17 @@ class MotionSeparationParams:
 
     ``level``: the Laplacian level whose flow measures large motion. A frame pair is "large motion" when
     its score (``percentile`` of the coarse flow speed, in analysis-image widths per second) exceeds both
-    ``floor_widths_per_s`` and ``relative`` x the running median score. ``guard_s`` is dropped on either
-    side of a large-motion frame (the motion ramps up and settles around what crosses the threshold).
+    ``floor_widths_per_s`` and ``relative`` x the ``baseline_percentile``-th score so far (a low percentile,
+    so that motion filling most of the window does not raise its own threshold). ``guard_s`` is dropped on
+    either side of a large-motion frame (the motion ramps up and settles around what crosses the threshold).
+    Decisions wait for ``min_history`` scored pairs.
     """
 
     level: int = 3
     percentile: float = 75.0
     floor_widths_per_s: float = 0.06
-    relative: float = 3.0
+    relative: float = 4.0
+    baseline_percentile: float = 25.0
     guard_s: float = 0.6
     min_history: int = 10
 
@@ -36,9 +40,10 @@ def laplacian_band(gray: np.ndarray, level: int) -> np.ndarray:
     """Laplacian pyramid level ``level`` of a grey image as uint8 (offset 128), ready for Farneback flow."""
     if level < 0:
         raise ValueError(f"laplacian level must be >= 0, got {level}")
-    g = gray.astype(np.float32)
+    g = gray
     for _ in range(level):
         g = cv2.pyrDown(g)
+    g = g.astype(np.float32)
     low = cv2.pyrUp(cv2.pyrDown(g), dstsize=(g.shape[1], g.shape[0]))
     return np.clip((g - low) * 2.0 + 128.0, 0, 255).astype(np.uint8)
 
@@ -50,7 +55,7 @@ class LargeMotionDetector:
         self.params = params
         self.width_px = width_px
         self._prev: np.ndarray | None = None
-        self.scores: list[float] = []
+        self.scores: list[float] = []  # kept sorted: the threshold is a percentile of them
 
     def reset(self, gray: np.ndarray) -> None:
         """Start again from ``gray`` (after a gap in the stream), without scoring."""
@@ -66,16 +71,23 @@ class LargeMotionDetector:
         flow = cv2.calcOpticalFlowFarneback(prev, band, None, 0.5, 1, max(3, min(7, small // 2 * 2 - 1)),
                                             3, 5, 1.1, 0)
         speed = np.hypot(flow[..., 0], flow[..., 1]) * (2 ** self.params.level) / max(dt, 1e-6)
-        value = float(np.percentile(speed, self.params.percentile)) / self.width_px
-        self.scores.append(value)
+        flat = speed.ravel()
+        k = int(round(self.params.percentile / 100.0 * (flat.size - 1)))
+        value = float(np.partition(flat, k)[k]) / self.width_px
+        bisect.insort(self.scores, value)
         return value
 
-    def is_large(self, value: float) -> bool:
-        """Whether ``value`` is large motion against the floor and the scores seen so far."""
-        threshold = self.params.floor_widths_per_s
-        if len(self.scores) >= self.params.min_history:
-            threshold = max(threshold, self.params.relative * float(np.median(self.scores)))
-        return value > threshold
+    def threshold(self) -> float:
+        """The current large-motion threshold: the floor, or ``relative`` x the still baseline if higher."""
+        if len(self.scores) < self.params.min_history:
+            return self.params.floor_widths_per_s
+        baseline = self.scores[int(self.params.baseline_percentile / 100.0 * (len(self.scores) - 1))]
+        return max(self.params.floor_widths_per_s, self.params.relative * baseline)
+
+    @property
+    def ready(self) -> bool:
+        """Whether enough pairs were scored for the relative threshold to mean something."""
+        return len(self.scores) >= self.params.min_history
 
 
 def merge_spans(times: list[float], *, gap_s: float) -> list[tuple[float, float]]:

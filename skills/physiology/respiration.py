@@ -20,7 +20,6 @@ the cell's variance, which keeps the angle's insensitivity to motion amplitude.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Sequence
@@ -44,7 +43,8 @@ NORMAL_RR_BPM = (10.0, 30.0)
 class RobustParams:
     """Settings of the robust estimator (defaults tuned on ``bench/respiration_eval.py``'s clips).
 
-    ``cell_px``: flow is averaged over cells of this many analysis pixels. ``freq_step_bpm``: spacing of the
+    ``cells_across``: flow is averaged over a fixed grid of cells this many wide (rows follow the aspect), so
+    the spectral state does not grow with the resolution. ``freq_step_bpm``: spacing of the
     trial rates in [rr_min, rr_max]. Mask: a cell votes when its dominant rate is inside the band and its
     peak share of variance is at least the ``percentile``-th over cells and ``min_peak_share``.
     ``agree_bpm``: a voter agrees with the winning rate within this distance. ``min_confidence`` is the
@@ -56,15 +56,15 @@ class RobustParams:
     rr_min_bpm: float = 5.0
     rr_max_bpm: float = 60.0
     freq_step_bpm: float = 0.5
-    cell_px: int = 8
+    cells_across: int = 20
     percentile: float = 80.0
     min_peak_share: float = 0.1
     agree_bpm: float = 2.0
     min_confidence: float = 0.3
-    min_survival: float = 0.4
+    min_survival: float = 0.3
     min_duration_s: float = 5.0
     max_gap_s: float = 1.0
-    batch: int = 16
+    batch: int = 32
     farneback: FarnebackParams = field(default_factory=FarnebackParams)
     motion: MotionSeparationParams = field(default_factory=MotionSeparationParams)
     rhythm: ArrhythmiaParams = field(default_factory=ArrhythmiaParams)
@@ -72,8 +72,8 @@ class RobustParams:
     def __post_init__(self) -> None:
         if not 0.0 < self.rr_min_bpm < self.rr_max_bpm:
             raise ValueError(f"need 0 < rr_min_bpm < rr_max_bpm, got {self.rr_min_bpm}, {self.rr_max_bpm}")
-        if self.analysis_width < 32 or self.cell_px < 2:
-            raise ValueError("analysis_width must be >= 32 and cell_px >= 2")
+        if self.analysis_width < 32 or not 2 <= self.cells_across <= self.analysis_width // 2:
+            raise ValueError("analysis_width must be >= 32 and cells_across in [2, analysis_width / 2]")
 
     @property
     def freqs_bpm(self) -> np.ndarray:
@@ -103,17 +103,18 @@ class RespirationEstimator:
         self._t0: float | None = None
         self._grid: tuple[int, int] | None = None
         self._detector: LargeMotionDetector | None = None
-        self._pending: deque[list[Any]] = deque()  # [tau, values, dropped]
+        self._pending: deque[tuple[float, np.ndarray, float]] = deque()  # (tau, cell values, motion score)
+        self._recent: deque[tuple[float, float]] = deque()  # (tau, motion score) of committed pairs in the guard
         self._batch_t: list[float] = []
         self._batch_y: list[np.ndarray] = []
         self._total: SpectralSums | None = None
         self._block: SpectralSums | None = None
         self._block_index = 0
         self._ring_len = max(int(round(s / p.rhythm.hop_s)) for s in p.rhythm.segment_s)
-        self._ring: deque[SpectralSums | None] = deque(maxlen=self._ring_len)
+        self._ring: deque[SpectralSums] = deque(maxlen=self._ring_len)
+        self._segment_sums: dict[float, SpectralSums] = {}
         self._segments: dict[float, list[SegmentSpectrum]] = {s: [] for s in p.rhythm.segment_s}
         self._removed: list[float] = []
-        self._kept = 0
         self._dt_sum = 0.0
         self._pairs = 0
 
@@ -134,6 +135,7 @@ class RespirationEstimator:
             self._detector.reset(gray)
             return
         score = self._detector.score(gray, dt)
+        assert score is not None
         flow = p.farneback.flow(prev, gray)
         gh, gw = self._grid
         cells = cv2.resize(flow, (gw, gh), interpolation=cv2.INTER_AREA).reshape(-1, 2) / dt  # velocity, px/s
@@ -142,29 +144,33 @@ class RespirationEstimator:
         tau = 0.5 * (stamp + prev_stamp) - self._t0
         self._dt_sum += dt
         self._pairs += 1
-        if score is not None and self._detector.is_large(score):
-            guard = p.motion.guard_s
-            for entry in self._pending:
-                if entry[0] >= tau - guard:
-                    entry[2] = True
-            self._pending.append([tau, values, True])
-            self._last_large = tau
-        else:
-            self._pending.append([tau, values, tau - self._last_large < p.motion.guard_s])
-        while self._pending and self._pending[0][0] < tau - p.motion.guard_s:
-            self._commit(*self._pending.popleft())
+        self._pending.append((tau, values, score))
+        guard = p.motion.guard_s
+        while self._pending and self._pending[0][0] < tau - guard and self._detector.ready:
+            entry = self._pending.popleft()
+            self._commit(entry[0], entry[1], self._is_dropped(entry[0], entry[2], self._detector.threshold()))
+            self._recent.append((entry[0], entry[2]))
+            while self._recent and self._recent[0][0] < entry[0] - guard:
+                self._recent.popleft()
+
+    def _is_dropped(self, tau: float, score: float, threshold: float) -> bool:
+        """A frame pair is dropped when it, or any pair within the guard of it, is large motion."""
+        guard = self.params.motion.guard_s
+        near = [score] + [s for t, s in self._recent if t >= tau - guard]
+        near += [s for t, _, s in self._pending if t <= tau + guard]
+        return max(near, default=0.0) > threshold
 
     def _start(self, gray: np.ndarray, stamp: float) -> None:
         p = self.params
         self._t0 = stamp
         h, w = gray.shape
-        self._grid = (max(1, h // p.cell_px), max(1, w // p.cell_px))
+        self._grid = (max(2, round(p.cells_across * h / w)), p.cells_across)
         n_signals = 2 * self._grid[0] * self._grid[1]
         self._total = SpectralSums(self._omega, n_signals)
         self._block = SpectralSums(self._omega, n_signals)
+        self._segment_sums = {length: SpectralSums(self._omega, n_signals) for length in p.rhythm.segment_s}
         self._detector = LargeMotionDetector(p.motion, w)
         self._detector.reset(gray)
-        self._last_large = -math.inf
 
     def _commit(self, tau: float, values: np.ndarray, dropped: bool) -> None:
         if dropped:
@@ -175,7 +181,6 @@ class RespirationEstimator:
             self._close_block()
         self._batch_t.append(tau)
         self._batch_y.append(values)
-        self._kept += 1
         if len(self._batch_t) >= self.params.batch:
             self._flush()
 
@@ -185,112 +190,113 @@ class RespirationEstimator:
             self._batch_t, self._batch_y = [], []
 
     def _close_block(self) -> None:
-        """Finish the current time block: add it to the total and analyse every segment that ends here."""
+        """Finish the current time block: add it to the total and analyse every segment that ends here.
+
+        Each segment length keeps a running sum: the new block is added, the block leaving it subtracted.
+        """
         self._flush()
-        block = self._block if self._block.count else None
-        if block is not None:
-            self._total += block
-        self._ring.append(block)
+        block = self._block
+        self._total += block
         hop = self.params.rhythm.hop_s
         fps = self._pairs / max(self._dt_sum, 1e-6)
-        for length in self._segments:
+        end = (self._block_index + 1) * hop
+        for length, seg in self._segment_sums.items():
             m = int(round(length / hop))
-            blocks = [b for b in list(self._ring)[-m:] if b is not None] if len(self._ring) >= m else []
-            if not blocks:
-                continue
-            seg = blocks[0].copy()
-            for b in blocks[1:]:
-                seg += b
-            end = (self._block_index + 1) * hop
-            coverage = seg.count / max(fps * m * hop, 1.0)
-            self._segments[length].append(segment_spectrum(seg, self._freqs, centre_s=end - 0.5 * m * hop,
-                                                           length_s=m * hop, coverage=min(coverage, 1.0)))
+            seg += block
+            if len(self._ring) >= m:
+                seg -= self._ring[-m]
+            if len(self._ring) + 1 >= m and seg.count:
+                coverage = min(1.0, seg.count / max(fps * m * hop, 1.0))
+                self._segments[length].append(segment_spectrum(seg, self._freqs, centre_s=end - 0.5 * m * hop,
+                                                               length_s=m * hop, coverage=coverage))
+        self._ring.append(block)
         self._block_index += 1
-        self._block = SpectralSums(self._omega, self._block.n_signals)
+        self._block = SpectralSums(self._omega, block.n_signals)
 
     # ------------------------------------------------------------------ estimate
     def result(self) -> RespirationResult:
         """The estimate from everything pushed so far (pending frames included; the stream is not altered)."""
         p = self.params
         problem = self.checks.problem()
-        if problem is None and (self._total is None or self._dt_sum <= 0.0):
+        if problem is None and (self._total is None or self._pairs == 0):
             problem = "no consecutive frame pairs to compute flow on"
         if problem is not None:
-            return RespirationResult(None, 0.0, problem, None, problem, None, (), self.method)
-        total = self._total.copy()
-        total += self._block
-        tail = [(t, y) for t, y, dropped in self._pending if not dropped]
-        total.add(np.asarray(self._batch_t + [t for t, _ in tail]),
-                  np.stack(self._batch_y + [y for _, y in tail]) if (self._batch_y or tail) else np.empty((0, 1)))
-        removed = self._removed + [t for t, _, dropped in self._pending if dropped]
-        n_pairs = total.count + len(removed)
-        survival = total.count / max(n_pairs, 1)
+            return self._null(problem, (), {})
+        total, removed = self._snapshot()
+        survival = total.count / max(total.count + len(removed), 1)
+        kept_s = total.count * self._mean_dt
         spans = tuple((round(a - 0.5 * self._mean_dt, 3), round(b + 0.5 * self._mean_dt, 3))
                       for a, b in merge_spans(removed, gap_s=2.5 * self._mean_dt))
-        kept_s = total.count * self._mean_dt
-        base = {"survival": round(survival, 3), "kept_s": round(kept_s, 2), "frames": self.checks.frames,
-                "motion_score_median": round(float(np.median(self._detector.scores)), 4)
-                if self._detector and self._detector.scores else None}
+        diagnostics: dict[str, Any] = {"survival": round(survival, 3), "kept_s": round(kept_s, 2),
+                                       "frames": self.checks.frames}
         if kept_s < p.min_duration_s or survival < p.min_survival:
-            reason = (f"large body motion: only {kept_s:.1f} s ({100 * survival:.0f} %) of the window is "
-                      f"still enough to measure")
-            return RespirationResult(None, 0.0, reason, None, reason, None, spans, self.method, base)
-
+            return self._null(f"large body motion: only {kept_s:.1f} s ({100 * survival:.0f} %) of the window "
+                              f"is still enough to measure", spans, diagnostics)
         explained, variance = cell_power(total)
+        if variance.max() <= 1e-9:
+            return self._null("no motion at all in the window (static scene)", spans, diagnostics)
         step_hz = float(self._freqs[1] - self._freqs[0]) / 60.0
-        band_energy = explained.sum(axis=1) * step_hz * kept_s  # Parseval: the cell's in-band variance
+        band_energy = explained.sum(axis=1) * step_hz * kept_s  # Parseval: each cell's in-band variance
         share = np.minimum(explained / np.maximum(band_energy[:, None], 1e-12), 1.0)
         idx = np.argmax(share, axis=1)
         peak = share[np.arange(len(idx)), idx]
-        in_band = (idx > 0) & (idx < len(self._freqs) - 1)
         gate = max(float(np.percentile(peak, p.percentile)), p.min_peak_share)
-        mask = in_band & (peak >= gate) & (variance > 1e-9)
-        if variance.max() <= 1e-9:
-            reason = "no motion at all in the window (static scene)"
-            return RespirationResult(None, 0.0, reason, None, reason, None, spans, self.method, base)
+        mask = (idx > 0) & (idx < len(self._freqs) - 1) & (peak >= gate) & (variance > 1e-9)
         if mask.sum() < 3:
-            reason = f"only {int(mask.sum())} image cells show periodic motion in the breathing band"
-            return RespirationResult(None, 0.0, reason, None, reason, None, spans, self.method, base)
+            return self._null(f"only {int(mask.sum())} image cells show periodic motion in the breathing band",
+                              spans, diagnostics)
 
+        # The vote: the voters' normalised spectra are averaged and the peak is placed between grid rates.
         voters = share[mask]
         spectrum = voters.mean(axis=0)
         j = int(np.argmax(spectrum))
-        pos, height = parabolic_peak(spectrum, j)
-        step = float(self._freqs[1] - self._freqs[0])
-        rr = float(self._freqs[0] + pos * step)
-        dom = self._freqs[idx[mask]]
-        agreement = float(np.mean(np.abs(dom - rr) <= p.agree_bpm))
-        concentration = float(np.median(voters[:, j]))
-        expected_voters = max(3.0, (1.0 - p.percentile / 100.0) * len(idx))
-        voter_ratio = min(1.0, float(mask.sum()) / expected_voters)
-        confidence = (agreement * min(1.0, concentration / 0.4) * voter_ratio
-                      * min(1.0, survival / 0.8))
-        diagnostics = {**base, "voting_cells": int(mask.sum()), "cells": int(len(idx)),
-                       "agreement": round(agreement, 3), "concentration": round(concentration, 3),
-                       "voter_ratio": round(voter_ratio, 3), "raw_rr_bpm": round(rr, 2),
-                       "frequency_step_bpm": step}
+        rr = float(self._freqs[0] + parabolic_peak(spectrum, j)[0] * (self._freqs[1] - self._freqs[0]))
+        terms = {
+            "voters disagree on the rate": float(np.mean(np.abs(self._freqs[idx[mask]] - rr) <= p.agree_bpm)),
+            "little of the band's motion energy is at the rate": min(1.0, float(np.median(voters[:, j])) / 0.4),
+            "few cells voted": min(1.0, float(mask.sum()) / max(3.0, (1.0 - p.percentile / 100.0) * len(idx))),
+            "much of the window was removed": min(1.0, survival / 0.8),
+        }
+        confidence = float(np.prod(list(terms.values())))
+        diagnostics.update({"voting_cells": int(mask.sum()), "cells": int(len(idx)), "raw_rr_bpm": round(rr, 2),
+                            "confidence_terms": {k: round(v, 3) for k, v in terms.items()}})
         verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
         diagnostics["rhythm"] = verdict.evidence
+        reason = None
         if verdict.apnoea or verdict.arrhythmic:
             what = "apnoea pauses" if verdict.apnoea else "arrhythmic breathing"
             reason = f"{what}: the dominant rhythm ({rr:.1f} BPM) is not the window's mean rate"
-            return RespirationResult(None, confidence, reason, verdict.arrhythmic, verdict.reason,
-                                     verdict.apnoea, spans, self.method, diagnostics)
-        if confidence < p.min_confidence:
-            weakest = min((("voters disagree on the rate", agreement), ("little of the motion is periodic",
-                            min(1.0, concentration / 0.4)), ("few cells voted", voter_ratio),
-                           ("much of the window was removed", min(1.0, survival / 0.8))), key=lambda kv: kv[1])
-            reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: {weakest[0]}"
-            return RespirationResult(None, confidence, reason, verdict.arrhythmic, verdict.reason,
-                                     verdict.apnoea, spans, self.method, diagnostics)
-        return RespirationResult(rr, confidence, None, verdict.arrhythmic, verdict.reason, verdict.apnoea,
-                                 spans, self.method, diagnostics)
+        elif confidence < p.min_confidence:
+            weakest = min(terms, key=terms.__getitem__)
+            reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: {weakest}"
+        return RespirationResult(rr if reason is None else None, confidence, reason, verdict.arrhythmic,
+                                 verdict.reason, verdict.apnoea, spans, self.method, diagnostics)
+
+    def _snapshot(self) -> tuple[SpectralSums, list[float]]:
+        """The whole-window sums including frames not yet committed, and the removed sample times."""
+        total = self._total.copy()
+        total += self._block
+        threshold = self._detector.threshold()
+        removed = list(self._removed)
+        tail = list(zip(self._batch_t, self._batch_y))
+        for tau, values, score in self._pending:
+            if self._is_dropped(tau, score, threshold):
+                removed.append(tau)
+            else:
+                tail.append((tau, values))
+        if tail:
+            total.add(np.asarray([t for t, _ in tail]), np.stack([y for _, y in tail]))
+        return total, removed
+
+    def _null(self, reason: str, spans: tuple[tuple[float, float], ...],
+              diagnostics: dict[str, Any]) -> RespirationResult:
+        return RespirationResult(None, 0.0, reason, None, reason, None, spans, self.method, diagnostics)
 
     def state_nbytes(self) -> int:
         """Bytes held by the spectral state (sums, rhythm blocks, pending frames): fixed for a resolution."""
-        sums = [s for s in (self._total, self._block, *self._ring) if s is not None]
-        arrays = sum(s.sum_ye.nbytes + s.sum_y.nbytes + s.sum_yy.nbytes for s in sums)
-        return arrays + sum(entry[1].nbytes for entry in self._pending) + sum(y.nbytes for y in self._batch_y)
+        sums = [self._total, self._block, *self._ring, *self._segment_sums.values()]
+        pending = sum(values.nbytes for _, values, _ in self._pending) + sum(y.nbytes for y in self._batch_y)
+        return sum(s.nbytes for s in sums if s is not None) + pending
 
     @property
     def _mean_dt(self) -> float:
@@ -349,9 +355,13 @@ class RespirationSkill:
         self.roi = roi
         self.params = params
 
+    def estimator(self) -> RespirationEstimator | ThesisEstimator:
+        """A fresh streaming estimator: push frames as the window runs, ask ``result()`` to end it early."""
+        return make_estimator(self.method, roi=self.roi, params=self.params)
+
     def analyse(self, frames: Sequence[CameraFrame]) -> SkillOutcome:
         """Run the estimator over ``frames`` (their ``stamp``s give the sample times)."""
-        estimator = make_estimator(self.method, roi=self.roi, params=self.params)
+        estimator = self.estimator()
         try:
             for frame in frames:
                 estimator.push(float(frame.stamp), frame.image)
@@ -359,7 +369,11 @@ class RespirationSkill:
             reason = f"unusable chest frames: {exc}"
             return SkillOutcome(reasons={"rr": reason, "respiratory_distress": reason},
                                 diagnostics={"method": self.method})
-        result = estimator.result()
+        return self.outcome(estimator.result())
+
+    @staticmethod
+    def outcome(result: RespirationResult) -> SkillOutcome:
+        """Report fields from a result: ``rr`` when confident, ``respiratory_distress`` by the rule."""
         fields: dict[str, float | int] = {}
         reasons: dict[str, str] = {}
         if result.rr_bpm is not None:
@@ -371,5 +385,5 @@ class RespirationSkill:
             reasons["respiratory_distress"] = why
         else:
             fields["respiratory_distress"] = distress
-        diagnostics = {**result.to_json(), "distress_reason": why}
-        return SkillOutcome(fields=fields, confidence=result.confidence, reasons=reasons, diagnostics=diagnostics)
+        return SkillOutcome(fields=fields, confidence=result.confidence, reasons=reasons,
+                            diagnostics={**result.to_json(), "distress_reason": why})

@@ -106,7 +106,7 @@ class FrameChecks:
         self.frames += 1
         self.first_stamp = stamp if self.first_stamp is None else self.first_stamp
         self.last_stamp = stamp
-        if float(gray.std()) < 1.5:
+        if float(cv2.meanStdDev(gray)[1][0, 0]) < 1.5:
             self.blank += 1
         if prev is not None and prev.shape == gray.shape:
             self.pairs += 1

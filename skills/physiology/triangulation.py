@@ -333,7 +333,8 @@ def triangulate_skeleton(
     if kp.ndim != 3 or kp.shape[0] != len(cameras) or kp.shape[2] != 3:
         raise ValueError(f"keypoints must be views x joints x 3 for {len(cameras)} views, got {kp.shape}")
     if not cameras:
-        return SkeletonFit(np.full((kp.shape[1], 3), np.nan), tuple())
+        empty = JointFit(None, np.zeros(0, dtype=bool), np.zeros(0), 0, "no views")
+        return SkeletonFit(np.full((kp.shape[1], 3), np.nan), (empty,) * kp.shape[1])
     origin = np.mean([cam.centre for cam in cameras], axis=0)
     shift = np.eye(4)
     shift[:3, 3] = origin

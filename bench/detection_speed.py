@@ -1,0 +1,66 @@
+"""Classical people detection speed per 128 x 1024 panorama on one core, against numpy baselines.
+
+Baselines run in the same process on the same frames (this machine is shared and noisy): one plain
+numpy pass over the frame (norm of every point, the least any detector must do) and a 3x3 median filter
+of the range image (scipy.ndimage), a typical cheap image operation. Run: ``python bench/detection_speed.py``.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy import ndimage  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from detection_eval import random_scene  # noqa: E402
+from hardware.sim.lidar import SimLidar  # noqa: E402
+from skills.navigation.people_detection import ClassicalPeopleDetector  # noqa: E402
+
+TARGET_MS = 30.0
+
+
+def best_ms(fn, frames, repeats: int = 5) -> float:
+    """Median over frames of the best of ``repeats`` runs, in milliseconds."""
+    per_frame = []
+    for f in frames:
+        runs = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn(f)
+            runs.append(time.perf_counter() - t0)
+        per_frame.append(min(runs))
+    return 1000.0 * float(np.median(per_frame))
+
+
+def main() -> int:
+    rng = np.random.default_rng(11)
+    frames = [SimLidar(w, seed=i).scan(p, float(i)) for i, (w, p) in enumerate(random_scene(rng, False) for _ in range(8))]
+    detector = ClassicalPeopleDetector()
+    rows = [
+        ("numpy pass (|xyz| per pixel)", best_ms(lambda f: np.linalg.norm(f.xyz, axis=2), frames)),
+        ("3x3 median of range (scipy)", best_ms(lambda f: ndimage.median_filter(f.range_m, size=3), frames)),
+        ("classical people detection", best_ms(detector.detect, frames)),
+        ("simulated OS1-128 scan", best_ms(lambda f: SimLidar(random_scene(np.random.default_rng(1), False)[0], seed=0).scan(f.sensor_to_world, 0.0), frames[:3], 2)),
+    ]
+    base = rows[0][1]
+    print(f"128 x 1024 panoramas, {len(frames)} scenes, one thread; median of per-frame best-of-5")
+    print(f"{'step':<32} {'ms/frame':>9} {'x numpy pass':>13}")
+    for name, ms in rows:
+        print(f"{name:<32} {ms:>9.2f} {ms / base:>13.1f}")
+    detect_ms = rows[2][1]
+    print(f"classical detection target < {TARGET_MS:.0f} ms:", "met" if detect_ms < TARGET_MS else "MISSED")
+    return 0 if detect_ms < TARGET_MS else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,179 @@
+"""Amputation checks on skeletons with a known answer, the Fig. 2.16 guard, and the window skill."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hardware.frames import CameraFrame, Intrinsics
+from hardware.sim.body import KP, skeleton
+from hardware.sim.keypoint_model import SimKeypointModel
+from hardware.sim.world import LIMBS, Amputation, Casualty, Injuries
+from skills.physiology.amputation import AmputationSkill, assess_amputations
+from skills.physiology.triangulation import Camera, reproject
+
+INTR = Intrinsics(fx=520.0, fy=520.0, cx=320.0, cy=240.0, width=640, height=480)
+IMAGE = np.zeros((INTR.height, INTR.width, 3), dtype=np.uint8)
+
+
+def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """OpenCV camera-to-world pose at ``eye`` looking at ``target`` (world z up)."""
+    z = (target - eye) / np.linalg.norm(target - eye)
+    x = np.cross(z, (0.0, 0.0, 1.0))
+    x /= np.linalg.norm(x)
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    pose[:3, 3] = eye
+    return pose
+
+
+def arc_poses(casualty: Casualty, n: int, *, start: float = 0.0, arc: float = 2 * np.pi) -> list[np.ndarray]:
+    """Camera poses on an arc of radius 3 m at 1.3 m height around the casualty's hips."""
+    hip = skeleton(casualty).hip_centre
+    end = arc if arc < 2 * np.pi else arc * (n - 1) / n
+    return [
+        look_at(np.array([hip[0] + 3 * np.cos(a), hip[1] + 3 * np.sin(a), 1.3]), hip)
+        for a in start + np.linspace(0.0, end, n)
+    ]
+
+
+def projected_views(casualty: Casualty, n: int = 16, noise_px: float = 1.5, seed: int = 0):
+    """Cameras and keypoints a well-behaved detector would give: every joint (a missing one at the stump)."""
+    body = skeleton(casualty)
+    rng = np.random.default_rng(seed)
+    cams, kps = [], []
+    for pose in arc_poses(casualty, n):
+        cam = Camera.from_pose(INTR.matrix(), pose)
+        uv = np.array([reproject(cam.projection[None], p)[0][0] for p in body.points])
+        kps.append(np.column_stack([uv + rng.normal(0, noise_px, uv.shape), np.full(17, 0.9)]))
+        cams.append(cam)
+    return cams, np.array(kps)
+
+
+def casualty(posture: str, *amputations: tuple[str, str], heading: float = 0.4) -> Casualty:
+    return Casualty(
+        "c", 6.0, -3.0, heading=heading, posture=posture,  # type: ignore[arg-type]
+        injuries=Injuries(amputations=tuple(Amputation(limb, level) for limb, level in amputations)),  # type: ignore[arg-type]
+    )
+
+
+CASES = [
+    (),
+    (("right_arm", "below"),),
+    (("left_arm", "above"),),
+    (("left_leg", "below"),),
+    (("right_leg", "above"),),
+    (("left_leg", "below"), ("right_leg", "below")),
+    (("left_arm", "above"), ("right_arm", "above")),
+    (("right_arm", "below"), ("left_leg", "above")),
+]
+
+
+@pytest.mark.parametrize("posture", ["supine", "seated", "standing"])
+@pytest.mark.parametrize("amputations", CASES, ids=lambda a: "+".join(f"{l}-{v}" for l, v in a) or "intact")
+def test_known_skeletons_flag_exactly_the_amputated_limbs(posture: str, amputations) -> None:
+    c = casualty(posture, *amputations)
+    cams, kps = projected_views(c)
+    result = assess_amputations(cams, kps)
+    expected = {limb: "amputation" if c.injuries.amputated(limb) else "normal" for limb in LIMBS}
+    assert {name: a.status for name, a in result.limbs.items()} == expected
+    truth = skeleton(c).points
+    assert np.max(np.linalg.norm(result.skeleton.points - truth, axis=1)) < 0.02
+    for name, limb in result.limbs.items():
+        if expected[name] == "normal":  # true forearm/upper arm 0.78, shank/thigh 1.0
+            assert limb.intra_ratio == pytest.approx(0.785 if name.endswith("arm") else 1.004, abs=0.1)
+
+
+def test_below_knee_numbers_match_the_built_stump() -> None:
+    c = casualty("supine", ("left_leg", "below"))
+    result = assess_amputations(*projected_views(c))
+    leg = result.limbs["left_leg"]
+    # body.py leaves 30 % of the shank (0.246 h) below the knee; the thigh is 0.245 h.
+    assert leg.upper_m == pytest.approx(0.245 * 1.75, abs=0.02)
+    assert leg.lower_m == pytest.approx(0.3 * 0.246 * 1.75, abs=0.02)
+    assert leg.intra_ratio == pytest.approx(0.3, abs=0.06)
+    assert leg.left_right_lower_ratio == pytest.approx(0.3, abs=0.06)
+    assert "shank" in leg.reason and "< 40 %" in leg.reason
+    assert result.segments["left_shank"]["normalised"] == pytest.approx(0.3 * 0.246 / 0.294, abs=0.05)
+
+
+def sim_frames(c: Casualty, poses: list[np.ndarray]) -> list[CameraFrame]:
+    return [CameraFrame(stamp=0.5 * i, image=IMAGE, intrinsics=INTR, camera_to_world=p) for i, p in enumerate(poses)]
+
+
+def left_side_angle(c: Casualty) -> float:
+    body = skeleton(c)
+    lateral = body.points[KP["left_hip"]] - body.points[KP["right_hip"]]
+    return float(np.arctan2(lateral[1], lateral[0]))
+
+
+@pytest.mark.parametrize("posture", ["supine", "standing"])
+def test_one_sided_arc_is_not_testable_rather_than_a_false_amputation(posture: str) -> None:
+    c = casualty(posture)
+    centre = left_side_angle(c)
+    poses = arc_poses(c, 14, start=centre - np.radians(50), arc=np.radians(100))
+    model = SimKeypointModel([c], seed=5, outlier_rate=0.1)
+    outcome = AmputationSkill(model).analyse(sim_frames(c, poses))
+    limbs = outcome.diagnostics["limbs"]
+    assert "amputation" not in limbs.values()
+    assert limbs["right_arm"] == "not_testable"
+    reason = outcome.diagnostics["details"]["right_arm"]["reason"]
+    assert "views agree" in reason or "span" in reason or "reprojection" in reason
+    assert outcome.fields.get("trauma_upper_ext") != 2 and outcome.fields.get("trauma_lower_ext") != 2
+
+
+def test_skill_reports_dtc_codes_for_a_full_walk() -> None:
+    c = casualty("seated", ("right_leg", "below"), heading=1.1)
+    model = SimKeypointModel([c], seed=2, outlier_rate=0.1)
+    outcome = AmputationSkill(model).analyse(sim_frames(c, arc_poses(c, 20)))
+    assert outcome.fields == {"trauma_upper_ext": 0, "trauma_lower_ext": 2}
+    assert outcome.confidence == 1.0
+    assert outcome.diagnostics["limbs"]["right_leg"] == "amputation"
+    json.dumps(outcome.diagnostics)  # the report notes must serialise
+
+
+def test_not_testable_field_is_left_out_with_a_reason_or_coded_3_on_request() -> None:
+    c = casualty("supine")
+    frames = sim_frames(c, arc_poses(c, 3, arc=np.radians(20)))
+    model = SimKeypointModel([c], seed=1)
+    outcome = AmputationSkill(model).analyse(frames)
+    assert outcome.fields == {}
+    assert "not testable" in outcome.reasons["trauma_upper_ext"]
+    coded = AmputationSkill(model, not_testable_code=3).analyse(frames)
+    assert coded.fields == {"trauma_upper_ext": 3, "trauma_lower_ext": 3}
+
+
+def test_window_without_anyone_in_view_is_not_testable() -> None:
+    c = casualty("supine")
+    away = [look_at(np.array([50.0, 50.0, 1.0]), np.array([60.0, 60.0 + i, 1.0])) for i in range(6)]
+    outcome = AmputationSkill(SimKeypointModel([c], seed=0)).analyse(sim_frames(c, away))
+    assert outcome.fields == {} and outcome.confidence == 0.0
+    assert outcome.diagnostics["frames_without_person"] == 6
+    assert "0 views with a person" in outcome.reasons["trauma_lower_ext"]
+
+
+def test_central_person_is_the_one_analysed() -> None:
+    target = casualty("supine", ("left_arm", "below"))
+    bystander = Casualty("b", target.x + 2.5, target.y + 2.5, posture="standing")
+    model = SimKeypointModel([bystander, target], seed=4, outlier_rate=0.05)
+    outcome = AmputationSkill(model).analyse(sim_frames(target, arc_poses(target, 18)))
+    assert outcome.diagnostics["limbs"]["left_arm"] == "amputation"
+    assert outcome.fields.get("trauma_lower_ext") == 0
+
+
+def test_sim_keypoint_model_is_deterministic_and_behaves_like_the_thesis_detector() -> None:
+    c = casualty("supine", ("right_leg", "below"))
+    frames = sim_frames(c, arc_poses(c, 12))
+    model = SimKeypointModel([c], seed=9, outlier_rate=0.0)
+    assert np.array_equal(model.detect(frames[1])[0].keypoints, model.detect(frames[1])[0].keypoints)
+    kps = np.array([model.detect(f)[0].keypoints for f in frames])
+    right = np.linalg.norm(kps[:, KP["right_ankle"], :2] - kps[:, KP["right_knee"], :2], axis=1)
+    left = np.linalg.norm(kps[:, KP["left_ankle"], :2] - kps[:, KP["left_knee"], :2], axis=1)
+    # The missing ankle is still predicted, confidently, near its knee: a shank a third of the other's.
+    assert np.median(kps[:, KP["right_ankle"], 2]) > 0.6
+    assert np.median(right / left) < 0.5
+    body = skeleton(c)
+    away = look_at(body.hip_centre + np.array([3.0, 0.0, 1.0]), body.hip_centre + np.array([6.0, 0.0, 1.0]))
+    assert model.detect(CameraFrame(0.0, IMAGE, INTR, away)) == []

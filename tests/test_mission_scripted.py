@@ -1,0 +1,86 @@
+"""Scripted missions on the simulated robot, on the simulated clock: what the tree did, in order."""
+
+from __future__ import annotations
+
+import math
+
+from hardware.sim.world import Box, Casualty, GeoOrigin, Site, World
+from hardware.sim.robot import RobotConfig
+from hardware.geometry import SE2
+from mission.runner import run_mission
+from mission.scenario import MissionParams, Scenario, load_scenario
+
+INSPECTION_ORDER = ["Select casualty", "Approach", "Read tag", "Tangent align", "Face window", "Chest window",
+                    "Multi-view window", "Report"]
+
+
+def _scenario(casualties, obstacles=(), start=SE2(2.0, 2.0, 0.0), budget=600.0, **mission) -> Scenario:
+    world = World(site=Site(0, 0, 24, 20), origin=GeoOrigin(39.0, -77.0), obstacles=tuple(obstacles),
+                  casualties=tuple(casualties))
+    return Scenario(name="test", path="<test>", seed=5, world=world, robot=RobotConfig(start=start),
+                    mission=MissionParams(time_budget_s=budget, **mission))
+
+
+def _first_success(transitions, name):
+    return next(t for t, n, s in transitions if n == name and s == "SUCCESS")
+
+
+def test_one_casualty_passes_every_phase_in_order():
+    result = run_mission(_scenario([Casualty("A", 10.0, 8.0, heading=0.3, tag_id=7)]))
+    times = [_first_success(result.transitions, name) for name in INSPECTION_ORDER]
+    assert times == sorted(times)
+    assert result.status == "SUCCESS"
+    assert [r["casualty_id"] for r in result.reports] == [7]
+    assert result.score["casualties"][0]["points"]["location"] == 5
+    # Each capture window lasted its configured time on the clock (settle + window).
+    w = MissionParams().windows
+    face_start = next(t for t, n, s in result.transitions if n == "Face timer" and s == "RUNNING")
+    assert math.isclose(_first_success(result.transitions, "Face timer") - face_start, w.settle_s + w.face_s, abs_tol=0.06)
+
+
+def test_window_without_skill_leaves_fields_out_with_reason():
+    result = run_mission(_scenario([Casualty("A", 10.0, 8.0, tag_id=7)]))
+    report, notes = result.reports[0], result.casualties[0]
+    assert "hr" not in report and "rr" not in report
+    assert notes["missing"]["hr"] == "no skill registered for the face window"
+    assert notes["missing"]["trauma_lower_ext"] == "no skill registered for the multiview window"
+
+
+def test_casualty_behind_an_obstacle_is_approached_around_it():
+    wall = Box(10.0, 6.0, 1.0, 9.0, height=2.0)
+    approach_lines = []
+    observer = lambda snap: approach_lines.extend(f for n, st, f in snap["changes"] if n == "Approach" and st == "RUNNING")  # noqa: E731
+    result = run_mission(_scenario([Casualty("B", 15.0, 5.0, tag_id=9)], obstacles=[wall], start=SE2(4.0, 5.0, 0.0)),
+                         observers=[observer])
+    legs = [int(line.split()[2]) for line in approach_lines if line.startswith("path of")]
+    assert legs and legs[0] >= 2, approach_lines  # a detour, not the blocked straight line
+    assert [r["casualty_id"] for r in result.reports] == [9]
+    approach = next(n for n in result.casualties if n["casualty_id"] == 9)
+    assert not any("Approach" in f for f in approach["failures"])
+
+
+def test_unreadable_tag_is_reported_with_track_id_and_reason():
+    result = run_mission(_scenario([Casualty("C", 10.0, 8.0, tag_id=None)]))
+    assert len(result.reports) == 1
+    notes = result.casualties[0]
+    assert notes["id_source"] == "track"
+    assert result.reports[0]["casualty_id"] >= 1000
+    assert "no tag read in 20 s" in notes["missing"]["casualty_id"]
+
+
+def test_time_budget_stops_the_mission_and_keeps_reports():
+    casualties = [Casualty(f"P{i}", 6.0 + 4.0 * i, 14.0, tag_id=i + 1) for i in range(4)]
+    result = run_mission(_scenario(casualties, budget=150.0))
+    stop = _first_success(result.transitions, "Time budget")
+    assert 150.0 <= stop <= 150.2
+    assert result.end_time_s <= 150.2
+    # Whatever was seen is reported: the one under inspection and any never reached (location only).
+    assert len(result.reports) >= 1
+    assert all("location" in r for r in result.reports)
+
+
+def test_scenario_file_runs_and_meets_its_expectations(scenario_dir):
+    scenario = load_scenario(str(scenario_dir / "obstacle.yaml"))
+    result = run_mission(scenario)
+    assert len(result.reports) == scenario.expected.reported
+    assert result.score["total"] >= 5

@@ -1,0 +1,173 @@
+"""Triangulation: DLT exactness, agreement with OpenCV, RANSAC against confident outliers, conventions."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hardware.sim.body import skeleton
+from hardware.sim.world import Casualty
+from skills.physiology.triangulation import (
+    Camera,
+    RansacConfig,
+    ransac_triangulate,
+    reproject,
+    to_opencv_pose,
+    triangulate_dlt,
+    triangulate_skeleton,
+)
+
+K = np.array([[600.0, 0.0, 320.0], [0.0, 610.0, 240.0], [0.0, 0.0, 1.0]])
+ARKIT_FROM_OPENCV = np.diag([1.0, -1.0, -1.0, 1.0])
+Z_UP_TO_Y_UP = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0], [0, -1.0, 0, 0], [0, 0, 0, 1.0]])
+
+
+def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """OpenCV camera-to-world pose at ``eye`` looking at ``target`` (world z up)."""
+    z = (target - eye) / np.linalg.norm(target - eye)
+    up = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(z, up)
+    x /= np.linalg.norm(x)
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    pose[:3, 3] = eye
+    return pose
+
+
+def ring(target: np.ndarray, n: int, radius: float = 3.0, height: float = 1.2) -> list[Camera]:
+    """n cameras on a circle around ``target``, all looking at it."""
+    cams = []
+    for a in np.linspace(0, 2 * np.pi, n, endpoint=False):
+        eye = target + np.array([radius * np.cos(a), radius * np.sin(a), height])
+        cams.append(Camera.from_pose(K, look_at(eye, target)))
+    return cams
+
+
+directions = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(0.2, 1)).filter(lambda v: np.linalg.norm(v) > 0.3)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    point=st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(0, 2)),
+    views=st.lists(st.tuples(directions, st.floats(1.5, 8.0)), min_size=2, max_size=8),
+)
+def test_dlt_recovers_points_exactly_from_noiseless_views(point, views) -> None:
+    target = np.array(point)
+    eyes = [target + np.asarray(d) / np.linalg.norm(d) * r for d, r in views]
+    pairwise = [np.degrees(np.arccos(np.clip(np.dot(a - target, b - target) / (np.linalg.norm(a - target) * np.linalg.norm(b - target)), -1, 1))) for a in eyes for b in eyes]
+    if max(pairwise) < 5.0:  # no baseline: depth is undetermined, nothing to check
+        return
+    cams = [Camera.from_pose(K, look_at(eye, target + 0.3 * np.array([0.1, -0.2, 0.1]))) for eye in eyes]
+    projections = np.stack([c.projection for c in cams])
+    pixels = np.stack([reproject(c.projection[None], target)[0][0] for c in cams])
+    assert np.allclose(triangulate_dlt(projections, pixels), target, atol=1e-6)
+
+
+@pytest.mark.parametrize("noise_px, tolerance_m", [(0.0, 1e-6), (0.5, 5e-3)])
+def test_dlt_agrees_with_cv2_triangulate_points_for_two_views(noise_px: float, tolerance_m: float) -> None:
+    rng = np.random.default_rng(3)
+    target = np.array([1.0, -2.0, 0.5])
+    cams = ring(target, 5)[:2]
+    p1, p2 = cams[0].projection, cams[1].projection
+    for _ in range(20):
+        x = target + rng.normal(0, 0.3, 3)
+        u1 = reproject(p1[None], x)[0][0] + rng.normal(0, noise_px, 2)
+        u2 = reproject(p2[None], x)[0][0] + rng.normal(0, noise_px, 2)
+        ours = triangulate_dlt(np.stack([p1, p2]), np.stack([u1, u2]))
+        h = cv2.triangulatePoints(p1, p2, u1.reshape(2, 1), u2.reshape(2, 1)).ravel()
+        # Same linear system; OpenCV leaves the rows in pixel units, we scale them to unit length, so
+        # with noise the two least-squares answers differ by a few millimetres.
+        assert np.linalg.norm(ours - h[:3] / h[3]) < tolerance_m
+
+
+def test_ransac_recovers_a_joint_with_30_percent_confident_outliers() -> None:
+    rng = np.random.default_rng(7)
+    target = np.array([4.0, 2.0, 0.3])
+    cams = ring(target, 20)
+    projections = np.stack([c.projection for c in cams])
+    pixels = np.stack([reproject(c.projection[None], target)[0][0] for c in cams]) + rng.normal(0, 1.0, (20, 2))
+    confidences = rng.uniform(0.6, 0.9, 20)
+    bad = rng.choice(20, 6, replace=False)
+    for i in bad:  # a confident prediction on the wrong limb, 40-80 px (20-40 cm) away
+        angle = rng.uniform(0, 2 * np.pi)
+        pixels[i] += rng.uniform(40, 80) * np.array([np.cos(angle), np.sin(angle)])
+        confidences[i] = 0.95
+    focals = np.array([c.focal for c in cams])
+    fit = ransac_triangulate(projections, pixels, confidences, focals=focals, rng=np.random.default_rng(0))
+    assert fit.point is not None
+    assert np.linalg.norm(fit.point - target) < 0.01
+    assert not fit.inliers[bad].any()
+    plain = triangulate_dlt(projections, pixels)
+    assert np.linalg.norm(plain - target) > 0.03  # without RANSAC the outliers pull the point off
+
+
+def test_thesis_only_ransac_still_discards_far_outliers() -> None:
+    rng = np.random.default_rng(11)
+    target = np.array([0.0, 0.0, 1.0])
+    cams = ring(target, 16)
+    projections = np.stack([c.projection for c in cams])
+    pixels = np.stack([reproject(c.projection[None], target)[0][0] for c in cams]) + rng.normal(0, 0.5, (16, 2))
+    confidences = np.full(16, 0.8)
+    for i in (2, 9):
+        pixels[i] += (150.0, -90.0)
+        confidences[i] = 0.95
+    thesis = RansacConfig(trim_factor=None, consensus_m=None)
+    fit = ransac_triangulate(projections, pixels, confidences, config=thesis, rng=np.random.default_rng(1))
+    assert not fit.inliers[[2, 9]].any()
+    assert np.linalg.norm(fit.point - target) < 0.01
+
+
+def test_joint_seen_confidently_in_fewer_than_two_views_has_no_point() -> None:
+    cams = ring(np.zeros(3), 4)
+    projections = np.stack([c.projection for c in cams])
+    fit = ransac_triangulate(projections, np.full((4, 2), 100.0), np.array([0.9, 0.1, 0.2, 0.0]))
+    assert fit.point is None and "1 confident view" in fit.reason
+    nan_fit = ransac_triangulate(projections, np.full((4, 2), np.nan), np.full(4, 0.9))
+    assert nan_fit.point is None
+
+
+def test_arkit_and_opencv_poses_give_the_same_skeleton() -> None:
+    body = skeleton(Casualty("c", 12.0, -4.0, heading=0.6, posture="seated"))
+    target = body.hip_centre
+    poses = [look_at(target + np.array([3 * np.cos(a), 3 * np.sin(a), 1.1]), target) for a in np.linspace(0, 6, 10)]
+    rng = np.random.default_rng(2)
+    cams_cv = [Camera.from_pose(K, p) for p in poses]
+    keypoints = np.zeros((10, 17, 3))
+    for v, cam in enumerate(cams_cv):
+        pixels = np.array([reproject(cam.projection[None], x)[0][0] for x in body.points])
+        keypoints[v, :, :2] = pixels + rng.normal(0, 1.0, (17, 2))
+        keypoints[v, :, 2] = 0.9
+    # The same cameras as ARKit reports them: y-up world, camera looking down its -z.
+    cams_ar = [Camera.from_pose(K, Z_UP_TO_Y_UP @ p @ ARKIT_FROM_OPENCV, convention="arkit") for p in poses]
+    fit_cv = triangulate_skeleton(cams_cv, keypoints)
+    fit_ar = triangulate_skeleton(cams_ar, keypoints)
+    back = fit_ar.points @ Z_UP_TO_Y_UP[:3, :3]  # y-up world back to z-up
+    assert np.allclose(back, fit_cv.points, atol=1e-6)
+    assert np.max(np.linalg.norm(fit_cv.points - body.points, axis=1)) < 0.02
+
+
+def test_conversion_is_an_involution_on_the_camera_axes() -> None:
+    pose = look_at(np.array([1.0, 2.0, 1.0]), np.zeros(3))
+    arkit = pose @ ARKIT_FROM_OPENCV
+    assert np.allclose(to_opencv_pose(arkit, "arkit"), pose)
+    assert np.allclose(to_opencv_pose(pose, "opencv"), pose)
+    with pytest.raises(ValueError, match="unknown camera convention"):
+        to_opencv_pose(pose, "unity")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "k, pose, message",
+    [
+        (np.diag([0.0, 600.0, 1.0]), np.eye(4), "singular"),
+        (K, np.zeros((4, 4)), "not a proper rotation"),
+        (K, np.diag([1.0, 1.0, -1.0, 1.0]), "not a proper rotation"),
+        (K, np.full((4, 4), np.nan), "finite"),
+        (K, np.eye(3), "4x4"),
+    ],
+)
+def test_bad_cameras_are_rejected_with_the_reason(k: np.ndarray, pose: np.ndarray, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Camera.from_pose(k, pose)
