@@ -16,7 +16,7 @@ import argparse
 import csv
 import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -43,8 +43,13 @@ class Clip:
         return self.config.heart_rate_bpm if self.config.pulse_amplitude > 0 else None
 
 
-def varied_clips(count: int, seed: int, null_share: float = 0.2) -> list[Clip]:
-    """A varied rendered set: every nuisance drawn independently, a share of clips without any pulse."""
+def varied_clips(count: int, seed: int, null_share: float = 0.2, poor: bool = False) -> list[Clip]:
+    """A varied rendered set: every nuisance drawn independently, a share of clips without any pulse.
+
+    ``poor`` adds what makes real footage hard (see the real clips): a tracker's crop box jumping every
+    frame, auto exposure swinging the brightness 5-40 % frame to frame, a face resolved by a few dozen
+    pixels and blown up, and strong compression.
+    """
     rng = np.random.default_rng(seed)
     clips = []
     for k in range(count):
@@ -64,6 +69,10 @@ def varied_clips(count: int, seed: int, null_share: float = 0.2) -> list[Clip]:
             face_scale=float(rng.uniform(0.65, 0.95)),
             seed=seed * 1000 + k,
         )
+        if poor:
+            config = replace(config, frame_jitter_px=float(rng.uniform(0.5, 4.0)),
+                             exposure_jitter=float(rng.uniform(0.05, 0.4)),
+                             source_scale=float(rng.uniform(0.25, 0.6)), jpeg_quality=int(rng.integers(30, 80)))
         clips.append(Clip(config, fps=float(rng.choice([15.0, 20.0, 25.0, 30.0])),
                           duration_s=float(rng.uniform(10.0, 30.0))))
     return clips

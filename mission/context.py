@@ -11,11 +11,12 @@ from typing import Any, Callable, Protocol
 
 from hardware.clock import Clock
 from hardware.frames import CameraFrame
-from hardware.interfaces import Arkit, Arm, Base, Camera, Gimbal, PeopleSensor, Speaker
+from hardware.interfaces import Arkit, Arm, Base, Camera, Gimbal, Lidar, PeopleSensor, Speaker
 from hardware.sim.world import GeoOrigin
 from mission.registry import CasualtyRegistry
 from mission.scenario import MissionParams
 from mission.skill_executor import SkillExecutor
+from skills.navigation.people_detection import PeopleDetector
 from skills.navigation.planning import OccupancyGrid
 from skills.outcome import WindowSkill
 
@@ -39,12 +40,13 @@ class Devices:
     hand_camera: Camera
     arkit: Arkit
     speaker: Speaker
-    people_sensor: PeopleSensor
+    people_sensor: PeopleSensor | None = None
+    lidar: Lidar | None = None
 
     def all(self) -> list[Any]:
         """Every device, in connection order."""
-        return [self.base, self.arm, self.gimbal, self.gimbal_camera, self.hand_camera, self.arkit, self.speaker,
-                self.people_sensor]
+        return [d for d in (self.base, self.arm, self.gimbal, self.gimbal_camera, self.hand_camera, self.arkit,
+                            self.speaker, self.people_sensor, self.lidar) if d is not None]
 
 
 @dataclass
@@ -60,6 +62,7 @@ class MissionContext:
     reporter: Reporter
     executor: SkillExecutor
     skills: dict[str, WindowSkill] = field(default_factory=dict)
+    people_detector: PeopleDetector | None = None
     registry: CasualtyRegistry = field(default_factory=CasualtyRegistry)
     evidence: dict[str, list[CameraFrame]] = field(default_factory=dict)
     journal: Callable[[dict[str, Any]], None] = lambda event: None

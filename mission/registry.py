@@ -1,18 +1,20 @@
-"""The mission's list of casualties: tracks from people sightings, and what has been learnt about each.
+"""The mission's list of casualties: people tracks, where the mission is with each, and what it learnt.
 
-Sightings are associated to tracks by distance in the odometry frame (a running mean of the positions),
-a track is confirmed after two sightings, and each confirmed track is inspected and reported once.
+Association and filtering are the tracking skill's (``skills.navigation.tracking``); the registry adds the
+mission's view of each track (tentative, pending, inspecting, reported) and its casualty record.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
-ASSOCIATION_GATE_M = 1.0
-CONFIRMATIONS = 2
+from skills.navigation.people_detection import PersonDetection
+from skills.navigation.tracking import CasualtyTracker
+
 FALLBACK_ID_BASE = 1000  # casualty ids for untagged casualties start above the tag36h11 range
+DUPLICATE_M = 1.2  # a new track this close to an inspected casualty is another fragment of that body
 
 
 @dataclass
@@ -37,7 +39,7 @@ class CasualtyRecord:
 
 @dataclass
 class Track:
-    """A person seen at least once: where, how often, and where the mission is with them."""
+    """A person the tracker knows, and where the mission is with them."""
 
     track_id: int
     x: float
@@ -45,44 +47,65 @@ class Track:
     z: float
     hits: int = 1
     last_seen: float = 0.0
-    state: str = "tentative"  # tentative -> pending -> inspecting -> reported
+    confirmed: bool = False
+    state: str = "tentative"  # tentative -> pending -> inspecting -> reported (or merged into another)
     record: CasualtyRecord | None = None
-
-    @property
-    def confirmed(self) -> bool:
-        """Seen often enough to act on."""
-        return self.hits >= CONFIRMATIONS
 
 
 class CasualtyRegistry:
     """Tracks and records, owned by the mission and shown to the operator."""
 
-    def __init__(self) -> None:
-        self.tracks: list[Track] = []
+    def __init__(self, tracker: CasualtyTracker | None = None) -> None:
+        self.tracker = tracker or CasualtyTracker()
+        self._tracks: dict[int, Track] = {}
         self.reports: list[dict[str, Any]] = []
 
-    def observe(self, x: float, y: float, z: float, stamp: float) -> Track:
-        """Associate one sighting (odometry frame) with the nearest track inside the gate, or start one."""
-        best = min(self.tracks, key=lambda t: math.hypot(t.x - x, t.y - y), default=None)
-        if best is not None and math.hypot(best.x - x, best.y - y) <= ASSOCIATION_GATE_M:
-            best.hits += 1
-            w = 1.0 / best.hits
-            best.x, best.y, best.z = best.x + w * (x - best.x), best.y + w * (y - best.y), best.z + w * (z - best.z)
-            best.last_seen = stamp
-            if best.state == "tentative" and best.confirmed:
-                best.state = "pending"
-            return best
-        track = Track(track_id=len(self.tracks) + 1, x=x, y=y, z=z, last_seen=stamp)
-        self.tracks.append(track)
-        return track
+    @property
+    def tracks(self) -> list[Track]:
+        """Every track the mission has heard of, in order of appearance."""
+        return [self._tracks[k] for k in sorted(self._tracks)]
+
+    def update(self, detections: Sequence[PersonDetection], stamp: float) -> list[Track]:
+        """Fold one scan's detections into the tracks; returns the tracks confirmed by this scan."""
+        newly = []
+        live = self.tracker.update(detections, stamp)
+        for t in live:
+            track = self._tracks.get(t.track_id)
+            if track is None:
+                track = self._tracks[t.track_id] = Track(t.track_id, *t.position)
+            if track.state in ("tentative", "pending"):  # an inspected casualty keeps the position it was reported at
+                track.x, track.y, track.z = t.position
+            track.hits, track.last_seen = t.hits, t.last_seen
+            if t.confirmed and not track.confirmed:
+                track.confirmed = True
+                newly.append(track)
+                if track.state == "tentative":
+                    track.state = "pending"
+        alive = {t.track_id for t in live}
+        for track_id in [k for k, v in self._tracks.items() if v.state == "tentative" and k not in alive]:
+            del self._tracks[track_id]
+        return newly
 
     def pending(self) -> list[Track]:
-        """Confirmed tracks not yet inspected."""
-        return [t for t in self.tracks if t.state == "pending"]
+        """Confirmed tracks not yet inspected; one lying next to an inspected casualty is merged into it.
+
+        The detector can split a lying body into two tracks (legs, torso) when seen from a new side; a
+        person is rarely within 1.2 m of another, and inspecting the same body twice costs minutes.
+        """
+        done = [t for t in self.tracks if t.state in ("inspecting", "reported")]
+        out = []
+        for t in self.tracks:
+            if t.state != "pending":
+                continue
+            if any(math.hypot(t.x - d.x, t.y - d.y) < DUPLICATE_M for d in done):
+                t.state = "merged"
+                continue
+            out.append(t)
+        return out
 
     def track(self, track_id: int) -> Track:
         """A track by id."""
-        return self.tracks[track_id - 1]
+        return self._tracks[track_id]
 
     def used_ids(self) -> set[int]:
         """Casualty ids already given to a record."""

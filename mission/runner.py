@@ -20,6 +20,7 @@ from mission.scoring import score_run
 from mission.skill_executor import SkillExecutor
 from mission.snapshot import status_changes, take_snapshot
 from mission.trees.mission_tree import build_mission_tree
+from skills.navigation.people_detection import ClassicalPeopleDetector
 from skills.navigation.planning import OccupancyGrid, coverage_goals
 from skills.outcome import WindowSkill
 
@@ -69,10 +70,12 @@ def build_sim_mission(scenario: Scenario, skills: dict[str, WindowSkill] | None 
                                          clearance_m=scenario.mission.standoff_clearance_m)
     devices = Devices(base=robot.base, arm=robot.arm, gimbal=robot.gimbal, gimbal_camera=robot.gimbal_camera,
                       hand_camera=robot.hand_camera, arkit=robot.arkit, speaker=robot.speaker,
-                      people_sensor=robot.people_sensor)
+                      people_sensor=robot.people_sensor if scenario.robot.people_source == "modelled" else None,
+                      lidar=robot.lidar if scenario.robot.people_source == "lidar" else None)
     ctx = MissionContext(clock=clock, devices=devices, params=scenario.mission, origin=scenario.world.origin,
                          site_bounds=bounds, grid=grid, reporter=MemoryReporter(), executor=SkillExecutor("inline"),
                          skills=dict(skills or {}), registry=CasualtyRegistry(), journal=journal,
+                         people_detector=ClassicalPeopleDetector() if devices.lidar is not None else None,
                          exploration_goals=coverage_goals(grid, bounds, scenario.mission.exploration_spacing_m))
     tree = build_mission_tree(ctx)
     tree.setup(context=ctx)

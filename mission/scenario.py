@@ -6,6 +6,7 @@ raises ``ScenarioError`` naming the file, line and field, so a mission never sta
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -128,7 +129,7 @@ def _injuries(node: Node) -> Injuries:
 
 
 _CASUALTY_KEYS = ["name", "position", "heading_deg", "posture", "tag_id", "tag_occluded", "tag_offset", "height_m",
-                  "vitals", "injuries"]
+                  "skin_tone", "vitals", "injuries"]
 
 
 def _casualty(node: Node, site: Site) -> tuple[Casualty, bool]:
@@ -144,6 +145,7 @@ def _casualty(node: Node, site: Site) -> tuple[Casualty, bool]:
         tag_id=optional(e, "tag_id", lambda n: n.optional_integer(minimum=0, maximum=MAX_TAG_ID), None),
         tag_offset=tuple(optional(e, "tag_offset", lambda n: n.numbers(2), [0.0, 0.8])),
         height_m=optional(e, "height_m", lambda n: n.number(minimum=0.5, maximum=2.3), 1.75),
+        skin_tone=optional(e, "skin_tone", lambda n: n.number(minimum=0.0, maximum=1.0), 0.3),
         vitals=optional(e, "vitals", _vitals, Vitals()),
         injuries=optional(e, "injuries", _injuries, Injuries()))
     return casualty, optional(e, "tag_occluded", Node.boolean, False)
@@ -165,9 +167,10 @@ def _robot(node: Node, site: Site) -> RobotConfig:
     return RobotConfig(start=start, base=base, gimbal=gimbal)
 
 
-def _people_sensor(node: Node) -> SensorModel:
-    e = node.mapping(["range_m", "miss_rate", "position_noise_m", "scan_period_s"])
-    return SensorModel(range_m=optional(e, "range_m", lambda n: n.number(positive=True), 12.0),
+def _people_sensor(node: Node) -> tuple[str, SensorModel]:
+    e = node.mapping(["kind", "range_m", "miss_rate", "position_noise_m", "scan_period_s"])
+    kind = optional(e, "kind", lambda n: n.choice(["lidar", "modelled"]), "lidar")
+    return kind, SensorModel(range_m=optional(e, "range_m", lambda n: n.number(positive=True), 12.0),
                        miss_rate=optional(e, "miss_rate", lambda n: n.number(minimum=0, maximum=0.95), 0.1),
                        position_noise_m=optional(e, "position_noise_m", lambda n: n.number(minimum=0, maximum=2), 0.12),
                        scan_period_s=optional(e, "scan_period_s", lambda n: n.number(positive=True), 0.5))
@@ -241,8 +244,8 @@ def load_scenario(path: str) -> Scenario:
         raise e["casualties"].error("a scenario needs at least one casualty")
     robot = optional(e, "robot", lambda n: _robot(n, site), None) or _robot_default(site)
     if "people_sensor" in e:
-        robot = RobotConfig(start=robot.start, base=robot.base, gimbal=robot.gimbal,
-                            people_sensor=_people_sensor(e["people_sensor"]))
+        kind, model = _people_sensor(e["people_sensor"])
+        robot = dataclasses.replace(robot, people_sensor=model, people_source=kind)
     for box in obstacles:
         if box.contains(robot.start.x, robot.start.y, robot.base.body_radius_m):
             raise e["robot"].error("the robot starts inside an obstacle") if "robot" in e else root.error(

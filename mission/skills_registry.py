@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from mission.scenario import Scenario
 from skills.outcome import WindowSkill
+from skills.physiology.heart_rate import HeartRateSkill
 
 
 def default_skills(scenario: Scenario) -> dict[str, WindowSkill]:
     """The skills a simulated run registers, keyed by window ("face", "chest", "multiview")."""
-    return {}
+    return {"face": HeartRateSkill()}

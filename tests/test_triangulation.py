@@ -95,8 +95,7 @@ def test_ransac_recovers_a_joint_with_30_percent_confident_outliers() -> None:
         angle = rng.uniform(0, 2 * np.pi)
         pixels[i] += rng.uniform(40, 80) * np.array([np.cos(angle), np.sin(angle)])
         confidences[i] = 0.95
-    focals = np.array([c.focal for c in cams])
-    fit = ransac_triangulate(projections, pixels, confidences, focals=focals, rng=np.random.default_rng(0))
+    fit = ransac_triangulate(projections, pixels, confidences, rng=np.random.default_rng(0))
     assert fit.point is not None
     assert np.linalg.norm(fit.point - target) < 0.01
     assert not fit.inliers[bad].any()
@@ -114,7 +113,7 @@ def test_thesis_only_ransac_still_discards_far_outliers() -> None:
     for i in (2, 9):
         pixels[i] += (150.0, -90.0)
         confidences[i] = 0.95
-    thesis = RansacConfig(trim_factor=None, consensus_m=None)
+    thesis = RansacConfig(method="thesis")
     fit = ransac_triangulate(projections, pixels, confidences, config=thesis, rng=np.random.default_rng(1))
     assert not fit.inliers[[2, 9]].any()
     assert np.linalg.norm(fit.point - target) < 0.01

@@ -66,7 +66,8 @@ class SimCamera:
         self.occluded_tags = occluded_tags
         self.close_ups: dict[tuple[str, str], CloseUp] = {}
         self.dropout_until = -math.inf
-        self._next_index = 0
+        self._cursors: dict[str, int] = {}
+        self._rendered: dict[int, CameraFrame] = {}
         self._casualty_points = [(c.name, skeleton(c)) for c in world.casualties]
 
     def set_zoom(self, zoom: float) -> None:
@@ -106,20 +107,31 @@ class SimCamera:
         return CameraFrame(stamp=stamp, image=image, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
                            source=source)
 
-    def read_new(self, max_frames: int = 64) -> list[CameraFrame]:
-        """Every frame exposed since the last read (the newest ``max_frames`` of them), oldest first."""
+    def read_new(self, max_frames: int = 64, consumer: str = "") -> list[CameraFrame]:
+        """Every frame exposed since ``consumer`` last read (the newest ``max_frames`` of them), oldest first.
+
+        Each consumer has its own cursor, so a capture window and a tag reader can share one camera; a frame
+        two consumers read is rendered once.
+        """
         now = self.clock.now()
         last = int(math.floor(now * self.model.fps + 1e-9))
+        start = self._cursors.get(consumer, 0)
+        self._cursors[consumer] = last + 1
         if now < self.dropout_until:
-            self._next_index = last + 1
             return []
-        first = max(self._next_index, last - max_frames + 1)
-        self._next_index = last + 1
-        return [self._render(i / self.model.fps, i) for i in range(first, last + 1)]
+        frames = []
+        for i in range(max(start, last - max_frames + 1), last + 1):
+            if i not in self._rendered:
+                self._rendered[i] = self._render(i / self.model.fps, i)
+            frames.append(self._rendered[i])
+        oldest = min(self._cursors.values())
+        for i in [i for i in self._rendered if i < oldest or i < last - 2 * self.model.fps]:
+            del self._rendered[i]
+        return frames
 
     def capture(self) -> CameraFrame | None:
         """The newest frame, or None during a dropout."""
-        frames = self.read_new(max_frames=1)
+        frames = self.read_new(max_frames=1, consumer="capture")
         return frames[-1] if frames else None
 
 

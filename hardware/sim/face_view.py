@@ -33,6 +33,13 @@ class FaceViewConfig:
     the head's translation amplitude in pixels; ``sensor_noise`` the per-pixel noise std in grey levels;
     ``jpeg_quality`` None for no compression. ``hrv_bpm`` is the amplitude of a slow wander of the rate
     around ``heart_rate_bpm`` (the mean rate stays ``heart_rate_bpm``).
+
+    Poor real footage (a distant, hand-held or tracker-cropped face, an auto-exposing camera) adds three
+    nuisances that are off by default: ``frame_jitter_px``, the std of an independent per-frame shift of the
+    whole view (a face tracker's crop box jumping); ``exposure_jitter``, the std of an independent per-frame
+    relative gain before clipping (auto exposure hunting, frames 10-50 % brighter or darker); and
+    ``source_scale``, the share of the resolution the camera really resolves (the view is shrunk to it,
+    compressed there and upscaled again, as with a small face region blown up).
     """
 
     heart_rate_bpm: float = 72.0
@@ -50,6 +57,9 @@ class FaceViewConfig:
     width: int = 128
     height: int = 128
     face_scale: float = 0.8
+    frame_jitter_px: float = 0.0
+    exposure_jitter: float = 0.0
+    source_scale: float = 1.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -61,6 +71,11 @@ class FaceViewConfig:
             raise ValueError(f"image must be at least 32 x 32, got {self.width} x {self.height}")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg_quality must be in [1, 100] or None, got {self.jpeg_quality}")
+        if not 0.05 <= self.source_scale <= 1.0:
+            raise ValueError(f"source_scale must be in [0.05, 1], got {self.source_scale}")
+        if self.frame_jitter_px < 0.0 or self.exposure_jitter < 0.0:
+            raise ValueError(f"frame_jitter_px and exposure_jitter must be >= 0, got {self.frame_jitter_px}, "
+                             f"{self.exposure_jitter}")
 
 
 class FaceView:
@@ -121,21 +136,41 @@ class FaceView:
         """The image at ``t``: a pure function of (config, t)."""
         c = self.config
         size = (c.width, c.height)
+        frame_rng = np.random.default_rng([c.seed, 0x0015E, int(round(t * 1e6)) & 0xFFFFFFFF])
         affine = self._head_pose(t)
+        background = self._background
+        if c.frame_jitter_px > 0.0:  # the whole view jumps with the crop box, not only the face
+            jitter = np.eye(2, 3, dtype=np.float32)
+            jitter[:, 2] = frame_rng.normal(0.0, c.frame_jitter_px, size=2)
+            affine[:, 2] += jitter[:, 2]
+            background = cv2.warpAffine(background, jitter, size, flags=cv2.INTER_LINEAR,
+                                        borderMode=cv2.BORDER_REFLECT)
         face = cv2.warpAffine(self._face_bgra, affine, size, flags=cv2.INTER_LINEAR, borderValue=0)
         perfusion = cv2.warpAffine(self._perfusion, affine, size, flags=cv2.INTER_LINEAR, borderValue=0)
         alpha = face[..., 3:4]
         level, gradient, drift = self._illumination(t)
+        if c.exposure_jitter > 0.0:
+            level *= float(np.exp(frame_rng.normal(0.0, c.exposure_jitter)))
         light = (level * (1.0 + gradient * self._x_rel))[..., None] * drift
         pulse = 1.0 + c.pulse_amplitude * self.pulse(t) * perfusion[..., None] * self._signature_bgr
-        image = (self._background * (1.0 - alpha) + face[..., :3] * pulse) * light
-        noise_rng = np.random.default_rng([c.seed, 0x0015E, int(round(t * 1e6)) & 0xFFFFFFFF])
-        image = image + noise_rng.normal(0.0, c.sensor_noise, size=image.shape)
+        image = (background * (1.0 - alpha) + face[..., :3] * pulse) * light
+        image = image + frame_rng.normal(0.0, c.sensor_noise, size=image.shape)
         out = np.clip(np.rint(image), 0, 255).astype(np.uint8)
-        if c.jpeg_quality is not None:
-            ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(c.jpeg_quality)])
-            out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
-        return out
+        return _camera_output(out, c.source_scale, c.jpeg_quality)
+
+
+def _camera_output(image: np.ndarray, source_scale: float, jpeg_quality: int | None) -> np.ndarray:
+    """What the file holds: the view at the resolution the camera resolves, compressed, scaled back up."""
+    h, w = image.shape[:2]
+    if source_scale < 1.0:
+        image = cv2.resize(image, (max(4, round(w * source_scale)), max(4, round(h * source_scale))),
+                           interpolation=cv2.INTER_AREA)
+    if jpeg_quality is not None:
+        _, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+        image = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+    if image.shape[:2] != (h, w):
+        image = cv2.resize(image, (w, h), interpolation=cv2.INTER_LINEAR)
+    return image
 
 
 def render_clip(config: FaceViewConfig, fps: float, duration_s: float, start_s: float = 0.0

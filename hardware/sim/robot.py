@@ -17,6 +17,8 @@ from hardware.geometry import BODY_FROM_OPTICAL, SE2, look_rotation, rot_y, rot_
 from hardware.sim.actuators import GimbalLimits, SimArm, SimGimbal, SimSpeaker
 from hardware.sim.base import BaseLimits, SimBase
 from hardware.sim.cameras import CameraModel, SimArkit, SimCamera
+from hardware.sim.close_ups import close_up_renderers
+from hardware.sim.lidar_device import SimLidarDevice
 from hardware.sim.people_sensor import ModelledPeopleSensor, SensorModel
 from hardware.sim.world import World
 
@@ -45,6 +47,7 @@ class RobotConfig:
     gimbal_camera: CameraModel = field(default_factory=CameraModel)
     hand_camera: CameraModel = field(default_factory=lambda: CameraModel(width=640, height=480, horizontal_fov_deg=60.0, fps=15.0, max_zoom=1.0))
     people_sensor: SensorModel = field(default_factory=SensorModel)
+    people_source: str = "lidar"  # "lidar": simulated Ouster + detector skill; "modelled": ModelledPeopleSensor
 
 
 def _pose_matrix(pose: SE2, position_body: np.ndarray, rotation_body: np.ndarray) -> np.ndarray:
@@ -71,9 +74,12 @@ class SimRobot:
                                        pose=self._gimbal_camera_pose, seed=seed * 7 + 1, occluded_tags=occluded_tags)
         self.hand_camera = SimCamera(name="hand_camera", world=world, clock=clock, model=config.hand_camera,
                                      pose=self._hand_camera_pose, seed=seed * 7 + 2, occluded_tags=occluded_tags)
+        self.gimbal_camera.close_ups = close_up_renderers(world, seed)
         self.arkit = SimArkit(world=world, clock=clock, camera=self.gimbal_camera, seed=seed * 7 + 3)
         self.people_sensor = ModelledPeopleSensor(world=world, clock=clock, true_pose=lambda: self.base.true_pose,
                                                   model=config.people_sensor, seed=seed * 7 + 4)
+        self.lidar = SimLidarDevice(world=world, clock=clock, true_pose=lambda: self.base.true_pose,
+                                    odom_pose=self.base.odom_pose, seed=seed * 7 + 5)
         self.faults = sorted(faults, key=lambda f: f.at_s)
         self._next_fault = 0
         self.fault_log: list[tuple[float, str]] = []
@@ -81,7 +87,7 @@ class SimRobot:
     def devices(self) -> list:
         """Every device, for connecting and for the operator's state view."""
         return [self.base, self.arm, self.gimbal, self.gimbal_camera, self.hand_camera, self.arkit,
-                self.speaker, self.people_sensor]
+                self.speaker, self.people_sensor, self.lidar]
 
     def _gimbal_rotation(self) -> np.ndarray:
         a = self.gimbal.joint_angles()

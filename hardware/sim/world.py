@@ -105,6 +105,7 @@ class Injuries:
 class Casualty:
     """A casualty lying, sitting or standing at (x, y).
 
+    ``skin_tone`` runs from 0 (lightest) to 1 (darkest), which changes how strong a camera sees the pulse.
     ``heading`` (radians, site frame) is where the body faces when seated or standing, and the direction
     from hips to head when lying. ``tag_id`` is the AprilTag (36h11) placed on the ground beside the
     casualty, ``tag_offset`` its centre relative to the hip point in the casualty's own frame (x along
@@ -120,6 +121,7 @@ class Casualty:
     tag_offset: tuple[float, float] = (0.0, 0.8)
     tag_size_m: float = 0.17
     height_m: float = 1.75
+    skin_tone: float = 0.3
     vitals: Vitals = field(default_factory=Vitals)
     injuries: Injuries = field(default_factory=Injuries)
 

@@ -7,27 +7,63 @@ import math
 import numpy as np
 from py_trees.common import Status
 
+from hardware.geometry import SE2, wrap_angle
 from mission.behaviours.base import MissionBehaviour
 from mission.context import MissionContext
 from mission.registry import FALLBACK_ID_BASE, CasualtyRecord
 from skills.identification import TagVote, read_tags
+from skills.navigation.people_detection import PersonDetection
 from skills.navigation.gimbal_tracking import HipTracker
 
 
 class DetectPeople(MissionBehaviour):
-    """Every tick: read the people sensor and fold its sightings into the casualty tracks. Never finishes."""
+    """Every tick: fold new people detections into the casualty tracks. Never finishes.
+
+    With a LiDAR and a detector skill it scans when the view has changed (the base moved ``rescan_m`` or
+    turned ``rescan_rad`` since the last scan) or ``max_age_s`` passed; otherwise it reads the people sensor.
+    """
+
+    def __init__(self, name: str, rescan_m: float = 3.0, rescan_rad: float = math.radians(60.0),
+                 max_age_s: float = 30.0) -> None:
+        super().__init__(name)
+        self.rescan_m, self.rescan_rad, self.max_age_s = rescan_m, rescan_rad, max_age_s
+        self._last: tuple[float, SE2] | None = None
+
+    def _due(self, pose: SE2) -> bool:
+        if self._last is None:
+            return True
+        t, p = self._last
+        return (math.hypot(pose.x - p.x, pose.y - p.y) >= self.rescan_m or abs(wrap_angle(pose.yaw - p.yaw)) >= self.rescan_rad
+                or self.now - t >= self.max_age_s)
+
+    def _detections(self) -> list[PersonDetection] | None:
+        pose = self.ctx.devices.base.odom_pose()
+        if self.ctx.people_detector is not None and self.ctx.devices.lidar is not None:
+            if not self._due(pose):
+                return None
+            frame = self.ctx.devices.lidar.scan()
+            if frame is None:
+                return None
+            self._last = (self.now, pose)
+            return list(self.ctx.people_detector.detect(frame))
+        sightings = self.ctx.devices.people_sensor.sightings() if self.ctx.devices.people_sensor else []
+        return [PersonDetection(bbox=(0, 0, 0, 0), position=(s.x, s.y, s.z),
+                                position_world=(*pose.to_world(s.x, s.y), s.z), points=0, mask=_NO_MASK,
+                                score=s.confidence, stamp=s.stamp, diagnostics={"source": "modelled people sensor"})
+                for s in sightings]
 
     def update(self) -> Status:
-        pose = self.ctx.devices.base.odom_pose()
-        for s in self.ctx.devices.people_sensor.sightings():
-            x, y = pose.to_world(s.x, s.y)
-            track = self.ctx.registry.observe(x, y, s.z, s.stamp)
-            if track.hits == 2:
+        detections = self._detections()
+        if detections is not None:
+            for track in self.ctx.registry.update(detections, self.now):
                 self.ctx.journal({"t": round(self.now, 3), "event": "track_confirmed", "track": track.track_id,
                                   "odom": [round(track.x, 2), round(track.y, 2)]})
         n = sum(t.confirmed for t in self.ctx.registry.tracks)
         self.feedback_message = f"{n} people tracked"
         return Status.RUNNING
+
+
+_NO_MASK = np.zeros((0, 0), dtype=bool)
 
 
 class SelectCasualty(MissionBehaviour):
@@ -86,7 +122,7 @@ class ReadTag(MissionBehaviour):
         self._tracker = HipTracker(yaw_limit_rad=self.ctx.devices.gimbal.yaw_limit)
         self._centre = np.array([track.x, track.y, 0.0])
         self.ctx.devices.gimbal_camera.set_zoom(self.ZOOM)
-        self.ctx.devices.gimbal_camera.read_new(max_frames=0)
+        self.ctx.devices.gimbal_camera.read_new(max_frames=0, consumer="tags")
 
     def _aim_point(self) -> np.ndarray:
         """Sweep the aim across the casualty so a tag on either side comes into the zoomed view."""
@@ -99,7 +135,7 @@ class ReadTag(MissionBehaviour):
     def update(self) -> Status:
         aim_gimbal(self.ctx, self._tracker, self._aim_point())
         if self.now - self._last_read >= 1.0 / self.READ_HZ - 1e-6:  # render and decode only when due
-            frames = self.ctx.devices.gimbal_camera.read_new(max_frames=1)
+            frames = self.ctx.devices.gimbal_camera.read_new(max_frames=1, consumer="tags")
             if frames:
                 self._vote.add(read_tags(frames[-1]))
                 self._last_read = self.now
@@ -121,6 +157,43 @@ class ReadTag(MissionBehaviour):
     def terminate(self, new_status: Status) -> None:
         self.ctx.devices.gimbal.command_rates(0.0, 0.0, 0.0)
         self.ctx.devices.gimbal_camera.set_zoom(1.0)
+
+
+class WatchForTag(MissionBehaviour):
+    """During the multi-view walk, keep reading tags if identification fell back to the track id.
+
+    The body can hide the tag from the stand-off point; from the polygon's far side it is usually in view.
+    A tag read here replaces the track id before the report is sent. Never finishes.
+    """
+
+    READS = ("target",)
+    READ_HZ = 2.0
+
+    def initialise(self) -> None:
+        track = self.ctx.registry.track(self.bb.get("target"))
+        self._vote = TagVote(near_xy=(track.x, track.y))
+        self._last_read = -1e9
+        self.ctx.devices.gimbal_camera.read_new(max_frames=0, consumer="tags")
+
+    def update(self) -> Status:
+        rec = self.record()
+        if rec is None or rec.id_source == "tag":
+            self.feedback_message = "identified by tag"
+            return Status.RUNNING
+        if self.now - self._last_read >= 1.0 / self.READ_HZ - 1e-6:
+            frames = self.ctx.devices.gimbal_camera.read_new(max_frames=1, consumer="tags")
+            if frames:
+                self._vote.add(read_tags(frames[-1]))
+                self._last_read = self.now
+        tag = self._vote.decided()
+        if tag is not None and tag not in self.ctx.registry.used_ids():
+            rec.casualty_id, rec.id_source = tag, "tag"
+            rec.reasons.pop("casualty_id", None)
+            self.ctx.journal({"t": round(self.now, 3), "event": "tag_read_late", "track": rec.track_id, "tag": tag})
+            self.feedback_message = f"tag {tag} read on the walk"
+        else:
+            self.feedback_message = "looking for the tag"
+        return Status.RUNNING
 
 
 class UseTrackId(MissionBehaviour):

@@ -89,7 +89,7 @@ class CaptureFrames(MissionBehaviour):
         self._last: dict[str, float] = {}
         self.ctx.evidence[self.window] = []
         for name in self.cameras:
-            getattr(self.ctx.devices, name).read_new(max_frames=0)
+            getattr(self.ctx.devices, name).read_new(max_frames=0, consumer="capture")
 
     def update(self) -> Status:
         if self.window not in self.ctx.skills:
@@ -97,7 +97,7 @@ class CaptureFrames(MissionBehaviour):
             return Status.RUNNING
         frames = self.ctx.evidence[self.window]
         for name in self.cameras:
-            for frame in getattr(self.ctx.devices, name).read_new():
+            for frame in getattr(self.ctx.devices, name).read_new(consumer="capture"):
                 if frame.stamp < self._start + self.settle_s:
                     continue
                 if frame.stamp - self._last.get(name, -1e9) >= 1.0 / self.fps - 1e-6:

@@ -10,7 +10,7 @@ from py_trees.decorators import FailureIsSuccess
 from mission.behaviours.decorators import RepeatUntil, TimeBudget
 from mission.behaviours.device import Connect, DeviceCommand
 from mission.behaviours.motion import Approach, Explore, TangentAlign
-from mission.behaviours.perception import DetectPeople, ReadTag, SelectCasualty, UseTrackId
+from mission.behaviours.perception import DetectPeople, ReadTag, SelectCasualty, UseTrackId, WatchForTag
 from mission.behaviours.reporting import FlushReports, Report
 from mission.behaviours.windows import (AnalyseWindow, ArmGaze, CaptureFrames, PolygonWalk, TrackJoint,
                                         WindowTimer)
@@ -18,6 +18,7 @@ from mission.context import MissionContext
 
 FACE_ZOOM = 3.0
 CHEST_ZOOM = 2.0
+MULTIVIEW_ZOOM = 1.5  # the whole body still fits at r = 2.5 m, and a tag on the ground becomes readable
 
 
 def _timed_window(window: str, joint: str, zoom: float, duration_s: float, settle_s: float, fps: float,
@@ -33,7 +34,7 @@ def _timed_window(window: str, joint: str, zoom: float, duration_s: float, settl
 def _multiview_window(fps: float) -> Sequence:
     walk = PolygonWalk("Polygon walk")
     capture = Parallel("Multi-view capture", policy=ParallelPolicy.SuccessOnSelected([walk]), children=[
-        walk, ArmGaze("Arm gaze"), TrackJoint("Track hip", "hip", 1.0),
+        walk, ArmGaze("Arm gaze"), TrackJoint("Track hip", "hip", MULTIVIEW_ZOOM), WatchForTag("Watch for tag"),
         CaptureFrames("Multi-view frames", "multiview", ("gimbal_camera", "hand_camera"), fps)])
     return Sequence("Multi-view window", memory=True, children=[
         capture, AnalyseWindow("Analyse multi-view", "multiview", ("trauma_upper_ext", "trauma_lower_ext"))])

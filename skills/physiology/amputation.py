@@ -19,7 +19,7 @@ import numpy as np
 
 from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
-from skills.physiology.keypoints import COCO_KEYPOINTS, KeypointDetector, central_person
+from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_MIRROR, KeypointDetector, central_person
 from skills.physiology.triangulation import Camera, RansacConfig, SkeletonFit, reproject, triangulate_skeleton
 
 LimbStatus = Literal["normal", "amputation", "not_testable"]
@@ -46,16 +46,19 @@ class AmputationConfig:
     """Thresholds: the thesis' two ratios, and the view guard that keeps poor views from calling amputations.
 
     ``torso_ratio`` adds a third check the thesis' "normalised lengths" suggest: a segment shorter than that
-    share of its typical length for the measured torso. It catches an above-elbow or above-knee amputation,
-    where both segments are short so their ratio looks normal, on both sides at once.
+    share of its typical length for the measured torso. The left-right and torso checks are priors on
+    proportions, so neither calls an amputation alone: a limb whose own segments are in proportion is only
+    called amputated when both say it is short, otherwise it is not testable.
 
     ``max_intra_ratio`` and ``max_torso_share`` bound what an intact limb can look like; beyond them the
     triangulation, not the body, is wrong.
 
     A joint is trusted when at least ``min_views`` views, and ``min_view_fraction`` of the views with a
-    person, agree on it (their rays pass within the consensus tolerance), their viewing directions span
-    ``min_spread_deg`` or more, and the RMS reprojection error of its inliers is under ``max_rms_error_m``
-    metres at the joint.
+    person, agree on it (their rays pass within the estimator's tolerance), their viewing directions span
+    ``min_spread_deg`` or more, the RMS reprojection error of its inliers is under ``max_rms_error_m``
+    metres at the joint, and no rival point is backed by ``min_rival_views`` or more other views and more
+    than ``max_rival_share`` of the winner's support (two clusters of agreeing views: which one is the
+    joint is a guess).
     """
 
     intra_ratio: float = 0.40
@@ -66,7 +69,9 @@ class AmputationConfig:
     min_views: int = 4
     min_view_fraction: float = 0.25
     min_spread_deg: float = 30.0
-    max_rms_error_m: float = 0.08
+    max_rms_error_m: float = 0.06
+    min_rival_views: int = 3
+    max_rival_share: float = 0.5
     ransac: RansacConfig = field(default_factory=RansacConfig)
 
 
@@ -76,7 +81,8 @@ class JointQuality:
 
     joint: str
     inliers: int
-    support: int
+    swapped: int
+    rival: int
     candidates: int
     spread_deg: float
     rms_error_px: float
@@ -87,7 +93,8 @@ class JointQuality:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
         return {
-            "joint": self.joint, "inliers": self.inliers, "support": self.support, "candidates": self.candidates,
+            "joint": self.joint, "inliers": self.inliers, "swapped": self.swapped, "rival": self.rival,
+            "candidates": self.candidates,
             "spread_deg": _num(self.spread_deg), "rms_error_px": _num(self.rms_error_px),
             "rms_error_m": _num(self.rms_error_m), "trusted": self.trusted, "reason": self.reason,
         }
@@ -186,10 +193,10 @@ def joint_quality(
     """Measure one joint's triangulation and decide whether the guard trusts it."""
     fit = skeleton.joints[KP[name]]
     if fit.point is None:
-        return JointQuality(name, 0, 0, fit.candidates, 0.0, math.nan, math.nan, False, f"{name}: {fit.reason}")
-    used = np.flatnonzero(fit.inliers)
-    agree = fit.supporting
-    spread = _angular_spread_deg(fit.point, np.array([cameras[i].centre for i in agree]).reshape(-1, 3))
+        return JointQuality(name, 0, 0, 0, fit.candidates, 0.0, math.nan, math.nan, False, f"{name}: {fit.reason}")
+    used = fit.supporting
+    swapped = 0 if fit.swapped is None else int(fit.swapped.sum())
+    spread = _angular_spread_deg(fit.point, np.array([cameras[i].centre for i in used]).reshape(-1, 3))
     depths = np.array([reproject(cameras[i].projection[None], fit.point)[1][0] for i in used])
     focal = np.array([cameras[i].focal for i in used])
     err_px = fit.errors[used]
@@ -197,14 +204,16 @@ def joint_quality(
     rms_m = float(np.sqrt(np.mean((err_px * depths / focal) ** 2)))
     need = max(config.min_views, int(math.ceil(config.min_view_fraction * len(cameras))))
     problems = []
-    if agree.size < need:
-        problems.append(f"{agree.size} of {len(cameras)} views agree, need {need}")
+    if used.size < need:
+        problems.append(f"{used.size} of {len(cameras)} views agree, need {need}")
     if spread < config.min_spread_deg:
         problems.append(f"views span {spread:.0f} deg < {config.min_spread_deg:.0f}")
     if rms_m > config.max_rms_error_m:
         problems.append(f"reprojection error {100 * rms_m:.1f} cm > {100 * config.max_rms_error_m:.1f}")
+    if fit.rival >= config.min_rival_views and fit.rival > config.max_rival_share * used.size:
+        problems.append(f"{fit.rival} other views agree on a point elsewhere (ambiguous)")
     reason = f"{name}: {', '.join(problems)}" if problems else ""
-    return JointQuality(name, int(used.size), int(agree.size), fit.candidates, spread, rms_px, rms_m, not problems, reason)
+    return JointQuality(name, int(used.size), swapped, fit.rival, fit.candidates, spread, rms_px, rms_m, not problems, reason)
 
 
 def _length(points: np.ndarray, a: str, b: str) -> float:
@@ -265,19 +274,23 @@ def check_limbs(
             o_upper, o_lower = lengths[other]
             lr_upper = upper / o_upper if o_upper > 1e-9 else math.nan
             lr_lower = lower / o_lower if o_lower > 1e-9 else math.nan
-        findings = []
-        if not intra[name] >= config.intra_ratio:
-            findings.append(f"{seg_low} {lower:.3f} m is {100 * intra[name]:.0f} % of the {seg_up} {upper:.3f} m (< {100 * config.intra_ratio:.0f} %)")
-        for seg, ratio in ((seg_up, lr_upper), (seg_low, lr_lower)):
-            if math.isfinite(ratio) and ratio < config.left_right_ratio:
-                findings.append(f"{seg} is {100 * ratio:.0f} % of the {other.replace('_', ' ')}'s (< {100 * config.left_right_ratio:.0f} %)")
-        for seg, length, share in ((seg_up, upper, shares[name][0]), (seg_low, lower, shares[name][1])):
-            if math.isfinite(share) and share < config.torso_ratio:
-                findings.append(f"{seg} {length:.3f} m is {100 * share:.0f} % of its typical length for a {torso:.2f} m torso (< {100 * config.torso_ratio:.0f} %)")
+        intra_short = [] if intra[name] >= config.intra_ratio else [
+            f"{seg_low} {lower:.3f} m is {100 * intra[name]:.0f} % of the {seg_up} {upper:.3f} m (< {100 * config.intra_ratio:.0f} %)"]
+        side_short = [
+            f"{seg} is {100 * ratio:.0f} % of the {other.replace('_', ' ')}'s (< {100 * config.left_right_ratio:.0f} %)"
+            for seg, ratio in ((seg_up, lr_upper), (seg_low, lr_lower))
+            if math.isfinite(ratio) and ratio < config.left_right_ratio]
+        torso_short = [
+            f"{seg} {length:.3f} m is {100 * share:.0f} % of its typical length for a {torso:.2f} m torso (< {100 * config.torso_ratio:.0f} %)"
+            for seg, length, share in ((seg_up, upper, shares[name][0]), (seg_low, lower, shares[name][1]))
+            if math.isfinite(share) and share < config.torso_ratio]
+        findings = intra_short + side_short + torso_short
         if not testable[name]:
             status, reason = "not_testable", "; ".join(q.reason for q in quality[name] if not q.trusted)
-        elif findings:
+        elif intra_short or (side_short and torso_short):
             status, reason = "amputation", "; ".join(findings)
+        elif findings:
+            status, reason = "not_testable", f"uncorroborated: {'; '.join(findings)} while the limb is in proportion"
         elif implausible[name]:
             status, reason = "not_testable", f"implausible proportions: {implausible[name]}"
         else:
@@ -301,7 +314,7 @@ def assess_amputations(
     kp = np.asarray(keypoints, dtype=float)
     if kp.ndim != 3 or kp.shape[1:] != (len(COCO_KEYPOINTS), 3) or kp.shape[0] != len(cameras):
         raise ValueError(f"keypoints must be {len(cameras)} views x 17 x 3, got {kp.shape}")
-    skeleton = triangulate_skeleton(list(cameras), kp, config=config.ransac, seed=seed)
+    skeleton = triangulate_skeleton(list(cameras), kp, config=config.ransac, mirror=COCO_MIRROR, seed=seed)
     limbs = check_limbs(skeleton, cameras, config=config)
     torso = torso_length(skeleton.points)
     segments: dict[str, dict[str, float | None]] = {}

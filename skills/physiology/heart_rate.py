@@ -28,12 +28,12 @@ from typing import Any, Iterable, Sequence
 
 import cv2
 import numpy as np
-from scipy import interpolate
+from scipy import interpolate, stats
 
 from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
 from skills.physiology.rppg_methods import METHODS
-from skills.physiology.rppg_spectrum import WindowSpectra, bandpass, peak_hz, snr_db, vote, window_spectra
+from skills.physiology.rppg_spectrum import WindowSpectra, bandpass, peak_hz, snr_db, window_spectra
 
 #: Plausible heart rates, 42-210 BPM (the issue's band).
 BAND_HZ = (0.7, 3.5)
@@ -62,6 +62,7 @@ class HeartRateConfig:
     min_patches: int = 4
     motion_compensation: bool = True
     subwindow_s: float = 10.0
+    segments: int = 3
     tolerance_bpm: float = 6.0
     snr_mid_db: float = -3.5
     snr_scale_db: float = 1.0
@@ -110,16 +111,10 @@ def skin_mask(image_bgr: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PatchTraces:
-    """Mean RGB of the skin in every voter region in every frame, with where and how big each region is.
+    """Mean RGB of the skin in every patch of a grid in every frame, and where each patch is."""
 
-    Voters are the cells of a fine grid plus coarser cells (2 x 2 and 4 x 4 fine cells) and the whole skin:
-    fine cells resist local artefacts, coarse ones average more pixels when the noise is spatially
-    independent; the vote decides which to trust.
-    """
-
-    rgb: np.ndarray  # (voters, frames, 3), RGB order
-    centres: np.ndarray  # (voters, 2) x, y in working pixels
-    scale: np.ndarray  # (voters,) cell side in fine cells; 0 for the whole skin
+    rgb: np.ndarray  # (patches, frames, 3), RGB order
+    centres: np.ndarray  # (patches, 2) x, y in working pixels
     skin_fraction: float  # mean share of the view that is skin
 
 
@@ -154,20 +149,32 @@ def _working_frames(images: Iterable[np.ndarray], roi: tuple[int, int, int, int]
 
 
 def _register(frames: np.ndarray) -> np.ndarray:
-    """Undo global translation (head sway) against the middle frame by phase correlation, in place.
+    """Undo head sway and roll against the middle frame, in place: phase correlation, then ECC.
 
     A pulse of 0.3 % is tiny next to the intensity change when an edge moves across a patch, so patches
-    must stay on the same skin; a translation estimate with a weak correlation peak is ignored.
+    must stay on the same skin. Phase correlation finds the translation even for large jumps (a tracker's
+    crop box); ECC (Evangelidis & Psarakis 2008) refines it to a rigid motion and, maximising a normalised
+    correlation, ignores the exposure changes between frames. A frame that neither method can place keeps
+    its phase-correlation shift, or none when that peak is weak.
     """
-    grey = [cv2.cvtColor(f, cv2.COLOR_BGR2GRAY).astype(np.float32) for f in frames]
+    grey = [cv2.GaussianBlur(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY).astype(np.float32), (0, 0), 1.0) for f in frames]
     ref = grey[len(grey) // 2]
     h, w = ref.shape
     window = cv2.createHanningWindow((w, h), cv2.CV_32F)
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 1e-4)
     for k, g in enumerate(grey):
         (dx, dy), response = cv2.phaseCorrelate(ref, g, window)
-        if response > 0.05 and abs(dx) < w / 4 and abs(dy) < h / 4 and (abs(dx) > 0.05 or abs(dy) > 0.05):
-            shift = np.float32([[1, 0, -dx], [0, 1, -dy]])
-            frames[k] = cv2.warpAffine(frames[k], shift, (w, h), flags=cv2.INTER_LINEAR,
+        warp = np.eye(2, 3, dtype=np.float32)
+        if response > 0.05 and abs(dx) < w / 4 and abs(dy) < h / 4:
+            warp[:, 2] = (dx, dy)
+        try:
+            _, refined = cv2.findTransformECC(ref, g, warp.copy(), cv2.MOTION_EUCLIDEAN, criteria, None, 1)
+            if np.all(np.isfinite(refined)) and np.abs(refined[:, 2] - warp[:, 2]).max() < w / 8:
+                warp = refined
+        except cv2.error:  # ECC did not converge (flat or too different picture): keep the translation
+            pass
+        if np.abs(warp - np.eye(2, 3)).max() > 1e-3:
+            frames[k] = cv2.warpAffine(frames[k], warp, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                                        borderMode=cv2.BORDER_REPLICATE)
     return frames
 
@@ -184,15 +191,16 @@ def _fill_gaps(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
 
 
 def patch_traces(frames: np.ndarray, *, patch_px: int, min_skin_fraction: float) -> PatchTraces:
-    """Average each frame's own skin pixels in every voter region (frames already registered).
+    """Average each frame's own skin pixels in every cell of a grid (frames already registered).
 
     The skin mask is recomputed per frame, so hair, brows or an eye drifting through a patch are left
-    out of it instead of adding their much larger intensity change to the trace.
+    out of it instead of adding their much larger intensity change to the trace. A cell counts as a patch
+    when it is mostly skin on average and holds some skin in nearly every frame.
     """
     n, h, w, _ = frames.shape
     rows, cols = h // patch_px, w // patch_px
     if rows == 0 or cols == 0 or n == 0:
-        return PatchTraces(np.zeros((0, n, 3)), np.zeros((0, 2)), np.zeros(0, int), 0.0)
+        return PatchTraces(np.zeros((0, n, 3)), np.zeros((0, 2)), 0.0)
     hh, ww = rows * patch_px, cols * patch_px
     sums = np.empty((n, rows, cols, 3))
     counts = np.empty((n, rows, cols))
@@ -201,34 +209,12 @@ def patch_traces(frames: np.ndarray, *, patch_px: int, min_skin_fraction: float)
         masked = frame[:hh, :ww].astype(np.float32) * mask[..., None]
         sums[k] = masked.reshape(rows, patch_px, cols, patch_px, 3).sum(axis=(1, 3))
         counts[k] = mask.reshape(rows, patch_px, cols, patch_px).sum(axis=(1, 3))
-    values, pixels, centres, scales = [], [], [], []
-    for scale in (1, 2, 4):
-        r, c = rows // scale, cols // scale
-        if r == 0 or c == 0:
-            continue
-        s = sums[:, : r * scale, : c * scale].reshape(n, r, scale, c, scale, 3).sum(axis=(2, 4))
-        m = counts[:, : r * scale, : c * scale].reshape(n, r, scale, c, scale).sum(axis=(2, 4))
-        cell_px = (scale * patch_px) ** 2
-        keep = (m.mean(axis=0) >= min_skin_fraction * cell_px) & ((m > 0).mean(axis=0) >= 0.95)
-        if scale > 1 and keep.sum() < 2:
-            continue
-        ri, ci = np.nonzero(keep)
-        values.append(s[:, keep].transpose(1, 0, 2))
-        pixels.append(m[:, keep].T)
-        centres.append(np.stack([(ci + 0.5) * scale * patch_px, (ri + 0.5) * scale * patch_px], axis=1))
-        scales.append(np.full(len(ri), scale))
-    total = counts.sum(axis=(1, 2))
-    skin_fraction = float(total.mean() / (h * w))
-    if (total > 0).mean() >= 0.95 and total.mean() >= 4 * patch_px * patch_px:
-        values.append(sums.sum(axis=(1, 2))[None])
-        pixels.append(total[None])
-        centres.append(np.array([[w / 2.0, h / 2.0]]))
-        scales.append(np.zeros(1, int))
-    if not values:
-        return PatchTraces(np.zeros((0, n, 3)), np.zeros((0, 2)), np.zeros(0, int), skin_fraction)
-    rgb = _fill_gaps(np.concatenate(values), np.concatenate(pixels))[..., ::-1]
-    return PatchTraces(rgb=rgb, centres=np.concatenate(centres).astype(float), scale=np.concatenate(scales),
-                       skin_fraction=skin_fraction)
+    skin_fraction = float(counts.sum(axis=(1, 2)).mean() / (h * w))
+    keep = (counts.mean(axis=0) >= min_skin_fraction * patch_px**2) & ((counts > 0).mean(axis=0) >= 0.95)
+    ri, ci = np.nonzero(keep)
+    rgb = _fill_gaps(sums[:, keep].transpose(1, 0, 2), counts[:, keep].T)[..., ::-1]
+    centres = np.stack([(ci + 0.5) * patch_px, (ri + 0.5) * patch_px], axis=1).astype(float)
+    return PatchTraces(rgb=rgb, centres=centres, skin_fraction=skin_fraction)
 
 
 def _uniform(rgb: np.ndarray, stamps: np.ndarray) -> tuple[np.ndarray, float]:
@@ -238,18 +224,29 @@ def _uniform(rgb: np.ndarray, stamps: np.ndarray) -> tuple[np.ndarray, float]:
     return interpolate.interp1d(stamps, rgb, axis=1, assume_sorted=True)(grid), fs
 
 
-def _quadrant_groups(centres: np.ndarray) -> list[np.ndarray]:
-    """Split voters into four spatial groups about their median position (left/right halves if few)."""
-    mx, my = np.median(centres, axis=0)
-    right, low = centres[:, 0] >= mx, centres[:, 1] >= my
-    if len(centres) < 16:
-        groups = [right, ~right]
-    else:
-        groups = [right & low, right & ~low, ~right & low, ~right & ~low]
-    return [np.nonzero(g)[0] for g in groups if g.any()]
+def combine_pulses(pulses: np.ndarray, trim: float = 0.2, clip_sigma: float = 4.0) -> np.ndarray:
+    """One pulse signal from many patches' pulse signals (patches, samples), combined in the time domain.
+
+    The pulse reaches all facial skin nearly in phase and with the same sign, while noise (sensor,
+    compression, texture shifting under a patch) is largely independent between patches, so averaging the
+    signals adds the pulse coherently and the noise only in quadrature; averaging spectra instead keeps
+    each patch's noise floor. Each patch is standardised by a robust scale (so a noisy patch weighs less),
+    spikes (a badly exposed or misregistered frame) are clipped, and the trimmed mean across patches
+    ignores patches that an artefact dominates at that moment.
+    """
+    centred = pulses - np.median(pulses, axis=1, keepdims=True)
+    scale = 1.4826 * np.median(np.abs(centred), axis=1, keepdims=True)
+    z = np.clip(centred / np.maximum(scale, 1e-12), -clip_sigma, clip_sigma)
+    return stats.trim_mean(z, trim, axis=0) if len(z) > 2 else z.mean(axis=0)
 
 
-def _time_segments(spectra: WindowSpectra, count: int = 3) -> list[np.ndarray]:
+def _spatial_groups(centres: np.ndarray) -> list[np.ndarray]:
+    """Patches split into left and right halves about their median position (independent skin areas)."""
+    right = centres[:, 0] >= np.median(centres[:, 0])
+    return [np.nonzero(g)[0] for g in (right, ~right) if g.sum() >= 2]
+
+
+def _time_segments(spectra: WindowSpectra, count: int) -> list[np.ndarray]:
     """Windows grouped into ``count`` consecutive stretches of the clip (by window centre)."""
     centres = spectra.centres_s
     edges = np.linspace(centres[0], centres[-1] + 1e-9, count + 1)
@@ -297,34 +294,34 @@ def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *
         frames = _register(frames)
     patch_px = config.patch_px or max(3, min(frames.shape[1:3]) // 12)
     traces = patch_traces(frames, patch_px=patch_px, min_skin_fraction=config.min_skin_fraction)
-    fine = np.nonzero(traces.scale == 1)[0]
-    if len(fine) < config.min_patches:
-        return silent(f"no skin found: {len(fine)} skin patches (skin {100 * traces.skin_fraction:.0f} % of view)",
-                      skin_fraction=traces.skin_fraction, patches=int(len(fine)))
+    if len(traces.rgb) < config.min_patches:
+        return silent(f"no skin found: {len(traces.rgb)} skin patches (skin {100 * traces.skin_fraction:.0f} % "
+                      "of view)", skin_fraction=traces.skin_fraction, patches=int(len(traces.rgb)))
     rgb, fs = _uniform(traces.rgb, t)
+    rgb = rgb / np.maximum(rgb.mean(axis=2, keepdims=True), 1e-9)  # per-frame exposure and shading drop out
 
     band = (config.band_hz[0], min(config.band_hz[1], 0.45 * fs))
-    pulse = bandpass(METHODS[method](rgb, fs), fs, band)
+    pulses = bandpass(METHODS[method](rgb, fs), fs, band)
+    groups = _spatial_groups(traces.centres)
+    signals = np.stack([combine_pulses(pulses)] + [combine_pulses(pulses[g]) for g in groups])
     window_s = min(config.subwindow_s, max(config.min_duration_s * 0.75, duration / 2.0))
-    spectra = window_spectra(pulse, fs, band, window_s=window_s, step_s=1.0)
+    spectra = window_spectra(signals, fs, band, window_s=window_s, step_s=1.0)
+    welch = spectra.power.mean(axis=1)
     hw = spectra.half_width_hz
-    combined, _ = vote(spectra)
-    bpm = 60.0 * peak_hz(spectra.freqs, combined)
-    snr = snr_db(spectra.freqs, combined, bpm / 60.0, hw)
+    bpm = 60.0 * peak_hz(spectra.freqs, welch[0])
+    snr = snr_db(spectra.freqs, welch[0], bpm / 60.0, hw)
     prominence = float(1.0 / (1.0 + np.exp(-(snr - config.snr_mid_db) / config.snr_scale_db)))
 
-    groups = [vote(spectra, voters=fine[g]) for g in _quadrant_groups(traces.centres[fine])]
-    group_bpm = [60.0 * peak_hz(spectra.freqs, spectrum) for spectrum, _ in groups]
-    group_weight = np.array([weight for _, weight in groups])
-    agrees = np.array([abs(b - bpm) <= config.tolerance_bpm for b in group_bpm])
-    agreement = float((group_weight * agrees).sum() / group_weight.sum())
-    segment_bpm = [60.0 * peak_hz(spectra.freqs, vote(spectra, windows=w)[0]) for w in _time_segments(spectra)]
+    group_bpm = [60.0 * peak_hz(spectra.freqs, w) for w in welch[1:]]
+    agreement = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in group_bpm])) if group_bpm else 0.0
+    segments = _time_segments(spectra, config.segments)
+    segment_bpm = [60.0 * peak_hz(spectra.freqs, spectra.power[0, w].mean(axis=0)) for w in segments]
     stability = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in segment_bpm]))
 
     confidence = prominence * agreement * stability
     diagnostics = {
-        "method": method, "fps": round(fs, 3), "duration_s": round(duration, 2), "patches": int(len(fine)),
-        "voters": int(len(traces.scale)), "patch_px": patch_px, "skin_fraction": round(traces.skin_fraction, 3),
+        "method": method, "fps": round(fs, 3), "duration_s": round(duration, 2), "patches": int(len(traces.rgb)),
+        "patch_px": patch_px, "skin_fraction": round(traces.skin_fraction, 3),
         "bpm_estimate": round(bpm, 2), "snr_db": round(snr, 2), "prominence": round(prominence, 3),
         "agreement": round(agreement, 3), "stability": round(stability, 3), "window_s": round(window_s, 2),
         "group_bpm": [round(b, 1) for b in group_bpm], "segment_bpm": [round(b, 1) for b in segment_bpm],

@@ -23,6 +23,11 @@ COCO_KEYPOINTS: tuple[str, ...] = (
     "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
 )
 COCO17 = len(COCO_KEYPOINTS)
+#: Each COCO joint's left/right counterpart (the nose is its own): the joint a detector most often confuses it with.
+COCO_MIRROR: tuple[int, ...] = tuple(
+    COCO_KEYPOINTS.index(name.replace("left_", "right_") if name.startswith("left_") else name.replace("right_", "left_"))
+    for name in COCO_KEYPOINTS
+)
 LETTERBOX_PAD = 114
 
 

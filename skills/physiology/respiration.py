@@ -7,15 +7,17 @@ the locations that breathe and a vote — and fixes what the thesis names as its
   so a 12 s window still lands within ±3 BPM;
 * body motion: large-motion spans found on a coarse Laplacian level are removed from the fine-level signal
   (Lomb–Scargle accepts the gaps) and reported;
-* confidence: the share of the voting cells' variance at the winning rate, how many cells agree, how many
-  voted and how much of the window survived; below ``min_confidence`` no rate is returned, with the reason;
+* confidence: the share of the voting cells' in-band spectral energy at the winning rate, how many voters
+  agree on it, how many voted and how much of the window survived; below ``min_confidence`` no rate is
+  returned, with the reason. When the rhythm is arrhythmic or has apnoea pauses, no rate is returned either:
+  the spectral peak is then the dominant rhythm, not the mean rate the scorer compares against;
 * memory: frames are consumed as they arrive. The flow of each frame is pooled into cells (and the camera's
   common translation removed), then folded into running spectral sums; only a ring of short time blocks is
   kept for the rhythm analysis, so memory does not grow with the window length.
 
 The flow components (u, v) are used instead of the thesis' angle atan2(v, u): the angle wraps at ±π for
-left/right motion and is pure noise where there is no motion, while the per-cell spectra are normalised by
-the cell's variance, which keeps the angle's insensitivity to motion amplitude.
+left/right motion and is pure noise where there is no motion, while normalising each cell's spectrum by
+its in-band energy keeps the angle's insensitivity to motion amplitude.
 """
 
 from __future__ import annotations
@@ -45,8 +47,9 @@ class RobustParams:
 
     ``cells_across``: flow is averaged over a fixed grid of cells this many wide (rows follow the aspect), so
     the spectral state does not grow with the resolution. ``freq_step_bpm``: spacing of the
-    trial rates in [rr_min, rr_max]. Mask: a cell votes when its dominant rate is inside the band and its
-    peak share of variance is at least the ``percentile``-th over cells and ``min_peak_share``.
+    trial rates in [rr_min, rr_max]. Mask: a cell votes when its dominant rate is inside the band and the
+    share of its in-band energy at that rate is at least the ``percentile``-th over cells and
+    ``min_peak_share``.
     ``agree_bpm``: a voter agrees with the winning rate within this distance. ``min_confidence`` is the
     threshold below which no rate is returned; ``min_survival`` the share of the window that must survive
     motion removal.

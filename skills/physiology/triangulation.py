@@ -1,4 +1,4 @@
-"""Multi-view triangulation of body joints: DLT with SVD, and the thesis' per-joint RANSAC (section 2.4).
+"""Multi-view triangulation of body joints: DLT with SVD, a consensus RANSAC, and the thesis' RANSAC (section 2.4).
 
 Cameras arrive either in OpenCV's convention (x right, y down, z forward) or ARKit's (x right, y up, z
 towards the viewer); :func:`to_opencv_pose` is the one place that converts, everything after it is OpenCV.
@@ -6,12 +6,23 @@ The DLT stacks the two cross-product rows ``u P3 - P1`` and ``v P3 - P2`` per vi
 singular vector of the smallest singular value. Each row is scaled to unit length first, which makes the
 algebraic residual of a view roughly its metric distance to the ray instead of growing with the focal
 length, and leaves the exact (noiseless) solution unchanged.
+
+Two robust estimators pick the views a joint's final DLT uses:
+
+- ``"consensus"`` (the default): every pair of confident views proposes the midpoint of its two rays; the
+  proposal that the most views' rays pass close to (in metres at the joint, weighted by confidence) wins.
+  A detector's commonest confident error is the mirror joint (the left ankle on the right leg), so a
+  view whose own detection misses the winner may lend its mirror detection instead, when that detection
+  lies on this joint's ray and its own joint does not need it. The strongest proposal far from the winner
+  is kept as the ``rival``: a second cluster of agreeing views means the joint is ambiguous.
+- ``"thesis"``: the thesis' procedure exactly (top 75 % by confidence, 70 % samples, 75th-percentile
+  inliers, final DLT on the best iteration's inliers).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import Literal
+from dataclasses import dataclass
+from typing import Literal, Sequence
 
 import numpy as np
 
@@ -67,12 +78,14 @@ class Camera:
         return cls(projection=k @ world_to_camera, centre=centre.copy(), focal=float(np.sqrt(abs(k[0, 0] * k[1, 1]))))
 
 
-def _dlt_homogeneous(projections: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Batched DLT: projections (..., m, 3, 4), pixels (..., m, 2) -> homogeneous points (..., 4)."""
+def _dlt_homogeneous(projections: np.ndarray, points: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """Batched DLT: projections (..., m, 3, 4), pixels (..., m, 2), optional view weights (..., m) -> (..., 4)."""
     rows_u = points[..., 0:1] * projections[..., 2, :] - projections[..., 0, :]
     rows_v = points[..., 1:2] * projections[..., 2, :] - projections[..., 1, :]
     a = np.concatenate([rows_u, rows_v], axis=-2)
     a = a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-12)
+    if weights is not None:
+        a = a * np.concatenate([weights, weights], axis=-1)[..., None]
     _, _, vt = np.linalg.svd(a)
     return vt[..., -1, :]
 
@@ -103,35 +116,25 @@ def reproject(projections: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, n
     return homogeneous[:, :2] / safe[:, None], depth
 
 
-def _errors(projections: np.ndarray, pixels: np.ndarray, homogeneous: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pixel errors and depths (batch, n) of homogeneous points (batch, 4) in n views; error inf behind."""
+def _pixel_errors(projections: np.ndarray, pixels: np.ndarray, homogeneous: np.ndarray) -> np.ndarray:
+    """Pixel errors (batch, n) of homogeneous points (batch, 4) in n views; inf behind a camera."""
     proj = np.einsum("nij,bj->bni", projections, homogeneous)
     w = homogeneous[:, 3:4]
     depth = proj[..., 2] / np.where(w == 0.0, 1e-12, w)
     safe = np.where(np.abs(proj[..., 2]) < 1e-12, 1e-12, proj[..., 2])
     err = np.linalg.norm(proj[..., :2] / safe[..., None] - pixels[None], axis=-1)
-    return np.where(depth > 0.0, err, np.inf), depth
-
-
-def _reprojection_errors(projections: np.ndarray, pixels: np.ndarray, homogeneous: np.ndarray) -> np.ndarray:
-    """Pixel errors (batch, n); inf behind a camera."""
-    return _errors(projections, pixels, homogeneous)[0]
-
-
-def _metric_errors(projections: np.ndarray, pixels: np.ndarray, focals: np.ndarray, homogeneous: np.ndarray) -> np.ndarray:
-    """Reprojection errors as metres at the point's depth (pixel error x depth / focal), (batch, n)."""
-    err, depth = _errors(projections, pixels, homogeneous)
-    return err * np.abs(depth) / focals
+    return np.where(depth > 0.0, err, np.inf)
 
 
 @dataclass(frozen=True)
 class JointFit:
-    """One joint triangulated by RANSAC: the point (None if impossible), which views it used, and why.
+    """One joint triangulated robustly: the point (None if impossible), which views it used, and why.
 
-    ``inliers`` and ``errors`` are indexed like the views given; ``errors`` is the final point's
-    reprojection error in pixels (NaN for a view without a usable detection). ``candidates`` counts the
-    views that passed the confidence filter; ``support`` marks the confident views whose ray passes within
-    the consensus tolerance of the point (the inliers when no tolerance is set): how many views agree.
+    ``inliers`` and ``errors`` are indexed like the views given; ``errors`` is the pixel reprojection error
+    of the detection each view contributed (NaN for a view that contributed none). ``swapped`` marks the
+    inliers that lent their mirror joint's detection. ``candidates`` counts the views that passed the
+    confidence filter. ``rival`` is how many other confident views agree on one point away from this one
+    (0 when the estimator does not look for one), ``rival_point`` that point.
     """
 
     point: np.ndarray | None
@@ -139,12 +142,14 @@ class JointFit:
     errors: np.ndarray
     candidates: int
     reason: str
-    support: np.ndarray | None = None
+    swapped: np.ndarray | None = None
+    rival: int = 0
+    rival_point: np.ndarray | None = None
 
     @property
     def supporting(self) -> np.ndarray:
         """Indices of the views that agree with the point."""
-        return np.flatnonzero(self.inliers if self.support is None else self.support)
+        return np.flatnonzero(self.inliers)
 
     @property
     def inlier_count(self) -> int:
@@ -152,29 +157,36 @@ class JointFit:
         return int(self.inliers.sum())
 
 
+Method = Literal["consensus", "thesis"]
+
+
 @dataclass(frozen=True)
 class RansacConfig:
-    """The thesis' RANSAC parameters, plus two refinements the thesis does not have.
+    """Which robust estimator runs, and its parameters.
 
-    ``trim_factor``: after the thesis' final DLT, drop any inlier whose reprojection error exceeds
-    ``trim_factor`` times the median inlier error (and ``trim_floor_px``), then re-triangulate.
-    ``consensus_m``: verify the result against a minimal-sample consensus. Pairs of confident views are
-    triangulated, the pair whose point lies within ``consensus_m`` metres (reprojection error times depth
-    over focal) of the most rays wins, and that consensus replaces the thesis' inliers when it is larger
-    than the thesis' own point's consensus. Both exist because with 30 % confident wrong-limb predictions
-    every 70 % sample holds some and the 75th-percentile inlier set keeps them; both set to None give the
-    thesis' procedure exactly.
+    Both drop detections under ``min_confidence`` first (thesis stage 1). ``"consensus"``: a view agrees
+    with a point when its ray passes within ``tolerance_m`` metres of it; up to ``max_pairs`` view pairs
+    propose points (all pairs up to 25 views); ``use_mirror`` lets a view lend its mirror joint's detection;
+    ``refinements`` re-selects the inliers and re-runs the DLT. ``"thesis"`` uses ``keep_fraction``,
+    ``sample_fraction``, ``inlier_percentile`` and ``iterations`` exactly as section 2.4 describes.
     """
 
+    method: Method = "consensus"
     min_confidence: float = 0.5
+    tolerance_m: float = 0.08
+    max_pairs: int = 300
+    min_pair_angle_deg: float = 4.0
+    use_mirror: bool = True
+    refinements: int = 3
     keep_fraction: float = 0.75
     sample_fraction: float = 0.7
     inlier_percentile: float = 75.0
     iterations: int = 48
-    trim_factor: float | None = 3.0
-    trim_floor_px: float = 1.5
-    consensus_m: float | None = 0.08
-    consensus_pairs: int = 96
+
+
+def _usable(pixels: np.ndarray, confidences: np.ndarray, min_confidence: float) -> np.ndarray:
+    """Detections with finite pixels and a confidence at or over the threshold."""
+    return np.isfinite(confidences) & np.all(np.isfinite(pixels), axis=-1) & (confidences >= min_confidence)
 
 
 def ransac_triangulate(
@@ -182,171 +194,278 @@ def ransac_triangulate(
     pixels: np.ndarray,
     confidences: np.ndarray,
     *,
-    focals: np.ndarray | None = None,
     config: RansacConfig = RansacConfig(),
     rng: np.random.Generator | None = None,
 ) -> JointFit:
-    """Triangulate one joint from n views as thesis section 2.4 prescribes, then refine (see RansacConfig).
-
-    Drop detections under ``min_confidence``; keep the top ``keep_fraction`` by confidence as candidates;
-    each iteration samples ``sample_fraction`` of them, triangulates by DLT, reprojects into every candidate
-    and counts as inliers those under the ``inlier_percentile`` of the errors; the iteration with the most
-    inliers, then the lowest mean inlier error, wins and its inliers give the final DLT. ``focals``
-    (pixels, per view) enables the consensus check; projections must then be K [R | t] so that the third
-    row gives depth.
-    """
+    """Triangulate one joint from n views (``pixels`` n x 2, ``confidences`` n) with the configured estimator."""
     p = np.asarray(projections, dtype=float)
-    x = np.asarray(pixels, dtype=float)
-    c = np.asarray(confidences, dtype=float)
-    n = p.shape[0]
+    x = np.asarray(pixels, dtype=float)[:, None, :]
+    c = np.asarray(confidences, dtype=float)[:, None]
     rng = rng if rng is not None else np.random.default_rng(0)
+    if config.method == "thesis":
+        return _thesis_joint(p, x[:, 0], c[:, 0], config, rng)
+    return _consensus_joints(p, x, c, None, config, rng)[0]
+
+
+# --------------------------------------------------------------------------------------------- thesis
+
+
+def _thesis_joint(p: np.ndarray, x: np.ndarray, c: np.ndarray, config: RansacConfig, rng: np.random.Generator) -> JointFit:
+    """Thesis section 2.4: confidence filter, top 75 %, 70 % samples, 75th-percentile inliers, final DLT."""
+    n = p.shape[0]
     inliers = np.zeros(n, dtype=bool)
     errors = np.full(n, np.nan)
-    usable = np.isfinite(c) & np.all(np.isfinite(x), axis=1) & (c >= config.min_confidence)
+    usable = _usable(x, c, config.min_confidence)
     order = np.flatnonzero(usable)[np.argsort(-c[usable], kind="stable")]
     if order.size < 2:
         return JointFit(None, inliers, errors, int(order.size), f"{order.size} confident view(s), need 2")
-    keep = max(2, int(round(config.keep_fraction * order.size)))
-    best = _thesis_inliers(p, x, order[:keep], config, rng)
-    point = _fit(p, x, best)
-    if point is not None and config.trim_factor is not None:
-        best, point = _trim(p, x, best, point, config)
-    if config.consensus_m is not None and focals is not None:
-        f = np.asarray(focals, dtype=float)
-        own = 0 if point is None else int((_metric_errors(p[order], x[order], f[order], np.append(point, 1.0)[None])[0] < config.consensus_m).sum())
-        found = _consensus(p, x, f, order, config, rng)
-        if found is not None and found[0].size > own:
-            best, point = found
-    if point is None:
+    cand = order[: max(2, int(round(config.keep_fraction * order.size)))]
+    best = cand
+    if cand.size > 2:
+        m = min(cand.size, max(2, int(round(config.sample_fraction * cand.size))))
+        samples = np.argsort(rng.random((config.iterations, cand.size)), axis=1)[:, :m]
+        err = _pixel_errors(p[cand], x[cand], _dlt_homogeneous(p[cand][samples], x[cand][samples]))
+        finite = np.where(np.isfinite(err), err, 1e30)
+        is_in = (finite <= np.percentile(finite, config.inlier_percentile, axis=1, keepdims=True)) & np.isfinite(err)
+        count = is_in.sum(axis=1)
+        mean_err = np.where(count > 0, np.where(is_in, finite, 0.0).sum(axis=1) / np.maximum(count, 1), np.inf)
+        winner = np.lexsort((mean_err, -count))[0]
+        if count[winner] >= 2:
+            best = cand[is_in[winner]]
+    h = _dlt_homogeneous(p[best], x[best])
+    point = h[:3] / h[3] if abs(h[3]) > 1e-12 else None
+    if point is None or np.any(reproject(p[best], point)[1] <= 0.0):
         return JointFit(None, inliers, errors, int(order.size), "rays are parallel or behind the cameras")
     inliers[best] = True
-    errors[usable] = _reprojection_errors(p[usable], x[usable], np.append(point, 1.0)[None])[0]
-    support = None
-    if config.consensus_m is not None and focals is not None:
-        support = np.zeros(n, dtype=bool)
-        support[order] = _metric_errors(p[order], x[order], f[order], np.append(point, 1.0)[None])[0] < config.consensus_m
-    return JointFit(point, inliers, errors, int(order.size), "", support)
+    errors[usable] = _pixel_errors(p[usable], x[usable], np.append(point, 1.0)[None])[0]
+    return JointFit(point, inliers, errors, int(order.size), "")
 
 
-def _thesis_inliers(
-    p: np.ndarray, x: np.ndarray, cand: np.ndarray, config: RansacConfig, rng: np.random.Generator
-) -> np.ndarray:
-    """The thesis' RANSAC over the candidate views: the winning iteration's percentile inliers."""
-    keep = cand.size
-    if keep <= 2:
-        return cand
-    m = min(keep, max(2, int(round(config.sample_fraction * keep))))
-    samples = np.argsort(rng.random((config.iterations, keep)), axis=1)[:, :m]
-    h = _dlt_homogeneous(p[cand][samples], x[cand][samples])
-    err = _reprojection_errors(p[cand], x[cand], h)
-    finite_err = np.where(np.isfinite(err), err, 1e30)
-    threshold = np.percentile(finite_err, config.inlier_percentile, axis=1, keepdims=True)
-    is_in = (finite_err <= threshold) & np.isfinite(err)
-    count = is_in.sum(axis=1)
-    mean_err = np.where(is_in, finite_err, 0.0).sum(axis=1) / np.maximum(count, 1)
-    mean_err = np.where(count > 0, mean_err, np.inf)
-    winner = np.lexsort((mean_err, -count))[0]
-    return cand[is_in[winner]] if count[winner] >= 2 else cand
+# ------------------------------------------------------------------------------------------ consensus
 
 
-def _trim(
-    p: np.ndarray, x: np.ndarray, best: np.ndarray, point: np.ndarray, config: RansacConfig
+def _rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Camera centres (n, 3) and unit ray directions (n, J, 3) through pixels x (n, J, 2) for P = K [R | t]."""
+    m = p[:, :, :3] * np.sign(np.linalg.det(p[:, :, :3]))[:, None, None]
+    m_inv = np.linalg.inv(m)
+    centres = -np.einsum("nij,nj->ni", np.linalg.inv(p[:, :, :3]), p[:, :, 3])
+    homog = np.concatenate([np.nan_to_num(x), np.ones(x.shape[:2] + (1,))], axis=-1)
+    d = np.einsum("nij,nkj->nki", m_inv, homog)
+    return centres, d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def _ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """Distances (J, H, n) from points (J, H, 3) to the rays (centres (n, 3), dirs (n, J, 3)); inf behind."""
+    w = points[:, :, None, :] - centres[None, None]
+    along = np.einsum("jhnd,njd->jhn", w, dirs)
+    perp2 = np.maximum(np.einsum("jhnd,jhnd->jhn", w, w) - along**2, 0.0)
+    return np.where(along > 0.0, np.sqrt(perp2), np.inf)
+
+
+def _pair_midpoints(
+    centres: np.ndarray, dirs: np.ndarray, first: np.ndarray, second: np.ndarray, min_sin: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Drop inliers far above the median error and re-triangulate, up to three times."""
-    for _ in range(3):
-        err = _reprojection_errors(p[best], x[best], np.append(point, 1.0)[None])[0]
-        limit = max(float(config.trim_factor) * float(np.median(err)), config.trim_floor_px)
-        kept = best[err <= limit]
-        if kept.size == best.size or kept.size < 2:
-            break
-        refit = _fit(p, x, kept)
-        if refit is None:
-            break
-        best, point = kept, refit
-    return best, point
+    """Midpoints (J, P, 3) of the closest approach of each view pair's rays, and which are well posed."""
+    d1, d2 = dirs[first].transpose(1, 0, 2), dirs[second].transpose(1, 0, 2)  # (J, P, 3)
+    w0 = (centres[first] - centres[second])[None]
+    b = np.einsum("jpd,jpd->jp", d1, d2)
+    d, e = np.einsum("jpd,jpd->jp", d1, w0), np.einsum("jpd,jpd->jp", d2, w0)
+    denom = 1.0 - b**2
+    ok = denom > min_sin**2
+    safe = np.where(ok, denom, 1.0)
+    s, t = (b * e - d) / safe, (e - b * d) / safe
+    mid = 0.5 * (centres[first][None] + s[..., None] * d1 + centres[second][None] + t[..., None] * d2)
+    return mid, ok & (s > 0.0) & (t > 0.0)
 
 
-def _consensus(
-    p: np.ndarray, x: np.ndarray, focals: np.ndarray, views: np.ndarray, config: RansacConfig,
+def _consensus_joints(
+    p: np.ndarray,
+    x: np.ndarray,
+    c: np.ndarray,
+    mirror: np.ndarray | None,
+    config: RansacConfig,
     rng: np.random.Generator,
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """Minimal-sample (two-view) consensus: the largest set of rays passing within ``consensus_m``."""
-    tol = float(config.consensus_m)
-    first, second = np.triu_indices(views.size, 1)
-    if first.size > config.consensus_pairs:
-        pick = rng.choice(first.size, config.consensus_pairs, replace=False)
+) -> list[JointFit]:
+    """The consensus estimator for all J joints at once: p (n, 3, 4), x (n, J, 2), c (n, J)."""
+    n, joints = c.shape
+    tol = float(config.tolerance_m)
+    usable = _usable(x, c, config.min_confidence)
+    weight = np.where(usable, c, 0.0).T  # (J, n)
+    centres, dirs = _rays(p, x)
+    first, second = np.triu_indices(n, 1)
+    if first.size > config.max_pairs:
+        pick = np.sort(rng.choice(first.size, config.max_pairs, replace=False))
         first, second = first[pick], second[pick]
-    pairs = np.stack([views[first], views[second]], axis=1)
-    err = _metric_errors(p[views], x[views], focals[views], _dlt_homogeneous(p[pairs], x[pairs]))
-    is_in = err < tol
-    count = is_in.sum(axis=1)
-    mean_err = np.where(is_in, err, 0.0).sum(axis=1) / np.maximum(count, 1)
-    winner = np.lexsort((mean_err, -count))[0]
-    chosen, point = views[is_in[winner]], None
-    for _ in range(3):
-        if chosen.size < 2:
-            return None
-        point = _fit(p, x, chosen)
-        if point is None:
-            return None
-        again = views[_metric_errors(p[views], x[views], focals[views], np.append(point, 1.0)[None])[0] < tol]
-        if np.array_equal(again, chosen):
+    if first.size == 0:
+        return [_no_point(n, int(usable[:, j].sum())) for j in range(joints)]
+    hyp, ok = _pair_midpoints(centres, dirs, first, second, np.sin(np.radians(config.min_pair_angle_deg)))
+    ok &= usable[first].T & usable[second].T
+    dist = np.where(usable.T[:, None, :], _ray_distances(hyp, centres, dirs), np.inf)  # (J, P, n)
+    score = np.where(ok, np.einsum("jpn,jn->jp", np.clip(1.0 - (dist / tol) ** 2, 0.0, None), weight), -1.0)
+    best = np.argmax(score, axis=1)
+    has = score[np.arange(joints), best] > 0.0
+    lend = mirror if (mirror is not None and config.use_mirror) else None
+    refined = _refine(p, x, weight, centres, dirs, usable, hyp[np.arange(joints), best], has, lend, tol, config.refinements)
+    for _ in range(2 if mirror is not None else 0):
+        place = np.nan_to_num(0.5 * (refined[0] + refined[0][mirror]))[:, None]  # same for j and its mirror
+        votes = (weight * (_ray_distances(place, centres, dirs)[:, 0] < tol)).sum(axis=1)
+        moved = _separate_mirrors(score, best, has, refined[0], hyp, mirror, votes, 2.0 * tol)
+        if moved is None:
             break
-        chosen = again
-    if chosen.size < 2:
-        return None
-    point = _fit(p, x, chosen)
-    return None if point is None else (chosen, point)
+        best, has = moved
+        refined = _refine(p, x, weight, centres, dirs, usable, hyp[np.arange(joints), best], has, lend, tol, config.refinements)
+    points, used, swapped, pixels = refined
+
+    fits = []
+    for j in range(joints):
+        candidates = int(usable[:, j].sum())
+        inliers, point = used[j], points[j]
+        if not (has[j] and np.all(np.isfinite(point)) and inliers.sum() >= 2) or np.any(reproject(p[inliers], point)[1] <= 0.0):
+            fits.append(_no_point(n, candidates))
+            continue
+        errors = np.full(n, np.nan)
+        errors[inliers] = _pixel_errors(p[inliers], pixels[j][inliers], np.append(point, 1.0)[None])[0]
+        rival, rival_point = _rival(hyp[j], ok[j], dist[j], inliers, point, None if mirror is None else points[mirror[j]], tol)
+        fits.append(JointFit(point, inliers.copy(), errors, candidates, "", swapped[j].copy(), rival, rival_point))
+    return fits
 
 
-def _fit(projections: np.ndarray, pixels: np.ndarray, views: np.ndarray) -> np.ndarray | None:
-    """DLT on the chosen views; None when the solution is at infinity or behind any of them."""
-    h = _dlt_homogeneous(projections[views], pixels[views])
-    if abs(h[3]) < 1e-12:
-        return None
-    point = h[:3] / h[3]
-    _, depth = reproject(projections[views], point)
-    return point if np.all(depth > 0.0) else None
+def _no_point(n: int, candidates: int) -> JointFit:
+    """A joint no two confident views agree on."""
+    reason = f"{candidates} confident view(s), need 2" if candidates < 2 else "no two confident views agree on a point in front of them"
+    return JointFit(None, np.zeros(n, dtype=bool), np.full(n, np.nan), candidates, reason)
+
+
+def _refine(
+    p: np.ndarray, x: np.ndarray, weight: np.ndarray, centres: np.ndarray, dirs: np.ndarray, usable: np.ndarray,
+    start: np.ndarray, has: np.ndarray, lend: np.ndarray | None, tol: float, rounds: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Re-select inliers within ``tol`` of each joint's point and re-run the weighted DLT on them.
+
+    With ``lend`` (the mirror map), a view whose own detection misses the point lends its mirror joint's
+    detection when that lies on this joint's ray and the mirror joint does not use it itself. Returns the
+    points (J, 3, NaN without), the inlier and lent masks (J, n) and the pixels each view contributed.
+    """
+    joints = len(has)
+    own_pixels = x.transpose(1, 0, 2)
+    points = np.where(has[:, None], start, np.nan)
+    used = swapped = np.zeros((joints, x.shape[0]), dtype=bool)
+    pixels = own_pixels
+    for _ in range(max(1, rounds)):
+        probe = np.nan_to_num(points)[:, None]
+        own = (_ray_distances(probe, centres, dirs)[:, 0] < tol) & usable.T & has[:, None]
+        swapped = np.zeros_like(own)
+        if lend is not None:
+            lent = (_ray_distances(probe, centres, dirs[:, lend])[:, 0] < tol) & usable.T[lend] & has[:, None]
+            swapped = ~own & lent & ~own[lend] & (lend != np.arange(joints))[:, None]
+        used = own | swapped
+        pixels = np.where(swapped[..., None], own_pixels[lend], own_pixels) if lend is not None else own_pixels
+        w = np.where(swapped, weight[lend], weight) if lend is not None else weight
+        h = _dlt_homogeneous(np.broadcast_to(p, (joints,) + p.shape), np.nan_to_num(pixels), np.where(used, w, 0.0))
+        good = has & (used.sum(axis=1) >= 2) & (np.abs(h[:, 3]) > 1e-12)
+        new = np.where(good[:, None], h[:, :3] / np.where(good, h[:, 3], 1.0)[:, None], points)
+        step = np.nan_to_num(np.linalg.norm(new - points, axis=1))
+        points = new
+        if step.max(initial=0.0) < 1e-4:
+            break
+    return points, used, swapped, pixels
+
+
+def _separate_mirrors(
+    score: np.ndarray, best: np.ndarray, has: np.ndarray, points: np.ndarray, hyp: np.ndarray,
+    mirror: np.ndarray, votes: np.ndarray, min_gap: float,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Left and right joints are never one point: when both end up in one place, one re-picks away.
+
+    The place belongs to the label with more confident detections on it (``votes[j]``: the confidence sum
+    of joint j's own detections within tolerance of the pair's midpoint); the other label's detections there
+    were mirror predictions (the left ankle on the right leg), so that joint takes its best proposal at
+    least ``min_gap`` from the place, or none. Returns None when no pair collides.
+    """
+    best, has = best.copy(), has.copy()
+    collided = False
+    for j in np.flatnonzero(mirror > np.arange(len(best))):
+        m = mirror[j]
+        if not (has[j] and has[m]) or np.linalg.norm(points[j] - points[m]) >= min_gap:
+            continue
+        collided = True
+        weak, strong = (j, m) if votes[j] < votes[m] else (m, j)
+        place = 0.5 * (points[j] + points[m])
+        away = np.where(np.linalg.norm(hyp[weak] - place, axis=1) >= min_gap, score[weak], -1.0)
+        best[weak] = int(np.argmax(away))
+        has[weak] = away[best[weak]] > 0.0
+    return (best, has) if collided else None
+
+
+def _rival(
+    hyp: np.ndarray, ok: np.ndarray, dist: np.ndarray, inliers: np.ndarray, point: np.ndarray,
+    mirror_point: np.ndarray | None, tol: float,
+) -> tuple[int, np.ndarray | None]:
+    """The strongest proposal more than two tolerances from ``point``, counted over the views it did not use.
+
+    A proposal on the mirror joint's estimate is not a rival: those are that joint's detections mislabelled.
+    """
+    far = ok & (np.linalg.norm(hyp - point, axis=1) > 2.0 * tol)
+    if mirror_point is not None and np.all(np.isfinite(mirror_point)):
+        far &= np.linalg.norm(hyp - mirror_point, axis=1) > 2.0 * tol
+    if not far.any():
+        return 0, None
+    counts = ((dist < tol) & ~inliers[None]).sum(axis=1)
+    counts = np.where(far, counts, -1)
+    k = int(np.argmax(counts))
+    return (int(counts[k]), hyp[k].copy()) if counts[k] > 0 else (0, None)
+
+
+# ------------------------------------------------------------------------------------------- skeleton
 
 
 @dataclass(frozen=True)
 class SkeletonFit:
-    """Every joint triangulated independently: ``points`` is J x 3 with NaN rows for joints without a point."""
+    """Every joint triangulated: ``points`` is J x 3 with NaN rows for joints without a point."""
 
     points: np.ndarray
     joints: tuple[JointFit, ...]
 
 
 def triangulate_skeleton(
-    cameras: list[Camera] | tuple[Camera, ...],
+    cameras: Sequence[Camera],
     keypoints: np.ndarray,
     *,
     config: RansacConfig = RansacConfig(),
+    mirror: Sequence[int] | None = None,
     seed: int = 0,
 ) -> SkeletonFit:
-    """RANSAC-triangulate each of the J joints in ``keypoints`` (views x J x (u, v, confidence)).
+    """Robustly triangulate each of the J joints in ``keypoints`` (views x J x (u, v, confidence)).
 
-    The world is shifted to the mean camera centre before the DLT so the homogeneous system stays well
-    conditioned when the site frame is far from its origin; points come back in the original frame.
+    ``mirror[j]`` is joint j's left/right counterpart (j itself for a midline joint); the consensus
+    estimator uses it to take back detections put on the wrong side. The world is shifted to the mean
+    camera centre before the DLT so the system stays well conditioned when the site frame is far from its
+    origin; points come back in the original frame.
     """
     kp = np.asarray(keypoints, dtype=float)
     if kp.ndim != 3 or kp.shape[0] != len(cameras) or kp.shape[2] != 3:
         raise ValueError(f"keypoints must be views x joints x 3 for {len(cameras)} views, got {kp.shape}")
+    joints = kp.shape[1]
+    mirror_idx = None if mirror is None else np.asarray(mirror, dtype=int)
+    if mirror_idx is not None and (mirror_idx.shape != (joints,) or np.any(mirror_idx[mirror_idx] != np.arange(joints))):
+        raise ValueError(f"mirror must map each of the {joints} joints to its counterpart and back")
     if not cameras:
-        empty = JointFit(None, np.zeros(0, dtype=bool), np.zeros(0), 0, "no views")
-        return SkeletonFit(np.full((kp.shape[1], 3), np.nan), (empty,) * kp.shape[1])
+        empty = JointFit(None, np.zeros(0, dtype=bool), np.zeros(0), 0, "0 confident view(s), need 2")
+        return SkeletonFit(np.full((joints, 3), np.nan), (empty,) * joints)
     origin = np.mean([cam.centre for cam in cameras], axis=0)
     shift = np.eye(4)
     shift[:3, 3] = origin
     projections = np.stack([cam.projection @ shift for cam in cameras])
-    focals = np.array([cam.focal for cam in cameras])
     rng = np.random.default_rng(seed)
-    fits = []
-    points = np.full((kp.shape[1], 3), np.nan)
-    for j in range(kp.shape[1]):
-        fit = ransac_triangulate(projections, kp[:, j, :2], kp[:, j, 2], focals=focals, config=config, rng=rng)
+    if config.method == "thesis":
+        fits = [_thesis_joint(projections, kp[:, j, :2], kp[:, j, 2], config, rng) for j in range(joints)]
+    else:
+        fits = _consensus_joints(projections, kp[:, :, :2], kp[:, :, 2], mirror_idx, config, rng)
+    moved = []
+    for fit in fits:
         if fit.point is not None:
-            fit = replace(fit, point=fit.point + origin)
-            points[j] = fit.point
-        fits.append(fit)
-    return SkeletonFit(points, tuple(fits))
+            rival = None if fit.rival_point is None else fit.rival_point + origin
+            fit = JointFit(fit.point + origin, fit.inliers, fit.errors, fit.candidates, fit.reason, fit.swapped, fit.rival, rival)
+        moved.append(fit)
+    points = np.array([np.full(3, np.nan) if f.point is None else f.point for f in moved])
+    return SkeletonFit(points, tuple(moved))
