@@ -16,12 +16,17 @@ is an intact limb called ``amputation``. Targets: >= 98 % exact, zero false ampu
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections import defaultdict
 from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
+
+# Running ``python bench/x.py`` puts bench/ first on the path, where a bench script named like a package
+# (bench/mission.py) would shadow it; the project's packages must win.
+sys.path[:] = [p for p in sys.path if p != sys.path[0] or not p.endswith("bench")]
 
 from hardware.frames import CameraFrame, Intrinsics
 from hardware.sim.body import KP, skeleton

@@ -325,7 +325,7 @@ def _consensus_joints(
             continue
         errors = np.full(n, np.nan)
         errors[inliers] = _pixel_errors(p[inliers], pixels[j][inliers], np.append(point, 1.0)[None])[0]
-        rival, rival_point = _rival(hyp[j], ok[j], dist[j], inliers, point, None if mirror is None else points[mirror[j]], tol)
+        rival, rival_point = _rival(hyp[j], ok[j], dist[j], inliers, j, points, mirror, tol)
         fits.append(JointFit(point, inliers.copy(), errors, candidates, "", swapped[j].copy(), rival, rival_point))
     return fits
 
@@ -398,20 +398,24 @@ def _separate_mirrors(
 
 
 def _rival(
-    hyp: np.ndarray, ok: np.ndarray, dist: np.ndarray, inliers: np.ndarray, point: np.ndarray,
-    mirror_point: np.ndarray | None, tol: float,
+    hyp: np.ndarray, ok: np.ndarray, dist: np.ndarray, inliers: np.ndarray, joint: int, points: np.ndarray,
+    mirror: np.ndarray | None, tol: float,
 ) -> tuple[int, np.ndarray | None]:
-    """The strongest proposal more than two tolerances from ``point``, counted over the views it did not use.
+    """The strongest proposal more than two tolerances from the joint's point, counted over unused views.
 
-    A proposal on the mirror joint's estimate is not a rival: those are that joint's detections mislabelled.
+    A proposal on another joint's estimate is not a rival: those are that joint's detections put on the
+    wrong limb (within two tolerances of the mirror joint, one of any other).
     """
-    far = ok & (np.linalg.norm(hyp - point, axis=1) > 2.0 * tol)
-    if mirror_point is not None and np.all(np.isfinite(mirror_point)):
-        far &= np.linalg.norm(hyp - mirror_point, axis=1) > 2.0 * tol
+    others = np.delete(points, joint, axis=0)
+    others = others[np.all(np.isfinite(others), axis=1)]
+    far = ok & (np.linalg.norm(hyp - points[joint], axis=1) > 2.0 * tol)
+    if others.size:
+        far &= np.min(np.linalg.norm(hyp[:, None] - others[None], axis=2), axis=1) > tol
+    if mirror is not None and mirror[joint] != joint and np.all(np.isfinite(points[mirror[joint]])):
+        far &= np.linalg.norm(hyp - points[mirror[joint]], axis=1) > 2.0 * tol
     if not far.any():
         return 0, None
-    counts = ((dist < tol) & ~inliers[None]).sum(axis=1)
-    counts = np.where(far, counts, -1)
+    counts = np.where(far, ((dist < tol) & ~inliers[None]).sum(axis=1), -1)
     k = int(np.argmax(counts))
     return (int(counts[k]), hyp[k].copy()) if counts[k] > 0 else (0, None)
 

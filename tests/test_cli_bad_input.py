@@ -1,0 +1,76 @@
+"""Bad scenario files: `triage run` and `triage validate` exit 2 with one message naming file, line and field."""
+
+from __future__ import annotations
+
+import pytest
+
+from mission.cli import main
+
+GOOD = """\
+name: t
+site:
+  bounds: [0, 0, 20, 20]
+casualties:
+  - name: A
+    position: [10, 10]
+    tag_id: 4
+mission:
+  radius_m: 2.5
+"""
+
+CASES = {
+    "unknown key": (GOOD.replace("    tag_id: 4", "    tag_id: 4\n    colour: red"), 8, "casualties[0].colour", "unknown key"),
+    "wrong type": (GOOD.replace("radius_m: 2.5", "radius_m: far"), 9, "mission.radius_m", "expected a number"),
+    "negative radius": (GOOD.replace("radius_m: 2.5", "radius_m: -1"), 9, "mission.radius_m", "must be positive"),
+    "outside the site": (GOOD.replace("[10, 10]", "[30, 10]"), 6, "casualties[0].position", "outside the site"),
+    "duplicate tag": (GOOD.replace("mission:", "  - name: B\n    position: [5, 5]\n    tag_id: 4\nmission:"), 10,
+                      "casualties[1].tag_id", "already used"),
+    "invalid yaml": (GOOD.replace("bounds: [0, 0, 20, 20]", "bounds: [0, 0, 20, 20"), None, "", "invalid YAML"),
+}
+
+
+@pytest.mark.parametrize("command", ["run", "validate"])
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_scenario_exits_2_with_one_message(case, command, write_scenario, capsys):
+    text, line, field, words = CASES[case]
+    path = write_scenario(text)
+    args = [command, path] + (["--headless"] if command == "run" else [])
+    assert main(args) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    message = lines[0]
+    assert path in message and words in message
+    if line is not None:
+        assert f"{path}:{line}:" in message
+    else:
+        assert f"{path}:" in message
+    assert field in message
+    assert "Traceback" not in captured.err + captured.out
+
+
+@pytest.mark.parametrize("command", ["run", "validate"])
+def test_missing_file_exits_2(command, tmp_path, capsys):
+    path = str(tmp_path / "nowhere.yaml")
+    assert main([command, path]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {path}: file not found"
+
+
+def test_valid_file_validates(write_scenario, capsys):
+    path = write_scenario(GOOD)
+    assert main(["validate", path]) == 0
+    assert "ok: scenario 't', 1 casualties" in capsys.readouterr().out
+
+
+def test_repository_scenarios_validate(scenario_dir, capsys):
+    for path in sorted(scenario_dir.glob("*.yaml")):
+        assert main(["validate", str(path)]) == 0, path
+
+
+def test_replay_of_a_missing_or_broken_journal_exits_2(tmp_path, capsys):
+    assert main(["replay", str(tmp_path / "none.jsonl"), "--headless"]) == 2
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"type": "snapshot"\n')
+    assert main(["replay", str(bad), "--headless"]) == 2
+    assert f"{bad}:1:" in capsys.readouterr().err
