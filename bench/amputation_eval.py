@@ -1,7 +1,7 @@
 """Evaluate the amputation pipeline on generated multi-view captures and print a table.
 
 Each case draws a casualty (posture, heading, stature, none / one / two amputations above or below the
-elbow or knee), a capture (8-24 views on a circle of 2-4 m at 0.6-1.6 m height, or a one-sided arc of
+elbow or knee), a capture (8-24 views on a circle of 2-3 m (the mission's polygon) at 0.6-1.6 m height (a Spot arm or gimbal), or a one-sided arc of
 90-150 deg centred on the casualty's left or right), a simulated keypoint model with 10-30 % confident
 outliers, camera-pose noise (up to 0.5 deg, 2 cm per view, ARKit-like), and a convention: OpenCV poses through
 ``AmputationSkill.analyse`` or ARKit poses (y-up world) through the CLI's VIEWS.json parser.
@@ -20,13 +20,15 @@ import sys
 import time
 from collections import defaultdict
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-# Running ``python bench/x.py`` puts bench/ first on the path, where a bench script named like a package
-# (bench/mission.py) would shadow it; the project's packages must win.
-sys.path[:] = [p for p in sys.path if p != sys.path[0] or not p.endswith("bench")]
+# ``python bench/amputation_eval.py`` puts bench/ on the path, where a script named like a package
+# (bench/mission.py) would shadow it: drop this directory so the project's packages are found.
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 from hardware.frames import CameraFrame, Intrinsics
 from hardware.sim.body import KP, skeleton
@@ -84,7 +86,7 @@ def generate_case(seed: int) -> Case:
     body = skeleton(casualty)
     hip = body.hip_centre
     views = int(rng.integers(8, 25))
-    radius = float(rng.uniform(2.0, 4.0))
+    radius = float(rng.uniform(2.0, 3.0))
     height = float(rng.uniform(0.6, 1.6))
     one_sided = bool(rng.random() < 0.25)
     lateral = body.points[KP["left_hip"]] - body.points[KP["right_hip"]]

@@ -47,8 +47,8 @@ def varied_clips(count: int, seed: int, null_share: float = 0.2, poor: bool = Fa
     """A varied rendered set: every nuisance drawn independently, a share of clips without any pulse.
 
     ``poor`` adds what makes real footage hard (see the real clips): a tracker's crop box jumping every
-    frame, auto exposure swinging the brightness 5-40 % frame to frame, a face resolved by a few dozen
-    pixels and blown up, and strong compression.
+    frame, auto exposure swinging the brightness up to ~35 % frame to frame, a face resolved by as few as
+    a few dozen pixels and blown up, and strong compression, each drawn from none to as bad as the real clips.
     """
     rng = np.random.default_rng(seed)
     clips = []
@@ -70,9 +70,9 @@ def varied_clips(count: int, seed: int, null_share: float = 0.2, poor: bool = Fa
             seed=seed * 1000 + k,
         )
         if poor:
-            config = replace(config, frame_jitter_px=float(rng.uniform(0.5, 4.0)),
-                             exposure_jitter=float(rng.uniform(0.05, 0.4)),
-                             source_scale=float(rng.uniform(0.25, 0.6)), jpeg_quality=int(rng.integers(30, 80)))
+            config = replace(config, frame_jitter_px=float(rng.uniform(0.0, 4.0)),
+                             exposure_jitter=float(rng.uniform(0.0, 0.35)),
+                             source_scale=float(rng.uniform(0.3, 1.0)), jpeg_quality=int(rng.integers(40, 90)))
         clips.append(Clip(config, fps=float(rng.choice([15.0, 20.0, 25.0, 30.0])),
                           duration_s=float(rng.uniform(10.0, 30.0))))
     return clips

@@ -18,7 +18,7 @@ from mission.registry import CasualtyRegistry
 from mission.scenario import Scenario
 from mission.scoring import score_run
 from mission.skill_executor import SkillExecutor
-from mission.snapshot import status_changes, take_snapshot
+from mission.snapshot import status_changes, take_snapshot, tree_nodes
 from mission.trees.mission_tree import build_mission_tree
 from skills.navigation.people_detection import ClassicalPeopleDetector
 from skills.navigation.planning import OccupancyGrid, coverage_goals
@@ -108,9 +108,9 @@ def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = N
         ctx.clock.advance(TICK_S)
         robot.step(TICK_S)
         tree.tick()
-        nodes = None
         now = ctx.clock.now()
-        changed = status_changes(previous, (nodes := _statuses(tree.root)))
+        nodes = tree_nodes(tree.root)
+        changed = status_changes(previous, nodes)
         for name, status, _ in changed:
             transitions.append((round(now, 3), name, status))
         if observers and (changed or now - last_snapshot >= SNAPSHOT_PERIOD_S):
@@ -128,14 +128,3 @@ def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = N
     return MissionResult(reports=reports, casualties=casualty_notes(ctx), score=score, transitions=transitions,
                          end_time_s=round(ctx.clock.now(), 3), status=tree.root.status.value)
 
-
-def _statuses(root: py_trees.behaviour.Behaviour) -> list[list[Any]]:
-    out: list[list[Any]] = []
-
-    def walk(node: py_trees.behaviour.Behaviour, depth: int) -> None:
-        out.append([depth, node.name, node.status.value, node.feedback_message])
-        for child in node.children:
-            walk(child, depth + 1)
-
-    walk(root, 0)
-    return out

@@ -177,3 +177,41 @@ def test_sim_keypoint_model_is_deterministic_and_behaves_like_the_thesis_detecto
     body = skeleton(c)
     away = look_at(body.hip_centre + np.array([3.0, 0.0, 1.0]), body.hip_centre + np.array([6.0, 0.0, 1.0]))
     assert model.detect(CameraFrame(0.0, IMAGE, INTR, away)) == []
+
+
+def test_a_rival_cluster_makes_the_joint_untrusted_not_an_amputation() -> None:
+    """Half the views put the left wrist at the elbow (an apparent stump), half at the true wrist."""
+    c = casualty("supine")
+    cams, kps = projected_views(c, n=16)
+    body = skeleton(c)
+    elbow = body.points[KP["left_elbow"]]
+    for v in range(0, 16, 2):
+        kps[v, KP["left_wrist"], :2] = reproject(cams[v].projection[None], elbow)[0][0]
+    result = assess_amputations(cams, kps)
+    arm = result.limbs["left_arm"]
+    assert arm.status == "not_testable" and "ambiguous" in arm.reason
+    wrist = next(q for q in arm.joints if q.joint == "left_wrist")
+    assert wrist.inliers + wrist.rival == 16 and min(wrist.inliers, wrist.rival) >= 7
+    assert result.limbs["right_arm"].status == "normal"
+
+
+def test_left_right_asymmetry_alone_is_not_an_amputation() -> None:
+    """A limb in proportion, 44 % of the other side but of a normal length for the torso, is not called."""
+    from dataclasses import replace as dc_replace
+
+    from skills.physiology.amputation import check_limbs
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    c = casualty("standing")
+    cams, kps = projected_views(c, n=16)
+    fit = triangulate_skeleton(cams, kps)
+    points = fit.points.copy()
+    for side, scale in (("right", 0.55), ("left", 1.25)):  # both arms rescaled, proportions kept
+        shoulder = points[KP[f"{side}_shoulder"]]
+        for joint in (f"{side}_elbow", f"{side}_wrist"):
+            points[KP[joint]] = shoulder + scale * (points[KP[joint]] - shoulder)
+    verdicts = check_limbs(dc_replace(fit, points=points), cams)
+    assert verdicts["left_arm"].status == "normal"
+    right = verdicts["right_arm"]
+    assert right.status == "not_testable" and "uncorroborated" in right.reason
+    assert right.left_right_upper_ratio == pytest.approx(0.44, abs=0.02)

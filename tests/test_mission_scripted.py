@@ -47,13 +47,14 @@ def test_window_without_skill_leaves_fields_out_with_reason():
 
 
 def test_casualty_behind_an_obstacle_is_approached_around_it():
-    wall = Box(10.0, 6.0, 1.0, 9.0, height=2.0)
-    approach_lines = []
-    observer = lambda snap: approach_lines.extend(f for n, st, f in snap["changes"] if n == "Approach" and st == "RUNNING")  # noqa: E731
+    wall = Box(10.0, 6.0, 1.0, 9.0, height=0.5)  # low: the LiDAR sees over it, the robot cannot walk through
+    events = []
     result = run_mission(_scenario([Casualty("B", 15.0, 5.0, tag_id=9)], obstacles=[wall], start=SE2(4.0, 5.0, 0.0)),
-                         observers=[observer])
-    legs = [int(line.split()[2]) for line in approach_lines if line.startswith("path of")]
-    assert legs and legs[0] >= 2, approach_lines  # a detour, not the blocked straight line
+                         journal=events.append)
+    paths = [e for e in events if e["event"] == "path" and e["behaviour"] == "Approach"]
+    assert paths and paths[0]["legs"] >= 2  # a detour, not the blocked straight line
+    # Every waypoint of the planned path keeps the body clear of the wall.
+    assert all(not wall.contains(x, y, 0.35) for x, y in paths[0]["waypoints"])
     assert [r["casualty_id"] for r in result.reports] == [9]
     approach = next(n for n in result.casualties if n["casualty_id"] == 9)
     assert not any("Approach" in f for f in approach["failures"])

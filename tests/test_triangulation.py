@@ -170,3 +170,71 @@ def test_conversion_is_an_involution_on_the_camera_axes() -> None:
 def test_bad_cameras_are_rejected_with_the_reason(k: np.ndarray, pose: np.ndarray, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         Camera.from_pose(k, pose)
+
+
+def _two_joint_views(n: int, rng: np.random.Generator) -> tuple[list[Camera], np.ndarray, np.ndarray]:
+    """A left and a right joint 30 cm apart seen by n ring cameras: cameras, true points, keypoints n x 2 x 3."""
+    truth = np.array([[0.0, 0.15, 0.3], [0.0, -0.15, 0.3]])
+    cams = ring(np.array([0.0, 0.0, 0.3]), n)
+    kps = np.zeros((n, 2, 3))
+    for v, cam in enumerate(cams):
+        for j in range(2):
+            kps[v, j, :2] = reproject(cam.projection[None], truth[j])[0][0] + rng.normal(0, 1.0, 2)
+        kps[v, :, 2] = 0.85
+    return cams, truth, kps
+
+
+def test_mirror_predictions_are_taken_back_and_left_right_never_merge() -> None:
+    rng = np.random.default_rng(5)
+    cams, truth, kps = _two_joint_views(16, rng)
+    swapped = [1, 4, 6, 9, 11, 14]  # the left joint predicted on the right one, confidently
+    kps[swapped, 0, :2] = kps[swapped, 1, :2]
+    kps[swapped, 0, 2] = 0.97
+    fit = triangulate_skeleton(cams, kps, mirror=[1, 0])
+    assert np.max(np.linalg.norm(fit.points - truth, axis=1)) < 0.01
+    left = fit.joints[0]
+    assert not left.inliers[swapped].any()  # those views' right detection is the right joint's own
+    # Without the mirror map the six wrong views are still outvoted, but nothing is taken back.
+    plain = triangulate_skeleton(cams, kps)
+    assert np.linalg.norm(plain.points[0] - truth[0]) < 0.01 and plain.joints[0].swapped.sum() == 0
+
+
+def test_a_view_whose_labels_are_flipped_lends_both_detections() -> None:
+    rng = np.random.default_rng(8)
+    cams, truth, kps = _two_joint_views(12, rng)
+    flipped = [2, 7, 10]  # the whole view seen mirrored: left and right exchanged
+    kps[flipped] = kps[flipped][:, ::-1]
+    fit = triangulate_skeleton(cams, kps, mirror=[1, 0])
+    for j in range(2):
+        assert np.linalg.norm(fit.points[j] - truth[j]) < 0.01
+        assert fit.joints[j].inliers.all() and fit.joints[j].swapped[flipped].all()
+
+
+def test_when_most_left_labels_sit_on_the_right_joint_the_pair_is_separated() -> None:
+    rng = np.random.default_rng(9)
+    cams, truth, kps = _two_joint_views(18, rng)
+    wrong = [0, 2, 4, 6, 8, 10, 12]  # more left labels on the right joint than on the left one
+    kps[wrong, 0, :2] = kps[wrong, 1, :2]
+    kps[[1, 3, 5, 7], 0, 2] = 0.2  # and a few honest left detections too unsure to use
+    fit = triangulate_skeleton(cams, kps, mirror=[1, 0])
+    assert np.linalg.norm(fit.points[1] - truth[1]) < 0.01
+    assert np.linalg.norm(fit.points[0] - truth[0]) < 0.01  # re-picked away from the right joint
+    assert np.linalg.norm(fit.points[0] - fit.points[1]) > 0.25
+
+
+def test_two_equal_clusters_report_a_rival() -> None:
+    rng = np.random.default_rng(4)
+    target, elsewhere = np.array([0.0, 0.0, 0.5]), np.array([0.4, 0.2, 0.5])
+    cams = ring(target, 16)
+    projections = np.stack([c.projection for c in cams])
+    pixels = np.stack([reproject(c.projection[None], target if v % 2 else elsewhere)[0][0] for v, c in enumerate(cams)])
+    fit = ransac_triangulate(projections, pixels + rng.normal(0, 0.5, (16, 2)), np.full(16, 0.8))
+    assert fit.inlier_count == 8 and fit.rival == 8
+    assert min(np.linalg.norm(fit.point - target), np.linalg.norm(fit.point - elsewhere)) < 0.01
+    assert np.linalg.norm(fit.rival_point - (elsewhere if np.linalg.norm(fit.point - target) < 0.01 else target)) < 0.02
+
+
+def test_mirror_map_must_be_an_involution() -> None:
+    cams, _, kps = _two_joint_views(4, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="mirror"):
+        triangulate_skeleton(cams, kps, mirror=[0, 0])

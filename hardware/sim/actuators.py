@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
-
 import numpy as np
 
 from hardware.clock import Clock
@@ -151,13 +149,11 @@ class SimArm:
 class SimSpeaker:
     """Plays a phrase for a time proportional to its length."""
 
-    def __init__(self, *, clock: Clock, words_per_second: float = 2.5,
-                 on_say: Callable[[str], None] | None = None) -> None:
+    def __init__(self, *, clock: Clock, words_per_second: float = 2.5) -> None:
         self.name = "speaker"
         self.lifecycle = DeviceLifecycle("speaker")
         self.clock = clock
         self.words_per_second = words_per_second
-        self.on_say = on_say
         self._playing: list[tuple[CommandHandle, float]] = []
         self.said: list[tuple[float, str]] = []
 
@@ -166,8 +162,6 @@ class SimSpeaker:
         handle = CommandHandle(f"say {phrase!r}")
         self.said.append((self.clock.now(), phrase))
         self._playing.append((handle, self.clock.now() + len(phrase.split()) / self.words_per_second))
-        if self.on_say is not None:
-            self.on_say(phrase)
         return handle
 
     def step(self, dt: float) -> None:

@@ -57,12 +57,16 @@ class Box:
         hx, hy = self.size_x / 2.0, self.size_y / 2.0
         return [(self.x + c * dx - s * dy, self.y + s * dx + c * dy) for dx, dy in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))]
 
-    def contains(self, x: float, y: float, margin: float = 0.0) -> bool:
-        """Whether a site point lies in the footprint grown by ``margin``."""
+    def distance(self, x: float, y: float) -> float:
+        """Distance from a site point to the footprint (0 inside)."""
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         dx, dy = x - self.x, y - self.y
         lx, ly = c * dx + s * dy, -s * dx + c * dy
-        return abs(lx) <= self.size_x / 2.0 + margin and abs(ly) <= self.size_y / 2.0 + margin
+        return math.hypot(max(abs(lx) - self.size_x / 2.0, 0.0), max(abs(ly) - self.size_y / 2.0, 0.0))
+
+    def contains(self, x: float, y: float, margin: float = 0.0) -> bool:
+        """Whether a site point lies within ``margin`` of the footprint (a disc of that radius touches it)."""
+        return self.distance(x, y) <= margin
 
 
 @dataclass(frozen=True)

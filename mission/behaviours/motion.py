@@ -54,7 +54,7 @@ class MoveQueue(MissionBehaviour, abc.ABC):
             if self._handle.status is CommandStatus.RUNNING:
                 return Status.RUNNING
             if self._handle.status is not CommandStatus.SUCCEEDED:
-                return self.fail(f"move {self._index} of {len(self.moves)} {self._handle.status.value}: {self._handle.reason}")
+                return self.fail(f"move {self._index + 1} of {len(self.moves)} {self._handle.status.value}: {self._handle.reason}")
             self._index += 1
             self._handle = None
         if self._index >= len(self.moves):
@@ -82,7 +82,9 @@ class Approach(MoveQueue):
         if path is None:
             return f"no path to a stand-off point {self.ctx.params.radius_m:.1f} m from track {track.track_id}"
         self.moves = list(path[1:])
-        self.feedback_message = f"path of {len(self.moves)} legs, {path_length(path):.1f} m"
+        self.ctx.journal({"t": round(self.now, 3), "event": "path", "behaviour": self.name, "track": track.track_id,
+                          "legs": len(self.moves), "length_m": round(path_length(path), 2),
+                          "waypoints": [[round(x, 2), round(y, 2)] for x, y in path]})
         return None
 
 

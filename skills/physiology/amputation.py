@@ -19,7 +19,7 @@ import numpy as np
 
 from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
-from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_MIRROR, KeypointDetector, central_person
+from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_LIMB_MIRROR, KeypointDetector, central_person
 from skills.physiology.triangulation import Camera, RansacConfig, SkeletonFit, reproject, triangulate_skeleton
 
 LimbStatus = Literal["normal", "amputation", "not_testable"]
@@ -36,6 +36,8 @@ SEGMENT_NAMES = {"arm": ("upper_arm", "forearm"), "leg": ("thigh", "shank")}
 #: Typical segment length over torso length (same-side shoulder to hip), after Drillis and Contini.
 TYPICAL_PROPORTION = {"upper_arm": 0.63, "forearm": 0.50, "thigh": 0.83, "shank": 0.84}
 TORSO_JOINTS = ("left_shoulder", "right_shoulder", "left_hip", "right_hip")
+#: Typical shoulder width over torso length (Drillis and Contini: 0.24 / 0.288 of stature).
+TYPICAL_SHOULDER_WIDTH = 0.83
 EXTREMITY_LIMBS = {"trauma_upper_ext": ("left_arm", "right_arm"), "trauma_lower_ext": ("left_leg", "right_leg")}
 #: DTC codes for trauma_upper_ext / trauma_lower_ext (dtc_report.md).
 CODE_NORMAL, CODE_AMPUTATION, CODE_NOT_TESTABLE = 0, 2, 3
@@ -51,7 +53,9 @@ class AmputationConfig:
     called amputated when both say it is short, otherwise it is not testable.
 
     ``max_intra_ratio`` and ``max_torso_share`` bound what an intact limb can look like; beyond them the
-    triangulation, not the body, is wrong.
+    triangulation, not the body, is wrong. A ratio within ``doubt_margin`` under a threshold is too close
+    to call. The torso scales the limbs only when its two sides agree within ``torso_side_tolerance`` and
+    its shoulder width is typical within twice that.
 
     A joint is trusted when at least ``min_views`` views, and ``min_view_fraction`` of the views with a
     person, agree on it (their rays pass within the estimator's tolerance), their viewing directions span
@@ -65,12 +69,14 @@ class AmputationConfig:
     left_right_ratio: float = 0.50
     torso_ratio: float = 0.50
     max_intra_ratio: float = 1.6
-    max_torso_share: float = 1.6
+    max_torso_share: float = 1.4
+    doubt_margin: float = 0.05
+    torso_side_tolerance: float = 0.15
     min_views: int = 4
     min_view_fraction: float = 0.25
     min_spread_deg: float = 30.0
     max_rms_error_m: float = 0.06
-    min_rival_views: int = 3
+    min_rival_views: int = 4
     max_rival_share: float = 0.5
     ransac: RansacConfig = field(default_factory=RansacConfig)
 
@@ -227,6 +233,20 @@ def torso_length(points: np.ndarray) -> float:
     return float(np.mean(sides)) if sides else math.nan
 
 
+def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
+    """Whether the torso can scale the limbs: both sides about as long, shoulders about as wide as typical.
+
+    A torso with a mis-triangulated hip or shoulder would make every segment look short or long.
+    """
+    sides = [_length(points, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
+    width = _length(points, "left_shoulder", "right_shoulder")
+    if not all(math.isfinite(v) and v > 1e-6 for v in (*sides, width)):
+        return False
+    agree = min(sides) / max(sides) >= 1.0 - config.torso_side_tolerance
+    shape = abs(width / np.mean(sides) / TYPICAL_SHOULDER_WIDTH - 1.0) <= config.torso_side_tolerance * 2.0
+    return bool(agree and shape)
+
+
 def _shares(limb: str, upper: float, lower: float, torso: float) -> tuple[float, float]:
     """Each segment's length over its typical length for this torso (NaN without a trusted torso)."""
     seg_up, seg_low = SEGMENT_NAMES[limb.split("_")[1]]
@@ -257,7 +277,7 @@ def check_limbs(
     pts = skeleton.points
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
     torso_ok = all(joint_quality(j, skeleton, cameras, config).trusted for j in TORSO_JOINTS)
-    torso = torso_length(pts) if torso_ok else math.nan
+    torso = torso_length(pts) if torso_ok and torso_plausible(pts, config) else math.nan
     lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
     intra = {name: lo / up if up > 1e-9 else math.nan for name, (up, lo) in lengths.items()}
     shares = {name: _shares(name, *lengths[name], torso) for name in LIMBS}
@@ -274,8 +294,10 @@ def check_limbs(
             o_upper, o_lower = lengths[other]
             lr_upper = upper / o_upper if o_upper > 1e-9 else math.nan
             lr_lower = lower / o_lower if o_lower > 1e-9 else math.nan
+        short = config.intra_ratio - config.doubt_margin, config.left_right_ratio - config.doubt_margin
         intra_short = [] if intra[name] >= config.intra_ratio else [
             f"{seg_low} {lower:.3f} m is {100 * intra[name]:.0f} % of the {seg_up} {upper:.3f} m (< {100 * config.intra_ratio:.0f} %)"]
+        side_ratios = [r for r in (lr_upper, lr_lower) if math.isfinite(r)]
         side_short = [
             f"{seg} is {100 * ratio:.0f} % of the {other.replace('_', ' ')}'s (< {100 * config.left_right_ratio:.0f} %)"
             for seg, ratio in ((seg_up, lr_upper), (seg_low, lr_lower))
@@ -285,12 +307,16 @@ def check_limbs(
             for seg, length, share in ((seg_up, upper, shares[name][0]), (seg_low, lower, shares[name][1]))
             if math.isfinite(share) and share < config.torso_ratio]
         findings = intra_short + side_short + torso_short
+        decisive = intra[name] < short[0] or (bool(torso_short) and any(r < short[1] for r in side_ratios))
         if not testable[name]:
             status, reason = "not_testable", "; ".join(q.reason for q in quality[name] if not q.trusted)
-        elif intra_short or (side_short and torso_short):
+        elif decisive:
             status, reason = "amputation", "; ".join(findings)
         elif findings:
-            status, reason = "not_testable", f"uncorroborated: {'; '.join(findings)} while the limb is in proportion"
+            status, reason = "not_testable", (
+                f"too close to call or uncorroborated: {'; '.join(findings)} (an amputation needs the "
+                f"{seg_low} under {100 * short[0]:.0f} % of the {seg_up}, or a side under {100 * short[1]:.0f} % "
+                "of the other with a short segment for the torso)")
         elif implausible[name]:
             status, reason = "not_testable", f"implausible proportions: {implausible[name]}"
         else:
@@ -314,7 +340,7 @@ def assess_amputations(
     kp = np.asarray(keypoints, dtype=float)
     if kp.ndim != 3 or kp.shape[1:] != (len(COCO_KEYPOINTS), 3) or kp.shape[0] != len(cameras):
         raise ValueError(f"keypoints must be {len(cameras)} views x 17 x 3, got {kp.shape}")
-    skeleton = triangulate_skeleton(list(cameras), kp, config=config.ransac, mirror=COCO_MIRROR, seed=seed)
+    skeleton = triangulate_skeleton(list(cameras), kp, config=config.ransac, mirror=COCO_LIMB_MIRROR, seed=seed)
     limbs = check_limbs(skeleton, cameras, config=config)
     torso = torso_length(skeleton.points)
     segments: dict[str, dict[str, float | None]] = {}

@@ -28,15 +28,18 @@ from typing import Any, Iterable, Sequence
 
 import cv2
 import numpy as np
-from scipy import interpolate, stats
+from scipy import interpolate, ndimage, stats
 
 from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
 from skills.physiology.rppg_methods import METHODS
-from skills.physiology.rppg_spectrum import WindowSpectra, bandpass, peak_hz, snr_db, window_spectra
+from skills.physiology.rppg_spectrum import bandpass, null_snr_db, peak_hz, snr_db, window_spectra
 
 #: Plausible heart rates, 42-210 BPM (the issue's band).
 BAND_HZ = (0.7, 3.5)
+#: A frame this many times brighter or darker than the running median of its neighbours is unusable: the
+#: camera's response is far from linear there (clipping, black level), so no colour ratio survives.
+MAX_EXPOSURE_JUMP = 2.0
 
 
 @dataclass(frozen=True)
@@ -62,7 +65,8 @@ class HeartRateConfig:
     min_patches: int = 4
     motion_compensation: bool = True
     subwindow_s: float = 10.0
-    segments: int = 3
+    segment_s: float = 5.0
+    max_segments: int = 4
     tolerance_bpm: float = 6.0
     snr_mid_db: float = -3.5
     snr_scale_db: float = 1.0
@@ -92,14 +96,17 @@ class HeartRateEstimate:
 # --------------------------------------------------------------------------------------------- skin
 
 
-def skin_mask(image_bgr: np.ndarray) -> np.ndarray:
+def skin_mask(image_bgr: np.ndarray, gain: float = 1.0) -> np.ndarray:
     """Pixels that look like skin of any tone: the YCrCb box of Chai & Ngan, minus saturated pixels.
 
     Chrominance, not brightness, separates skin from hair, eyes, lips and most backgrounds, and it holds
     from light to dark skin; a saturated pixel cannot follow a 0.3 % pulse, so it goes (dark pixels stay:
     averaged over many pixels their quantisation dithers out, and the confidence judges what is left).
+    YCrCb chrominance still scales with exposure, so the box is applied to the image times ``gain`` (the
+    caller's exposure correction): otherwise a camera hunting for exposure makes skin blink in and out.
     """
-    ycrcb = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2YCrCb)
+    exposed = image_bgr if gain == 1.0 else cv2.convertScaleAbs(image_bgr, alpha=gain)
+    ycrcb = cv2.cvtColor(exposed, cv2.COLOR_BGR2YCrCb)
     cr, cb = ycrcb[..., 1], ycrcb[..., 2]
     chroma = (cr >= 133) & (cr <= 173) & (cb >= 77) & (cb <= 127)
     brightest = image_bgr.max(axis=2)
@@ -193,9 +200,11 @@ def _fill_gaps(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
 def patch_traces(frames: np.ndarray, *, patch_px: int, min_skin_fraction: float) -> PatchTraces:
     """Average each frame's own skin pixels in every cell of a grid (frames already registered).
 
-    The skin mask is recomputed per frame, so hair, brows or an eye drifting through a patch are left
-    out of it instead of adding their much larger intensity change to the trace. A cell counts as a patch
-    when it is mostly skin on average and holds some skin in nearly every frame.
+    The skin mask is recomputed per frame (at the clip's median exposure), so hair, brows or an eye
+    drifting through a patch are left out of it instead of adding their much larger intensity change to
+    the trace. A frame exposed more than ``MAX_EXPOSURE_JUMP`` times brighter or darker than its
+    neighbours (a flash, an exposure step) is left out and bridged. A cell counts as a patch when it is
+    mostly skin on average and holds some skin in nearly every remaining frame.
     """
     n, h, w, _ = frames.shape
     rows, cols = h // patch_px, w // patch_px
@@ -204,13 +213,22 @@ def patch_traces(frames: np.ndarray, *, patch_px: int, min_skin_fraction: float)
     hh, ww = rows * patch_px, cols * patch_px
     sums = np.empty((n, rows, cols, 3))
     counts = np.empty((n, rows, cols))
+    level = np.maximum(frames.reshape(n, -1).mean(axis=1), 1e-3)
+    gains = ndimage.median_filter(level, size=31, mode="nearest") / level
+    usable = np.abs(np.log(gains)) < np.log(MAX_EXPOSURE_JUMP)
     for k, frame in enumerate(frames):
-        mask = skin_mask(frame)[:hh, :ww]
+        if not usable[k]:
+            sums[k], counts[k] = 0.0, 0.0
+            continue
+        mask = skin_mask(frame, float(gains[k]))[:hh, :ww]
         masked = frame[:hh, :ww].astype(np.float32) * mask[..., None]
         sums[k] = masked.reshape(rows, patch_px, cols, patch_px, 3).sum(axis=(1, 3))
         counts[k] = mask.reshape(rows, patch_px, cols, patch_px).sum(axis=(1, 3))
-    skin_fraction = float(counts.sum(axis=(1, 2)).mean() / (h * w))
-    keep = (counts.mean(axis=0) >= min_skin_fraction * patch_px**2) & ((counts > 0).mean(axis=0) >= 0.95)
+    if usable.sum() < 2:
+        return PatchTraces(np.zeros((0, n, 3)), np.zeros((0, 2)), 0.0)
+    skin_fraction = float(counts[usable].sum(axis=(1, 2)).mean() / (h * w))
+    present = counts[usable]
+    keep = (present.mean(axis=0) >= min_skin_fraction * patch_px**2) & ((present > 0).mean(axis=0) >= 0.95)
     ri, ci = np.nonzero(keep)
     rgb = _fill_gaps(sums[:, keep].transpose(1, 0, 2), counts[:, keep].T)[..., ::-1]
     centres = np.stack([(ci + 0.5) * patch_px, (ri + 0.5) * patch_px], axis=1).astype(float)
@@ -246,12 +264,19 @@ def _spatial_groups(centres: np.ndarray) -> list[np.ndarray]:
     return [np.nonzero(g)[0] for g in (right, ~right) if g.sum() >= 2]
 
 
-def _time_segments(spectra: WindowSpectra, count: int) -> list[np.ndarray]:
-    """Windows grouped into ``count`` consecutive stretches of the clip (by window centre)."""
-    centres = spectra.centres_s
-    edges = np.linspace(centres[0], centres[-1] + 1e-9, count + 1)
-    segments = [np.nonzero((centres >= lo) & (centres < hi))[0] for lo, hi in zip(edges[:-1], edges[1:])]
-    return [s for s in segments if len(s) > 0]
+def _segment_rates(signal_: np.ndarray, fs: float, band: tuple[float, float], count: int) -> list[float]:
+    """Rate (BPM) of the spectral peak in each of ``count`` disjoint consecutive stretches of a signal.
+
+    Disjoint, so that each stretch is independent evidence: a heart keeps (nearly) its rate from one
+    stretch to the next, while the highest noise peak lands somewhere new each time.
+    """
+    length = len(signal_) // count
+    out = []
+    for k in range(count):
+        chunk = signal_[k * length : (k + 1) * length][None]
+        spectrum = window_spectra(chunk, fs, band, window_s=length / fs, step_s=length / fs)
+        out.append(60.0 * peak_hz(spectrum.freqs, spectrum.power[0, 0]))
+    return out
 
 
 # --------------------------------------------------------------------------------------- estimator
@@ -310,19 +335,21 @@ def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *
     hw = spectra.half_width_hz
     bpm = 60.0 * peak_hz(spectra.freqs, welch[0])
     snr = snr_db(spectra.freqs, welch[0], bpm / 60.0, hw)
+    null_mean, null_std = null_snr_db(signals.shape[1], round(fs, 3), band, window_s, 1.0)
+    excess = (snr - null_mean) / max(null_std, 1e-6)
     prominence = float(1.0 / (1.0 + np.exp(-(snr - config.snr_mid_db) / config.snr_scale_db)))
 
     group_bpm = [60.0 * peak_hz(spectra.freqs, w) for w in welch[1:]]
     agreement = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in group_bpm])) if group_bpm else 0.0
-    segments = _time_segments(spectra, config.segments)
-    segment_bpm = [60.0 * peak_hz(spectra.freqs, spectra.power[0, w].mean(axis=0)) for w in segments]
+    count = int(np.clip(duration // config.segment_s, 2, config.max_segments))
+    segment_bpm = _segment_rates(signals[0], fs, band, count)
     stability = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in segment_bpm]))
 
     confidence = prominence * agreement * stability
     diagnostics = {
         "method": method, "fps": round(fs, 3), "duration_s": round(duration, 2), "patches": int(len(traces.rgb)),
         "patch_px": patch_px, "skin_fraction": round(traces.skin_fraction, 3),
-        "bpm_estimate": round(bpm, 2), "snr_db": round(snr, 2), "prominence": round(prominence, 3),
+        "bpm_estimate": round(bpm, 2), "snr_db": round(snr, 2), "snr_excess": round(excess, 2), "prominence": round(prominence, 3),
         "agreement": round(agreement, 3), "stability": round(stability, 3), "window_s": round(window_s, 2),
         "group_bpm": [round(b, 1) for b in group_bpm], "segment_bpm": [round(b, 1) for b in segment_bpm],
     }

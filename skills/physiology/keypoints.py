@@ -28,6 +28,9 @@ COCO_MIRROR: tuple[int, ...] = tuple(
     COCO_KEYPOINTS.index(name.replace("left_", "right_") if name.startswith("left_") else name.replace("right_", "left_"))
     for name in COCO_KEYPOINTS
 )
+#: The same for the limb joints only (shoulders to ankles); face joints map to themselves because a left
+#: and a right eye or ear are a few centimetres apart and may legitimately triangulate almost together.
+COCO_LIMB_MIRROR: tuple[int, ...] = tuple(m if j >= COCO_KEYPOINTS.index("left_shoulder") else j for j, m in enumerate(COCO_MIRROR))
 LETTERBOX_PAD = 114
 
 

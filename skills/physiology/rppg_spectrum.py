@@ -8,6 +8,7 @@ patches speak louder than ones swamped by noise, without any patch being thrown 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,6 +78,26 @@ def snr_db(freqs: np.ndarray, power: np.ndarray, f0: float, half_width_hz: float
     """Pulse-to-rest power ratio of a spectrum in dB (de Haan & Jeanne 2013)."""
     share = float(peak_share(freqs, power, f0, half_width_hz))
     return float(10.0 * np.log10(share / (1.0 - share)))
+
+
+@functools.lru_cache(maxsize=64)
+def null_snr_db(samples: int, fs: float, band: tuple[float, float], window_s: float, step_s: float,
+                draws: int = 96) -> tuple[float, float]:
+    """Mean and std of the peak SNR (dB) that pure white noise reaches through the same analysis.
+
+    How peaked a spectrum looks by chance depends on the clip: a short clip has few, wide bins and its
+    highest noise peak holds a large share of the band, a long one averages many windows and flattens.
+    Measuring the observed SNR against this null makes one threshold mean the same for every clip length
+    and frame rate. Deterministic (fixed seed), and cached because a mission asks for the same shapes.
+    """
+    rng = np.random.default_rng(0)
+    noise = bandpass(rng.standard_normal((draws, samples)), fs, band)
+    spectra = window_spectra(noise, fs, band, window_s=window_s, step_s=step_s)
+    welch = spectra.power.mean(axis=1)
+    peaks = spectra.freqs[np.argmax(welch, axis=1)]
+    share = peak_share(spectra.freqs, welch, peaks, spectra.half_width_hz)
+    snr = 10.0 * np.log10(share / (1.0 - share))
+    return float(snr.mean()), float(snr.std())
 
 
 def vote(spectra: WindowSpectra, voters: np.ndarray | slice = slice(None), windows: np.ndarray | slice = slice(None)

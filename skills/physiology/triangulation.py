@@ -255,11 +255,28 @@ def _rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-    """Distances (J, H, n) from points (J, H, 3) to the rays (centres (n, 3), dirs (n, J, 3)); inf behind."""
-    w = points[:, :, None, :] - centres[None, None]
-    along = np.einsum("jhnd,njd->jhn", w, dirs)
-    perp2 = np.maximum(np.einsum("jhnd,jhnd->jhn", w, w) - along**2, 0.0)
-    return np.where(along > 0.0, np.sqrt(perp2), np.inf)
+    """Distances (J, H, n) from points (J, H, 3) to the rays (centres (n, 3), dirs (n, J, 3)); inf behind.
+
+    Expanded into matrix products (|w|^2 - (w.d)^2 with w = X - C) so no (J, H, n, 3) array is formed.
+    """
+    d = dirs.transpose(1, 2, 0)  # (J, 3, n)
+    along = points @ d - np.einsum("nd,njd->jn", centres, dirs)[:, None, :]
+    w2 = np.sum(points**2, axis=-1)[..., None] - 2.0 * (points @ centres.T) + np.sum(centres**2, axis=1)
+    return np.where(along > 0.0, np.sqrt(np.maximum(w2 - along**2, 0.0)), np.inf)
+
+
+def _ray_intersection(centres: np.ndarray, dirs: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted least-squares point closest to each joint's rays: (J, 3), NaN where ill-posed.
+
+    Solves sum_v w_v (I - d_v d_v^T) X = sum_v w_v (I - d_v d_v^T) C_v per joint (weights (J, n)).
+    """
+    d = dirs.transpose(1, 0, 2)  # (J, n, 3)
+    proj = np.eye(3) - d[..., :, None] * d[..., None, :]  # (J, n, 3, 3)
+    a = np.einsum("jn,jnab->jab", weights, proj)
+    b = np.einsum("jn,jnab,nb->ja", weights, proj, centres)
+    ok = np.linalg.cond(a) < 1e8
+    safe = np.where(ok[:, None, None], a, np.eye(3))
+    return np.where(ok[:, None], np.linalg.solve(safe, b[..., None])[..., 0], np.nan)
 
 
 def _pair_midpoints(
@@ -315,6 +332,7 @@ def _consensus_joints(
         best, has = moved
         refined = _refine(p, x, weight, centres, dirs, usable, hyp[np.arange(joints), best], has, lend, tol, config.refinements)
     points, used, swapped, pixels = refined
+    rivals, rival_points = _rivals(hyp, ok, dist, used, points, mirror, tol)
 
     fits = []
     for j in range(joints):
@@ -325,8 +343,8 @@ def _consensus_joints(
             continue
         errors = np.full(n, np.nan)
         errors[inliers] = _pixel_errors(p[inliers], pixels[j][inliers], np.append(point, 1.0)[None])[0]
-        rival, rival_point = _rival(hyp[j], ok[j], dist[j], inliers, j, points, mirror, tol)
-        fits.append(JointFit(point, inliers.copy(), errors, candidates, "", swapped[j].copy(), rival, rival_point))
+        rival_point = rival_points[j] if rivals[j] > 0 else None
+        fits.append(JointFit(point, inliers.copy(), errors, candidates, "", swapped[j].copy(), int(rivals[j]), rival_point))
     return fits
 
 
@@ -340,34 +358,36 @@ def _refine(
     p: np.ndarray, x: np.ndarray, weight: np.ndarray, centres: np.ndarray, dirs: np.ndarray, usable: np.ndarray,
     start: np.ndarray, has: np.ndarray, lend: np.ndarray | None, tol: float, rounds: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Re-select inliers within ``tol`` of each joint's point and re-run the weighted DLT on them.
+    """Re-select inliers within ``tol`` of each joint's point and re-fit, ending with the DLT on the inliers.
 
     With ``lend`` (the mirror map), a view whose own detection misses the point lends its mirror joint's
-    detection when that lies on this joint's ray and the mirror joint does not use it itself. Returns the
+    detection when that lies on this joint's ray and the mirror joint does not use it itself. The rounds
+    re-fit by the rays' least-squares intersection (cheap); the final point is the weighted DLT. Returns the
     points (J, 3, NaN without), the inlier and lent masks (J, n) and the pixels each view contributed.
     """
     joints = len(has)
-    own_pixels = x.transpose(1, 0, 2)
+    rows = np.arange(joints)
     points = np.where(has[:, None], start, np.nan)
-    used = swapped = np.zeros((joints, x.shape[0]), dtype=bool)
-    pixels = own_pixels
     for _ in range(max(1, rounds)):
         probe = np.nan_to_num(points)[:, None]
         own = (_ray_distances(probe, centres, dirs)[:, 0] < tol) & usable.T & has[:, None]
         swapped = np.zeros_like(own)
         if lend is not None:
             lent = (_ray_distances(probe, centres, dirs[:, lend])[:, 0] < tol) & usable.T[lend] & has[:, None]
-            swapped = ~own & lent & ~own[lend] & (lend != np.arange(joints))[:, None]
+            swapped = ~own & lent & ~own[lend] & (lend != rows)[:, None]
         used = own | swapped
-        pixels = np.where(swapped[..., None], own_pixels[lend], own_pixels) if lend is not None else own_pixels
-        w = np.where(swapped, weight[lend], weight) if lend is not None else weight
-        h = _dlt_homogeneous(np.broadcast_to(p, (joints,) + p.shape), np.nan_to_num(pixels), np.where(used, w, 0.0))
-        good = has & (used.sum(axis=1) >= 2) & (np.abs(h[:, 3]) > 1e-12)
-        new = np.where(good[:, None], h[:, :3] / np.where(good, h[:, 3], 1.0)[:, None], points)
+        w = np.where(used, np.where(swapped, weight[lend], weight) if lend is not None else weight, 0.0)
+        ray_dirs = np.where(swapped.T[..., None], dirs[:, lend], dirs) if lend is not None else dirs
+        new = np.where((has & (used.sum(axis=1) >= 2))[:, None], _ray_intersection(centres, ray_dirs, w), np.nan)
         step = np.nan_to_num(np.linalg.norm(new - points, axis=1))
-        points = new
+        points = np.where(np.isfinite(new), new, points)
         if step.max(initial=0.0) < 1e-4:
             break
+    own_pixels = x.transpose(1, 0, 2)
+    pixels = np.where(swapped[..., None], own_pixels[lend], own_pixels) if lend is not None else own_pixels
+    h = _dlt_homogeneous(np.broadcast_to(p, (joints,) + p.shape), np.nan_to_num(pixels), w)
+    good = has & (used.sum(axis=1) >= 2) & (np.abs(h[:, 3]) > 1e-12)
+    points = np.where(good[:, None], h[:, :3] / np.where(good, h[:, 3], 1.0)[:, None], np.nan)
     return points, used, swapped, pixels
 
 
@@ -397,27 +417,27 @@ def _separate_mirrors(
     return (best, has) if collided else None
 
 
-def _rival(
-    hyp: np.ndarray, ok: np.ndarray, dist: np.ndarray, inliers: np.ndarray, joint: int, points: np.ndarray,
+def _rivals(
+    hyp: np.ndarray, ok: np.ndarray, dist: np.ndarray, used: np.ndarray, points: np.ndarray,
     mirror: np.ndarray | None, tol: float,
-) -> tuple[int, np.ndarray | None]:
-    """The strongest proposal more than two tolerances from the joint's point, counted over unused views.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's strongest proposal more than two tolerances from its point, counted over unused views.
 
     A proposal on another joint's estimate is not a rival: those are that joint's detections put on the
-    wrong limb (within two tolerances of the mirror joint, one of any other).
+    wrong limb (within two tolerances of the mirror joint, one of any other). Returns the counts (J, ) and
+    the rival points (J, 3, NaN without).
     """
-    others = np.delete(points, joint, axis=0)
-    others = others[np.all(np.isfinite(others), axis=1)]
-    far = ok & (np.linalg.norm(hyp - points[joint], axis=1) > 2.0 * tol)
-    if others.size:
-        far &= np.min(np.linalg.norm(hyp[:, None] - others[None], axis=2), axis=1) > tol
-    if mirror is not None and mirror[joint] != joint and np.all(np.isfinite(points[mirror[joint]])):
-        far &= np.linalg.norm(hyp - points[mirror[joint]], axis=1) > 2.0 * tol
-    if not far.any():
-        return 0, None
-    counts = np.where(far, ((dist < tol) & ~inliers[None]).sum(axis=1), -1)
-    k = int(np.argmax(counts))
-    return (int(counts[k]), hyp[k].copy()) if counts[k] > 0 else (0, None)
+    joints = len(points)
+    gap = np.linalg.norm(hyp[:, :, None, :] - np.nan_to_num(points, nan=1e9)[None, None], axis=-1)  # (J, P, J)
+    reach = np.full((joints, joints), tol)
+    if mirror is not None:
+        reach[np.arange(joints), mirror] = 2.0 * tol
+    reach[np.arange(joints), np.arange(joints)] = 2.0 * tol
+    far = ok & np.all(gap > reach[:, None, :], axis=2)
+    counts = np.where(far, ((dist < tol) & ~used[:, None, :]).sum(axis=2), 0)
+    k = np.argmax(counts, axis=1)
+    best = counts[np.arange(joints), k]
+    return best, np.where((best > 0)[:, None], hyp[np.arange(joints), k], np.nan)
 
 
 # ------------------------------------------------------------------------------------------- skeleton
@@ -441,8 +461,9 @@ def triangulate_skeleton(
 ) -> SkeletonFit:
     """Robustly triangulate each of the J joints in ``keypoints`` (views x J x (u, v, confidence)).
 
-    ``mirror[j]`` is joint j's left/right counterpart (j itself for a midline joint); the consensus
-    estimator uses it to take back detections put on the wrong side. The world is shifted to the mean
+    ``mirror[j]`` is joint j's left/right counterpart (j itself for a midline joint, or for a pair that
+    can lie within two tolerances of each other); the consensus estimator uses it to take back detections
+    put on the wrong side and to keep the two apart. The world is shifted to the mean
     camera centre before the DLT so the system stays well conditioned when the site frame is far from its
     origin; points come back in the original frame.
     """
