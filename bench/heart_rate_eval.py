@@ -1,9 +1,14 @@
-"""Evaluate the heart-rate skill: a varied rendered set per method, then the real clips scored as DTC does.
+"""Evaluate the heart-rate skill: rendered sets per method, then the real clips scored as DTC does.
 
-Rendered set: random rates 45-180 BPM, 15-30 fps, 10-30 s, skin tones, pulse strengths, lighting, motion,
-noise and compression drawn from ``--seed`` (the tests use other seeds), plus pulse-free clips that the
-skill must stay silent on. Prints, per method, the share of clips within +-5 BPM and the MAE of the
-estimate before the confidence gate, then the share reported and how many reports were right.
+Varied set: random rates 45-180 BPM, 15-30 fps, 10-30 s, skin tones, pulse strengths, lighting, motion,
+noise and compression drawn from ``--seed`` (the tests and the confidence calibration use other seeds),
+plus pulse-free clips that the skill must stay silent on. Poor-footage set (``--seed`` + 1): the same plus
+the nuisances of the real clips (crop jitter, exposure hunting, low resolution, strong compression).
+Prints, per method: ``raw<5`` the share of pulse clips whose estimate before the confidence gate is
+within +-5 BPM, its MAE, ``reported`` the share of pulse clips with a rate, ``right<5`` the share of ALL
+pulse clips reported within +-5 BPM (the issue's target for the default on the varied set: >= 90 %),
+the wrong reports, the reports on pulse-free clips, and the DTC score (+1 right, -1 wrong or on a
+pulse-free clip).
 
 Real clips (``shared/data/rppg``): +1 within 5 BPM, -1 outside, 0 when no rate is reported.
 
@@ -15,15 +20,19 @@ from __future__ import annotations
 import argparse
 import csv
 import re
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from hardware.sim.face_view import FaceViewConfig, render_clip
-from mission.commands.heart_rate import read_video
-from skills.physiology.heart_rate import HeartRateConfig, HeartRateEstimate, estimate_heart_rate
+# Run as a script, this directory comes first on sys.path, and bench/mission.py would shadow the package.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+from hardware.sim.face_view import FaceViewConfig, render_clip  # noqa: E402
+from mission.commands.heart_rate import read_video  # noqa: E402
+from skills.physiology.heart_rate import HeartRateConfig, HeartRateEstimate, estimate_heart_rate  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 RPPG = SHARED / "data" / "rppg"
@@ -104,26 +113,19 @@ def estimate_file(path: Path, method: str) -> HeartRateEstimate:
     return estimate_heart_rate(frames, stamps, config=HeartRateConfig(method=method))
 
 
-def main() -> None:
-    """Print the rendered-set table, then the real-clip table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--clips", type=int, default=30)
-    parser.add_argument("--seed", type=int, default=1000)
-    parser.add_argument("--methods", default="pos,chrom,green")
-    args = parser.parse_args()
-    methods = args.methods.split(",")
-
-    clips = varied_clips(args.clips, args.seed)
+def rendered_table(title: str, clips: list[Clip], methods: list[str]) -> None:
+    """Render every clip once, run every method on it, print one row per method."""
     results: dict[str, list[tuple[float | None, HeartRateEstimate]]] = {m: [] for m in methods}
     started = time.perf_counter()
     for clip in clips:
         frames, stamps = render_clip(clip.config, clip.fps, clip.duration_s)
         for method in methods:
-            results[method].append((clip.truth, estimate_heart_rate(frames, stamps, config=HeartRateConfig(method=method))))
+            est = estimate_heart_rate(frames, stamps, config=HeartRateConfig(method=method))
+            results[method].append((clip.truth, est))
     n_pulse = sum(c.truth is not None for c in clips)
-    print(f"\nRendered set: {len(clips)} clips ({n_pulse} with a pulse, {len(clips) - n_pulse} pulse-free), "
-          f"seed {args.seed}, {time.perf_counter() - started:.0f} s")
-    print(f"{'method':7s} {'within5':>8s} {'MAE':>6s} {'reported':>9s} {'right':>6s} {'wrong':>6s} "
+    print(f"\n{title}: {len(clips)} clips ({n_pulse} with a pulse, {len(clips) - n_pulse} pulse-free), "
+          f"{time.perf_counter() - started:.0f} s")
+    print(f"{'method':7s} {'raw<5':>7s} {'MAE':>6s} {'reported':>9s} {'right<5':>8s} {'wrong':>6s} "
           f"{'null-rep':>9s} {'score':>6s}")
     for method in methods:
         pulse = [(t, e) for t, e in results[method] if t is not None]
@@ -135,9 +137,24 @@ def main() -> None:
         null_reports = sum(e.bpm is not None for e in null)
         total = sum(score(e.bpm, t) for t, e in pulse) - null_reports
         finite = raw[np.isfinite(raw)]
-        print(f"{method:7s} {100 * np.mean(raw < 5.0):7.1f}% {np.mean(finite) if len(finite) else np.nan:6.2f} "
-              f"{100 * len(reported) / max(1, len(pulse)):8.1f}% {right:6d} {len(reported) - right:6d} "
+        share = 100.0 / max(1, len(pulse))
+        print(f"{method:7s} {100 * np.mean(raw < 5.0):6.1f}% {np.mean(finite) if len(finite) else np.nan:6.2f} "
+              f"{share * len(reported):8.1f}% {share * right:7.1f}% {len(reported) - right:6d} "
               f"{null_reports:5d}/{len(null):<3d} {total:+6d}")
+
+
+def main() -> None:
+    """Print the rendered-set tables, then the real-clip table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--clips", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--methods", default="pos,chrom,green")
+    args = parser.parse_args()
+    methods = args.methods.split(",")
+
+    rendered_table(f"Varied rendered set, seed {args.seed}", varied_clips(args.clips, args.seed), methods)
+    rendered_table(f"Poor-footage rendered set, seed {args.seed + 1}",
+                   varied_clips(args.clips, args.seed + 1, null_share=0.3, poor=True), methods)
 
     clips_real = real_clips()
     if not clips_real:

@@ -83,7 +83,8 @@ def evaluate(clips: list[Clip], methods: tuple[str, ...]) -> dict[str, list[dict
             start = time.perf_counter()
             result = estimate_respiration(frames, stamps, method=method)
             distress, _ = respiratory_distress(result)
-            rows[method].append({"group": clip.group, "truth": truth, "rr": result.rr_bpm,
+            rows[method].append({"clip": clip, "reason": result.reason, "group": clip.group, "truth": truth,
+                                 "rr": result.rr_bpm,
                                  "arrhythmic": result.arrhythmic, "apnoea": result.apnoea, "distress": distress,
                                  "confidence": result.confidence, "seconds": time.perf_counter() - start})
     return rows
@@ -127,14 +128,31 @@ def report(rows: dict[str, list[dict]]) -> None:
               f"{100 * wrong:14.0f}% {secs:7.2f}")
 
 
+def print_misses(rows: dict[str, list[dict]]) -> None:
+    """One line per clip with a wrong or missing rate (still/motion), or a wrong rhythm flag."""
+    for method, method_rows in rows.items():
+        for r in method_rows:
+            regular = r["group"] in ("still", "motion")
+            rate_bad = regular and (r["rr"] is None or abs(r["rr"] - r["truth"]) > 3.0)
+            flag_bad = (r["arrhythmic"] is True) if regular else not (r["arrhythmic"] or r["apnoea"])
+            if rate_bad or flag_bad:
+                c = r["clip"]
+                print(f"{method:7s} {r['group']:9s} seed={c.config.seed} fps={c.fps:.0f} "
+                      f"dur={c.duration_s:.1f} truth={r['truth']:.1f} rr={r['rr']} arrhythmic={r['arrhythmic']} "
+                      f"conf={r['confidence']:.2f} reason={r['reason']}")
+
+
 def main() -> None:
     """Render the set, run both methods, print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=float, default=1.0, help="share of each group to run (default 1.0)")
     parser.add_argument("--methods", default="robust,thesis")
+    parser.add_argument("--misses", action="store_true", help="also list every clip a method got wrong")
     args = parser.parse_args()
     rows = evaluate(bench_set(args.n), tuple(args.methods.split(",")))
     report(rows)
+    if args.misses:
+        print_misses(rows)
 
 
 if __name__ == "__main__":

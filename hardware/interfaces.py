@@ -91,6 +91,12 @@ class Gimbal(Device, Protocol):
 class Camera(Device, Protocol):
     """A camera whose frames carry timestamp, intrinsics and pose."""
 
+    fps: float
+
+    def read_new(self, max_frames: int = 64, consumer: str = "") -> list[CameraFrame]:
+        """Frames exposed since ``consumer`` last read (the newest ``max_frames``), oldest first."""
+        ...
+
     def capture(self) -> CameraFrame | None:
         """The newest frame, or None when there is none (dropout)."""
         ...

@@ -31,7 +31,7 @@ class WindowTimes:
     face_s: float = 15.0
     chest_s: float = 20.0
     capture_fps: float = 15.0
-    multiview_fps: float = 2.0
+    multiview_fps: float = 1.0
 
 
 @dataclass(frozen=True)

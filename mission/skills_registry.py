@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+from hardware.sim.keypoint_model import SimKeypointModel
 from mission.scenario import Scenario
 from skills.outcome import WindowSkill
+from skills.physiology.amputation import AmputationSkill
 from skills.physiology.heart_rate import HeartRateSkill
 
 
 def default_skills(scenario: Scenario) -> dict[str, WindowSkill]:
-    """The skills a simulated run registers, keyed by window ("face", "chest", "multiview")."""
-    return {"face": HeartRateSkill()}
+    """The skills a simulated run registers, keyed by window ("face", "chest", "multiview").
+
+    The multi-view window's keypoints come from the simulated pose model (on a robot: ``OnnxPoseDetector``).
+    """
+    return {
+        "face": HeartRateSkill(),
+        "multiview": AmputationSkill(SimKeypointModel(scenario.world.casualties, seed=scenario.seed), seed=scenario.seed),
+    }

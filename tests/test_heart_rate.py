@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hardware.frames import CameraFrame, Intrinsics
 from hardware.sim.face_view import FaceViewConfig, render_clip
 from skills.outcome import WindowSkill
-from skills.physiology.heart_rate import HeartRateConfig, HeartRateSkill, estimate_heart_rate, skin_mask
+from skills.physiology.heart_rate import (HeartRateConfig, HeartRateSkill, combine_pulses, estimate_heart_rate,
+                                          skin_mask)
+from skills.physiology.rppg_spectrum import bandpass, null_snr_db, peak_hz, snr_db, window_spectra
 
 #: A face in ordinary conditions: pulse 0.4 % in green, slow light changes, sway, noise, JPEG 90.
 ORDINARY = dict(pulse_amplitude=0.004, sensor_noise=1.5, head_motion_px=1.0, jpeg_quality=90)
@@ -135,3 +139,57 @@ def test_skill_reports_hr_field_or_reason() -> None:
     short = skill.analyse(_camera_frames(frames[:40], stamps[:40]))
     assert "hr" not in short.fields and "too short" in short.reasons["hr"]
     assert "hr" in skill.analyse([]).reasons
+
+
+#: What makes real footage hard (see shared/data/rppg): the crop box jumps, auto exposure hunts.
+JITTERY = dict(frame_jitter_px=2.0, exposure_jitter=0.2, head_motion_px=2.0)
+
+
+def test_known_rate_through_crop_jitter_and_exposure_hunting() -> None:
+    """Registration and the per-frame brightness normalisation recover a clear pulse from a view that
+    jumps by pixels and swings 20 % in brightness every frame."""
+    config = FaceViewConfig(heart_rate_bpm=78.0, seed=41, **{**ORDINARY, "pulse_amplitude": 0.005, **JITTERY})
+    frames, stamps = render_clip(config, 15.0, 20.0)
+    est = estimate_heart_rate(frames, stamps)
+    assert est.bpm is not None, est.reason
+    assert abs(est.bpm - 78.0) < 3.0
+
+
+@pytest.mark.parametrize("pulse", [0.0, 0.003])
+def test_silent_when_compression_destroys_the_pulse(pulse: float) -> None:
+    """A face resolved by ~40 pixels, jittering, exposure hunting and JPEG 50: nothing left to measure,
+    pulse or not, and the skill says so instead of guessing."""
+    config = FaceViewConfig(heart_rate_bpm=95.0, seed=43, pulse_amplitude=pulse, source_scale=0.35,
+                            jpeg_quality=50, sensor_noise=2.0, **{**JITTERY, "exposure_jitter": 0.3})
+    frames, stamps = render_clip(config, 15.0, 20.0)
+    est = estimate_heart_rate(frames, stamps)
+    assert est.bpm is None and est.reason.startswith("low confidence"), (est.bpm, est.reason)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(min_value=8, max_value=64), st.integers(min_value=0, max_value=2**16))
+def test_combining_patches_adds_the_pulse_coherently(patches: int, seed: int) -> None:
+    """N patches with one in-phase pulse and independent noise: the combined signal tracks the pulse
+    better than any single patch, at least as well as a plain mean of N / 2 patches would (the clipped,
+    trimmed mean gives up some efficiency for robustness)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(400) / 20.0
+    pulse = np.sin(2 * np.pi * 1.3 * t)
+    noisy = pulse + rng.normal(0.0, 3.0, size=(patches, len(t)))
+    combined = combine_pulses(noisy)
+    single = max(abs(np.corrcoef(p, pulse)[0, 1]) for p in noisy)
+    half_mean = np.sqrt(0.5) / np.sqrt(0.5 + 9.0 / (patches / 2))  # correlation of a mean of N / 2 patches
+    assert np.corrcoef(combined, pulse)[0, 1] > max(single, half_mean)
+
+
+def test_white_noise_scores_near_its_null_and_short_clips_peak_higher_by_chance() -> None:
+    """The SNR null: white noise's peak SNR is higher for a short clip than for a long one, and a white
+    noise signal lands within a few standard deviations of its own null."""
+    band = (0.7, 3.5)
+    short, long_ = null_snr_db(200, 20.0, band, 7.5, 1.0), null_snr_db(1200, 20.0, band, 10.0, 1.0)
+    assert short[0] > long_[0] + 1.0 and short[1] > 0.0 and long_[1] > 0.0
+    noise = bandpass(np.random.default_rng(9).standard_normal((1, 1200)), 20.0, band)
+    spectra = window_spectra(noise, 20.0, band, window_s=10.0, step_s=1.0)
+    welch = spectra.power.mean(axis=1)[0]
+    snr = snr_db(spectra.freqs, welch, peak_hz(spectra.freqs, welch), spectra.half_width_hz)
+    assert abs(snr - long_[0]) < 3.0 * long_[1]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -55,3 +57,26 @@ def test_bad_config_is_rejected() -> None:
         FaceViewConfig(heart_rate_bpm=0.0)
     with pytest.raises(ValueError, match="fps"):
         render_clip(FaceViewConfig(), fps=0.0, duration_s=1.0)
+
+
+def test_real_footage_nuisances_are_per_frame_and_deterministic() -> None:
+    """Exposure hunting swings the brightness frame to frame by about its std, crop jitter moves the
+    whole view, a low source resolution removes fine detail; all of it is still a pure function of t."""
+    calm = FaceViewConfig(lighting_change=0.0, side_light=0.0, light_flicker=0.0, head_motion_px=0.0,
+                          sensor_noise=0.5, jpeg_quality=None, seed=6)
+    view = FaceView(replace(calm, exposure_jitter=0.2))
+    stamps = np.arange(60) / 15.0
+    level = np.array([view.frame(float(t)).astype(float).mean() for t in stamps])
+    swing = np.std(np.diff(np.log(level))) / np.sqrt(2.0)  # differences of independent draws
+    assert swing == pytest.approx(0.2, rel=0.35)
+    assert np.array_equal(view.frame(1.0), FaceView(replace(calm, exposure_jitter=0.2)).frame(1.0))
+
+    jittery = FaceView(replace(calm, frame_jitter_px=3.0))
+    grey = [jittery.frame(float(t)).astype(float).mean(axis=2) for t in stamps[:10]]
+    assert np.mean([np.abs(a - b).mean() for a, b in zip(grey, grey[1:])]) > 2.0  # still: only noise moves
+
+    sharp, blurred = FaceView(calm).frame(0.0), FaceView(replace(calm, source_scale=0.3)).frame(0.0)
+    detail = [np.abs(np.diff(im.astype(float), axis=1)).mean() for im in (sharp, blurred)]
+    assert blurred.shape == sharp.shape and detail[1] < 0.6 * detail[0]
+    with pytest.raises(ValueError, match="source_scale"):
+        FaceViewConfig(source_scale=0.0)

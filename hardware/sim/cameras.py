@@ -60,6 +60,7 @@ class SimCamera:
         self.world = world
         self.clock = clock
         self.model = model
+        self.fps = model.fps
         self.pose = pose
         self.seed = seed
         self.zoom = 1.0

@@ -97,10 +97,15 @@ class CaptureFrames(MissionBehaviour):
             return Status.RUNNING
         frames = self.ctx.evidence[self.window]
         for name in self.cameras:
-            for frame in getattr(self.ctx.devices, name).read_new(consumer="capture"):
-                if frame.stamp < self._start + self.settle_s:
+            camera = getattr(self.ctx.devices, name)
+            if self.fps < camera.fps:  # decimating: fetch (and so render or decode) only the frame that is due
+                if self.now - self._last.get(name, -1e9) < 1.0 / self.fps - 1e-6:
                     continue
-                if frame.stamp - self._last.get(name, -1e9) >= 1.0 / self.fps - 1e-6:
+                new = camera.read_new(max_frames=1, consumer="capture")
+            else:
+                new = camera.read_new(consumer="capture")
+            for frame in new:
+                if frame.stamp >= self._start + self.settle_s:
                     frames.append(frame)
                     self._last[name] = frame.stamp
         self.feedback_message = f"{len(frames)} frames"
@@ -130,6 +135,8 @@ class ArmGaze(MissionBehaviour):
 
 class PolygonWalk(MoveQueue):
     """N sides of forward c, rotate theta (thesis 3.4), at the pace the gimbal tracker can follow."""
+
+    READS = ("target",)
 
     def plan(self) -> str | None:
         p = self.ctx.params

@@ -23,9 +23,9 @@ class ArrhythmiaParams:
     """Short-time analysis settings.
 
     ``segment_s`` are the candidate segment lengths (the shortest with ``min_cycles`` breaths at the
-    estimated rate is used; the shortest of all for apnoea). A cell is irregular when the standard deviation
-    of its dominant rate over segments exceeds ``std_threshold_bpm``; the window is arrhythmic when more than
-    ``cell_share`` of the breathing cells are. Apnoea: in segments holding ``apnoea_cycles`` breaths, some
+    estimated rate is used). A cell is irregular when the (MAD-based) standard deviation of its dominant rate
+    over segments exceeds ``std_threshold_bpm`` and ``relative_std`` x the rate; the window is arrhythmic
+    when more than ``cell_share`` of the breathing cells are. Apnoea: in segments holding ``apnoea_cycles`` breaths, some
     segment's median breathing amplitude is below ``apnoea_ratio`` x the median over segments.
     Segments with less than ``min_coverage`` of their frames (after motion removal) are not used.
     """
@@ -36,6 +36,7 @@ class ArrhythmiaParams:
     min_segments: int = 3
     min_coverage: float = 0.7
     std_threshold_bpm: float = 1.5
+    relative_std: float = 0.0
     cell_share: float = 0.5
     apnoea_ratio: float = 0.3
     apnoea_cycles: float = 1.5
@@ -103,13 +104,24 @@ def judge_rhythm(segments: dict[float, list[SegmentSpectrum]], mask: np.ndarray,
         return RhythmVerdict(None, apnoea, f"window too short for {params.min_segments} rhythm segments of "
                              f"{needed:.0f} s ({params.min_cycles} breaths at {rate_bpm:.0f} BPM)", evidence)
     dom = np.stack([s.dominant_bpm[mask] for s in usable[length]])  # (segments, cells)
-    spread = dom.std(axis=0)
-    share = float(np.mean(spread > params.std_threshold_bpm))
+    spread = robust_std(dom)
+    threshold = max(params.std_threshold_bpm, params.relative_std * rate_bpm)
+    share = float(np.mean(spread > threshold))
     evidence.update({"segment_s": length, "segments": int(dom.shape[0]),
                      "median_rate_std_bpm": round(float(np.median(spread)), 2),
+                     "std_threshold_bpm": round(threshold, 2),
                      "irregular_cell_share": round(share, 3),
                      "dominant_rate_track_bpm": [round(float(v), 1) for v in np.median(dom, axis=1)]})
     return RhythmVerdict(share > params.cell_share, apnoea, apnoea_reason, evidence)
+
+
+def robust_std(values: np.ndarray) -> np.ndarray:
+    """Standard deviation over axis 0 estimated from the median absolute deviation.
+
+    One segment whose peak jumps to a harmonic or to drift should not make a steady cell look irregular.
+    """
+    mad = np.median(np.abs(values - np.median(values, axis=0)), axis=0)
+    return 1.4826 * mad
 
 
 def _apnoea(segments: dict[float, list[SegmentSpectrum]], mask: np.ndarray, rate_bpm: float | None,

@@ -1,24 +1,29 @@
 """Heart rate from face video (remote photoplethysmography): skin patches, POS/CHROM/GREEN, spectral peak.
 
 Blood volume changes tint the skin by a few tenths of a percent each beat. The skill registers the frames
-against head motion, keeps each frame's skin pixels, and forms voters: the cells of a fine grid, coarser
-cells and the whole skin. Each voter's RGB trace becomes a pulse signal (POS by default), its sliding-window
-spectra are averaged (Welch), and the voters vote in the frequency domain: each normalised spectrum is
-weighted by how peaked it is, and the peak of the weighted average is the rate, with sub-bin precision.
-Combining many small patches rather than one skin mean roughly halves the error (pyVHR).
+against head motion (phase correlation, then ECC), keeps each frame's skin pixels, leaves out frames with
+an exposure jump and averages the skin of every cell of a grid. Each patch's colour trace is divided by
+its own brightness frame by frame (exposure and shading drop out), turned into a pulse signal (POS by
+default) and band-passed; the patches' signals are combined in the time domain (robustly standardised,
+clipped, trimmed mean), where the pulse adds coherently and the noise does not. The peak of the combined
+signal's Welch spectrum, with sub-bin precision, is the rate. Combining many small patches rather than one
+skin mean is what pyVHR recommends; averaging their signals beats averaging their spectra when each patch
+alone is noise-dominated (compression, distant faces).
 
 A wrong rate costs a point in the DARPA scoring and a missing one costs nothing, so the confidence has to
-mean something. It multiplies three pieces of independent evidence, each in [0, 1]:
+mean something. It scores three pieces of evidence:
 
-* ``prominence``: how far the combined spectrum's peak (with its harmonic) stands above the rest of the
-  band (de Haan's SNR), through a logistic calibrated on rendered clips with and without a pulse;
-* ``agreement``: the share of spatially separate patch groups (face quadrants) whose own vote peaks at
-  the same rate, each group counted by the clean evidence it holds (so a shadowed cheek counts less);
-  uncorrelated noise puts every group's peak somewhere else;
-* ``stability``: the share of the clip's thirds whose own vote agrees; an artefact (motion, lighting,
-  compression) rarely holds one frequency for the whole window while a heart does.
+* ``snr_excess``: the peak's SNR (de Haan's: power at the peak and its harmonic over the rest of the band)
+  in standard deviations above what white noise reaches through the very same analysis, so one threshold
+  holds for every clip length and frame rate;
+* ``agreement``: the share of the two skin halves (left, right) whose own combined signal peaks at the
+  same rate; noise that is independent between regions puts their peaks elsewhere;
+* ``stability``: the share of disjoint stretches of the clip whose own peak agrees; an artefact rarely
+  holds one frequency through independent stretches while a heart does.
 
-Below ``min_confidence`` no rate is returned and the reason names the weakest evidence.
+Their weighted sum goes through a logistic calibrated on rendered clips with and without a pulse, with
+and without real-footage nuisances. Below ``min_confidence`` no rate is returned and the reason names
+the evidence that fell shortest.
 """
 
 from __future__ import annotations
@@ -46,13 +51,20 @@ MAX_EXPOSURE_JUMP = 2.0
 class HeartRateConfig:
     """Tuning of the estimator; defaults follow the literature and a rendered calibration set.
 
-    The prominence logistic and ``min_confidence`` were set on rendered clips (seeds the tests and the
-    bench do not use), 30 % of them pulse-free, so that POS reported no wrong rate and no rate on a
-    pulse-free clip; nothing is fitted to the real clips.
-
     ``working_px`` bounds the longer image side the frames are shrunk to (area averaging keeps the pulse
     and makes long clips cheap); ``patch_px`` is the patch side at that size (None: 1/12 of the shorter
-    side); ``snr_mid_db``/``snr_scale_db`` place the prominence logistic (0.5 at ``snr_mid_db``).
+    side). ``subwindow_s`` is the Welch window, ``segment_s`` the shortest disjoint stretch the stability
+    check uses (at most ``max_segments``), ``tolerance_bpm`` how close a region's or a stretch's rate must
+    be to agree.
+
+    The confidence is a logistic of an evidence score: the peak's SNR in standard deviations above what
+    white noise reaches through the same analysis, plus ``agreement_weight`` times the agreement and
+    ``stability_weight`` times the stability (each in [0, 1]); it is 0.5 at ``evidence_mid`` and
+    ``min_confidence`` gates the report. The weights and ``evidence_mid`` were set on rendered clips
+    (seeds 3000, 5000 and 6000, which neither the tests nor the bench use; a third of them pulse-free and
+    half with real-footage nuisances: crop jitter, exposure hunting, low resolution, strong compression)
+    so that the highest-scoring pulse-free or wrong clip stays clearly below 0.5; nothing is fitted to
+    the real clips.
     """
 
     method: str = "pos"
@@ -68,8 +80,10 @@ class HeartRateConfig:
     segment_s: float = 5.0
     max_segments: int = 4
     tolerance_bpm: float = 6.0
-    snr_mid_db: float = -3.5
-    snr_scale_db: float = 1.0
+    agreement_weight: float = 1.5
+    stability_weight: float = 1.5
+    evidence_mid: float = 4.5
+    evidence_scale: float = 0.5
     min_confidence: float = 0.5
 
     def __post_init__(self) -> None:
@@ -337,7 +351,6 @@ def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *
     snr = snr_db(spectra.freqs, welch[0], bpm / 60.0, hw)
     null_mean, null_std = null_snr_db(signals.shape[1], round(fs, 3), band, window_s, 1.0)
     excess = (snr - null_mean) / max(null_std, 1e-6)
-    prominence = float(1.0 / (1.0 + np.exp(-(snr - config.snr_mid_db) / config.snr_scale_db)))
 
     group_bpm = [60.0 * peak_hz(spectra.freqs, w) for w in welch[1:]]
     agreement = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in group_bpm])) if group_bpm else 0.0
@@ -345,22 +358,24 @@ def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *
     segment_bpm = _segment_rates(signals[0], fs, band, count)
     stability = float(np.mean([abs(b - bpm) <= config.tolerance_bpm for b in segment_bpm]))
 
-    confidence = prominence * agreement * stability
+    evidence = excess + config.agreement_weight * agreement + config.stability_weight * stability
+    confidence = float(1.0 / (1.0 + np.exp(-(evidence - config.evidence_mid) / config.evidence_scale)))
     diagnostics = {
         "method": method, "fps": round(fs, 3), "duration_s": round(duration, 2), "patches": int(len(traces.rgb)),
-        "patch_px": patch_px, "skin_fraction": round(traces.skin_fraction, 3),
-        "bpm_estimate": round(bpm, 2), "snr_db": round(snr, 2), "snr_excess": round(excess, 2), "prominence": round(prominence, 3),
-        "agreement": round(agreement, 3), "stability": round(stability, 3), "window_s": round(window_s, 2),
+        "patch_px": patch_px, "skin_fraction": round(traces.skin_fraction, 3), "bpm_estimate": round(bpm, 2),
+        "snr_db": round(snr, 2), "snr_excess": round(excess, 2), "agreement": round(agreement, 3),
+        "stability": round(stability, 3), "evidence": round(evidence, 2), "window_s": round(window_s, 2),
         "group_bpm": [round(b, 1) for b in group_bpm], "segment_bpm": [round(b, 1) for b in segment_bpm],
     }
     if confidence < config.min_confidence:
-        evidence = {"prominence": prominence, "agreement": agreement, "stability": stability}
-        weakest = min(evidence, key=evidence.__getitem__)
-        why = {
-            "prominence": f"spectral peak not prominent (SNR {snr:.1f} dB)",
-            "agreement": f"skin regions disagree ({100 * agreement:.0f} % agree)",
-            "stability": f"rate unstable over time ({100 * stability:.0f} % of the clip agrees)",
-        }[weakest]
+        shortfalls = {  # how far each piece of evidence is from its best, in evidence units
+            f"spectral peak barely above noise (SNR {snr:.1f} dB, {excess:.1f} sd above chance)":
+                max(0.0, config.evidence_mid - excess),
+            f"skin regions disagree ({100 * agreement:.0f} % agree)": config.agreement_weight * (1 - agreement),
+            f"rate unstable over time ({100 * stability:.0f} % of the clip agrees)":
+                config.stability_weight * (1 - stability),
+        }
+        why = max(shortfalls, key=shortfalls.__getitem__)
         return silent(f"low confidence {confidence:.2f}: {why}", confidence, **diagnostics)
     return HeartRateEstimate(round(bpm, 1), confidence, "ok", method, diagnostics)
 

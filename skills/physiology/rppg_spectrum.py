@@ -1,9 +1,8 @@
-"""Frequency-domain voting for rPPG: band-pass, sliding-window spectra, weighted vote, sub-bin peak.
+"""Spectral side of rPPG: band-pass, sliding-window spectra, sub-bin peak, SNR and its white-noise null.
 
-Every voter (a skin patch at some scale) contributes a Welch-style spectrum: the average of its
-normalised sliding-window spectra, so one burst of motion cannot dominate and each window counts alike.
-The vote weights each voter by how much of its power sits in its own peak and harmonic, so clean
-patches speak louder than ones swamped by noise, without any patch being thrown away by a hard rule.
+A pulse signal's rate is the peak of its Welch spectrum (the average of normalised sliding-window
+spectra, so one burst of motion cannot dominate and each window counts alike); how far that peak stands
+out is de Haan's SNR, judged against what the same analysis gives for white noise.
 """
 
 from __future__ import annotations
@@ -17,10 +16,10 @@ from scipy import signal
 
 @dataclass(frozen=True)
 class WindowSpectra:
-    """Normalised in-band power per voter and sliding window, plus when each window is centred."""
+    """Normalised in-band power per signal and sliding window, plus when each window is centred."""
 
     freqs: np.ndarray  # (F,) Hz, inside the band
-    power: np.ndarray  # (voters, windows, F), each row sums to 1
+    power: np.ndarray  # (signals, windows, F), each row sums to 1
     centres_s: np.ndarray  # (windows,) seconds from the first sample
     window_s: float
 
@@ -91,24 +90,12 @@ def null_snr_db(samples: int, fs: float, band: tuple[float, float], window_s: fl
     and frame rate. Deterministic (fixed seed), and cached because a mission asks for the same shapes.
     """
     rng = np.random.default_rng(0)
-    noise = bandpass(rng.standard_normal((draws, samples)), fs, band)
-    spectra = window_spectra(noise, fs, band, window_s=window_s, step_s=step_s)
-    welch = spectra.power.mean(axis=1)
-    peaks = spectra.freqs[np.argmax(welch, axis=1)]
-    share = peak_share(spectra.freqs, welch, peaks, spectra.half_width_hz)
-    snr = 10.0 * np.log10(share / (1.0 - share))
-    return float(snr.mean()), float(snr.std())
-
-
-def vote(spectra: WindowSpectra, voters: np.ndarray | slice = slice(None), windows: np.ndarray | slice = slice(None)
-         ) -> tuple[np.ndarray, float]:
-    """The combined spectrum of a subset of voters over a subset of windows, and its total weight.
-
-    Each voter's Welch spectrum is weighted by the square of its own peak share: a patch whose power is
-    spread over the band (noise) weighs ~0.02, one with a clean pulse ~0.5. The total weight says how
-    much clean evidence the subset holds.
-    """
-    per_voter = spectra.power[voters][:, windows].mean(axis=1)
-    own = spectra.freqs[np.argmax(per_voter, axis=-1)]
-    weight = peak_share(spectra.freqs, per_voter, own, spectra.half_width_hz) ** 2
-    return (weight[:, None] * per_voter).sum(axis=0) / weight.sum(), float(weight.sum())
+    snr = []
+    for _ in range(0, draws, 8):  # a few draws at a time: long clips have many windows
+        noise = bandpass(rng.standard_normal((8, samples)), fs, band)
+        spectra = window_spectra(noise, fs, band, window_s=window_s, step_s=step_s)
+        welch = spectra.power.mean(axis=1)
+        share = peak_share(spectra.freqs, welch, spectra.freqs[np.argmax(welch, axis=1)], spectra.half_width_hz)
+        snr.append(10.0 * np.log10(share / (1.0 - share)))
+    values = np.concatenate(snr)
+    return float(values.mean()), float(values.std())

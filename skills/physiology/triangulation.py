@@ -86,7 +86,7 @@ def _dlt_homogeneous(projections: np.ndarray, points: np.ndarray, weights: np.nd
     a = a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-12)
     if weights is not None:
         a = a * np.concatenate([weights, weights], axis=-1)[..., None]
-    _, _, vt = np.linalg.svd(a)
+    _, _, vt = np.linalg.svd(a, full_matrices=False)  # U is never used: skip its (2V x 2V) cost
     return vt[..., -1, :]
 
 

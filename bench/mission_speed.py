@@ -1,6 +1,6 @@
 """Wall time of a headless simulated mission against the simulated mission time it covers.
 
-    python bench/mission.py [SCENARIO]     (default scenarios/site_12.yaml)
+    python bench/mission_speed.py [SCENARIO]     (default scenarios/site_12.yaml)
 
 Prints one table: the mission's simulated seconds, the wall seconds it took, and their ratio, next to a
 baseline measured in the same process (the same scenario with no window skills registered), so the cost of
@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
 
 from mission.runner import run_mission  # noqa: E402
 from mission.scenario import load_scenario  # noqa: E402

@@ -1,0 +1,57 @@
+"""Faults and the real-run skill path: a bad window or a dead base costs a field, never the report."""
+
+from __future__ import annotations
+
+from hardware.geometry import SE2
+from hardware.sim.robot import Fault, RobotConfig
+from hardware.sim.world import Casualty, GeoOrigin, Site, Vitals, World
+from mission.runner import run_mission
+from mission.scenario import MissionParams, Scenario
+from skills.physiology.heart_rate import HeartRateSkill
+
+
+def _scenario(faults=()) -> Scenario:
+    casualty = Casualty("A", 10.0, 8.0, heading=0.3, tag_id=7, vitals=Vitals(heart_rate_bpm=84.0))
+    world = World(site=Site(0, 0, 24, 20), origin=GeoOrigin(39.0, -77.0), casualties=(casualty,))
+    return Scenario(name="faults", path="<test>", seed=5, world=world, robot=RobotConfig(start=SE2(2.0, 2.0, 0.0)),
+                    mission=MissionParams(time_budget_s=400.0), faults=tuple(faults))
+
+
+def _face_window_start(result) -> float:
+    return next(t for t, n, s in result.transitions if n == "Face timer" and s == "RUNNING")
+
+
+def test_heart_rate_reaches_the_report():
+    result = run_mission(_scenario(), skills={"face": HeartRateSkill()})
+    hr = result.reports[0]["hr"]["value"]
+    assert abs(hr - 84.0) < 5.0
+    assert result.score["casualties"][0]["points"]["hr"] == 1
+
+
+def test_camera_dropout_over_the_face_window_leaves_hr_out_with_a_reason():
+    clean = run_mission(_scenario(), skills={"face": HeartRateSkill()})
+    start = _face_window_start(clean)
+    faulty = run_mission(_scenario([Fault(at_s=start - 1.0, kind="camera_dropout", device="gimbal_camera", duration_s=40.0)]),
+                         skills={"face": HeartRateSkill()})
+    assert faulty.status == "SUCCESS"
+    report, notes = faulty.reports[0], faulty.casualties[0]
+    assert "hr" not in report and report["casualty_id"] == 7
+    assert notes["windows"]["face"]["frames"] == 0
+    assert notes["missing"]["hr"]
+
+
+def test_estop_mid_inspection_still_reports_the_casualty():
+    clean = run_mission(_scenario())
+    start = _face_window_start(clean)
+    result = run_mission(_scenario([Fault(at_s=start + 30.0, kind="estop")]))
+    assert len(result.reports) == 1
+    notes = result.casualties[0]
+    assert any("e-stop" in f or "estopped" in f for f in notes["failures"]), notes["failures"]
+    assert result.score["casualties"][0]["points"]["location"] == 5
+
+
+def test_worker_thread_gives_the_same_measurement_as_inline():
+    inline = run_mission(_scenario(), skills={"face": HeartRateSkill()})
+    threaded = run_mission(_scenario(), skills={"face": HeartRateSkill()}, executor="thread")
+    assert threaded.reports[0]["hr"]["value"] == inline.reports[0]["hr"]["value"]
+    assert threaded.casualties[0]["windows"]["face"]["frames"] == inline.casualties[0]["windows"]["face"]["frames"]
