@@ -7,6 +7,7 @@ from mission.scenario import Scenario
 from skills.outcome import WindowSkill
 from skills.physiology.amputation import AmputationSkill
 from skills.physiology.heart_rate import HeartRateSkill
+from skills.physiology.respiration import RespirationSkill
 
 
 def default_skills(scenario: Scenario) -> dict[str, WindowSkill]:
@@ -16,5 +17,6 @@ def default_skills(scenario: Scenario) -> dict[str, WindowSkill]:
     """
     return {
         "face": HeartRateSkill(),
+        "chest": RespirationSkill(),
         "multiview": AmputationSkill(SimKeypointModel(scenario.world.casualties, seed=scenario.seed), seed=scenario.seed),
     }

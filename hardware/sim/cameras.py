@@ -26,7 +26,7 @@ PoseSource = Callable[[], tuple[np.ndarray, np.ndarray]]
 """Returns (true camera_to_world, believed camera_to_odom), both 4x4 in the OpenCV optical convention."""
 
 CloseUp = Callable[[float], np.ndarray]
-"""A close-up renderer: mission time -> BGR image."""
+"""A close-up renderer: seconds since the camera started filming this close-up -> BGR image."""
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,7 @@ class SimCamera:
         self.close_ups: dict[tuple[str, str], CloseUp] = {}
         self.dropout_until = -math.inf
         self._cursors: dict[str, int] = {}
+        self._filming: tuple[tuple[str, str] | None, float] = (None, 0.0)  # close-up in view, since when
         self._rendered: dict[int, CameraFrame] = {}
         self._casualty_points = [(c.name, skeleton(c)) for c in world.casualties]
 
@@ -95,8 +96,10 @@ class SimCamera:
         true_pose, odom_pose = self.pose()
         k = self.model.intrinsics(self.zoom)
         view = self._view(true_pose)
+        if view != self._filming[0]:
+            self._filming = (view, stamp)
         if view is not None:
-            image = self.close_ups[view](stamp)
+            image = self.close_ups[view](stamp - self._filming[1])
             h, w = image.shape[:2]
             scale = w / self.model.width
             k = Intrinsics(k.fx * scale, k.fy * scale, w / 2.0, h / 2.0, w, h)

@@ -201,13 +201,13 @@ def _register(frames: np.ndarray) -> np.ndarray:
 
 
 def _fill_gaps(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """Per-voter traces from sums and pixel counts; frames where a voter had no skin are interpolated."""
+    """Per-patch traces from sums and pixel counts; frames where a patch had no skin are interpolated."""
     out = np.empty_like(values)
     t = np.arange(values.shape[1])
-    for v in range(values.shape[0]):
-        ok = counts[v] > 0
-        mean = values[v, ok] / counts[v, ok][:, None]
-        out[v] = np.stack([np.interp(t, t[ok], mean[:, c]) for c in range(3)], axis=1)
+    for p in range(values.shape[0]):
+        ok = counts[p] > 0
+        mean = values[p, ok] / counts[p, ok][:, None]
+        out[p] = np.stack([np.interp(t, t[ok], mean[:, c]) for c in range(3)], axis=1)
     return out
 
 
