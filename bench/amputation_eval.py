@@ -30,6 +30,7 @@ import numpy as np
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
+from hardware.geometry import look_at
 from hardware.frames import CameraFrame, Intrinsics
 from hardware.sim.body import KP, skeleton
 from hardware.sim.keypoint_model import SimKeypointModel
@@ -41,21 +42,6 @@ INTRINSICS = Intrinsics(fx=520.0, fy=520.0, cx=320.0, cy=240.0, width=640, heigh
 _IMAGE = np.zeros((INTRINSICS.height, INTRINSICS.width, 3), dtype=np.uint8)
 _SITE_TO_ARKIT = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0], [0, -1.0, 0, 0], [0, 0, 0, 1.0]])
 _OPENCV_TO_ARKIT_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
-
-
-def look_at(eye: np.ndarray, target: np.ndarray, roll: float = 0.0) -> np.ndarray:
-    """OpenCV-convention camera-to-world pose at ``eye`` looking at ``target`` (z up in the world)."""
-    z = target - eye
-    z = z / np.linalg.norm(z)
-    x = np.cross(z, (0.0, 0.0, 1.0))
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    c, s = np.cos(roll), np.sin(roll)
-    x, y = c * x + s * y, -s * x + c * y
-    pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([x, y, z])
-    pose[:3, 3] = eye
-    return pose
 
 
 @dataclass(frozen=True)

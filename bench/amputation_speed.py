@@ -25,6 +25,7 @@ import numpy as np
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
+from hardware.geometry import look_at  # noqa: E402
 from hardware.frames import CameraFrame, Intrinsics  # noqa: E402
 from hardware.sim.body import skeleton  # noqa: E402
 from hardware.sim.keypoint_model import SimKeypointModel  # noqa: E402
@@ -33,17 +34,6 @@ from skills.physiology.keypoints import COCO_LIMB_MIRROR  # noqa: E402
 from skills.physiology.triangulation import Camera, RansacConfig, triangulate_dlt, triangulate_skeleton  # noqa: E402
 
 INTRINSICS = Intrinsics(fx=520.0, fy=520.0, cx=320.0, cy=240.0, width=640, height=480)
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """OpenCV camera-to-world pose at ``eye`` looking at ``target`` (world z up)."""
-    z = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(z, (0.0, 0.0, 1.0))
-    x /= np.linalg.norm(x)
-    pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-    pose[:3, 3] = eye
-    return pose
 
 
 def views(n: int) -> tuple[list[Camera], np.ndarray]:

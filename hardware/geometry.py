@@ -75,14 +75,25 @@ def rot_y(a: float) -> np.ndarray:
 BODY_FROM_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
-def look_rotation(forward: np.ndarray) -> np.ndarray:
-    """Rotation of an optical frame (OpenCV) whose z axis points along ``forward``, with no roll."""
+def look_rotation(forward: np.ndarray, roll: float = 0.0) -> np.ndarray:
+    """Rotation of an optical frame (OpenCV) whose z axis points along ``forward``, rolled by ``roll``.
+
+    With no roll the image's x axis stays horizontal; looking straight up or down, it points along -y.
+    """
     f = np.asarray(forward, dtype=float)
     f = f / np.linalg.norm(f)
-    up = np.array([0.0, 0.0, 1.0])
-    right = np.cross(f, up)
+    right = np.cross(f, np.array([0.0, 0.0, 1.0]))
     if np.linalg.norm(right) < 1e-9:
         right = np.array([0.0, -1.0, 0.0])
     right /= np.linalg.norm(right)
     down = np.cross(f, right)
-    return np.column_stack([right, down, f])
+    c, s = math.cos(roll), math.sin(roll)
+    return np.column_stack([c * right + s * down, -s * right + c * down, f])
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, roll: float = 0.0) -> np.ndarray:
+    """4x4 camera-to-world pose (OpenCV optical frame) at ``eye`` looking at ``target``, world z up."""
+    pose = np.eye(4)
+    pose[:3, :3] = look_rotation(np.asarray(target, dtype=float) - np.asarray(eye, dtype=float), roll)
+    pose[:3, 3] = eye
+    return pose

@@ -257,8 +257,17 @@ def load_scenario(path: str) -> Scenario:
                     occluded_tags=frozenset(occluded), expected=optional(e, "expected", _expected, Expected()))
 
 
+def load_or_explain(path: str, stream) -> Scenario | None:
+    """The scenario, or None after printing its one-line error to ``stream`` (the CLI's exit-2 path)."""
+    try:
+        return load_scenario(path)
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=stream)
+        return None
+
+
 def _robot_default(site: Site) -> RobotConfig:
     return RobotConfig(start=SE2(site.x_min + 1.0, site.y_min + 1.0, 0.0))
 
 
-__all__ = ["Scenario", "ScenarioError", "MissionParams", "WindowTimes", "Expected", "load_scenario"]
+__all__ = ["Scenario", "ScenarioError", "MissionParams", "WindowTimes", "Expected", "load_scenario", "load_or_explain"]

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from hardware.geometry import look_at
 from hardware.frames import CameraFrame, Intrinsics
 from hardware.sim.body import KP, skeleton
 from hardware.sim.keypoint_model import SimKeypointModel
@@ -16,17 +17,6 @@ from skills.physiology.triangulation import Camera, reproject
 
 INTR = Intrinsics(fx=520.0, fy=520.0, cx=320.0, cy=240.0, width=640, height=480)
 IMAGE = np.zeros((INTR.height, INTR.width, 3), dtype=np.uint8)
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """OpenCV camera-to-world pose at ``eye`` looking at ``target`` (world z up)."""
-    z = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(z, (0.0, 0.0, 1.0))
-    x /= np.linalg.norm(x)
-    pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-    pose[:3, 3] = eye
-    return pose
 
 
 def arc_poses(casualty: Casualty, n: int, *, start: float = 0.0, arc: float = 2 * np.pi) -> list[np.ndarray]:

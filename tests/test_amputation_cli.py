@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from hardware.geometry import look_at
 from hardware.sim.body import skeleton
 from hardware.sim.world import Amputation, Casualty, Injuries
 from mission.cli import main
@@ -18,16 +19,6 @@ K = {"fx": 520.0, "fy": 520.0, "cx": 320.0, "cy": 240.0}
 KM = np.array([[520.0, 0, 320.0], [0, 520.0, 240.0], [0, 0, 1.0]])
 TO_ARKIT_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
 Z_UP_TO_Y_UP = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0], [0, -1.0, 0, 0], [0, 0, 0, 1.0]])
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    z = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(z, (0.0, 0.0, 1.0))
-    x /= np.linalg.norm(x)
-    pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-    pose[:3, 3] = eye
-    return pose
 
 
 def views_document(convention: str = "opencv", n: int = 12) -> dict:

@@ -170,8 +170,8 @@ def test_silent_when_compression_destroys_the_pulse(pulse: float) -> None:
 @given(st.integers(min_value=8, max_value=64), st.integers(min_value=0, max_value=2**16))
 def test_combining_patches_adds_the_pulse_coherently(patches: int, seed: int) -> None:
     """N patches with one in-phase pulse and independent noise: the combined signal tracks the pulse
-    better than any single patch, at least as well as a plain mean of N / 2 patches would (the clipped,
-    trimmed mean gives up some efficiency for robustness)."""
+    better than any single patch, at least as well as a plain mean of N / 2 patches would (clipping gives
+    up a little efficiency for robustness)."""
     rng = np.random.default_rng(seed)
     t = np.arange(400) / 20.0
     pulse = np.sin(2 * np.pi * 1.3 * t)

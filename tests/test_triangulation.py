@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hardware.geometry import look_at
 from hardware.sim.body import skeleton
 from hardware.sim.world import Casualty
 from skills.physiology.triangulation import (
@@ -23,18 +24,6 @@ from skills.physiology.triangulation import (
 K = np.array([[600.0, 0.0, 320.0], [0.0, 610.0, 240.0], [0.0, 0.0, 1.0]])
 ARKIT_FROM_OPENCV = np.diag([1.0, -1.0, -1.0, 1.0])
 Z_UP_TO_Y_UP = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0], [0, -1.0, 0, 0], [0, 0, 0, 1.0]])
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """OpenCV camera-to-world pose at ``eye`` looking at ``target`` (world z up)."""
-    z = (target - eye) / np.linalg.norm(target - eye)
-    up = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(z, up)
-    x /= np.linalg.norm(x)
-    pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-    pose[:3, 3] = eye
-    return pose
 
 
 def ring(target: np.ndarray, n: int, radius: float = 3.0, height: float = 1.2) -> list[Camera]:

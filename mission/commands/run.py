@@ -13,7 +13,7 @@ from rich.live import Live
 from hardware.clock import WallClock
 from mission.journal import Journal
 from mission.runner import run_mission
-from mission.scenario import ScenarioError, load_scenario
+from mission.scenario import load_or_explain
 from mission.skills_registry import default_skills
 from mission.terminal import HeadlessPrinter, print_score, render
 
@@ -44,10 +44,8 @@ class _LiveView:
 
 def run(args: argparse.Namespace) -> int:
     """Exit 0 when the mission finished (and met the scenario's expectations), 2 on bad input, 1 otherwise."""
-    try:
-        scenario = load_scenario(args.scenario)
-    except ScenarioError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    scenario = load_or_explain(args.scenario, sys.stderr)
+    if scenario is None:
         return 2
     if args.speed < 0:
         print("error: --speed must be 0 or more", file=sys.stderr)

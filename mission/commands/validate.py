@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mission.scenario import ScenarioError, load_scenario
+from mission.scenario import load_or_explain
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,10 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Exit 0 for a valid file, 2 with one message naming file, line and field otherwise."""
-    try:
-        s = load_scenario(args.scenario)
-    except ScenarioError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    s = load_or_explain(args.scenario, sys.stderr)
+    if s is None:
         return 2
     w = s.world
     print(f"{s.path}: ok: scenario {s.name!r}, {len(w.casualties)} casualties, {len(w.obstacles)} obstacles, "

@@ -5,7 +5,7 @@ against head motion (phase correlation, then ECC), keeps each frame's skin pixel
 an exposure jump and averages the skin of every cell of a grid. Each patch's colour trace is divided by
 its own brightness frame by frame (exposure and shading drop out), turned into a pulse signal (POS by
 default) and band-passed; the patches' signals are combined in the time domain (robustly standardised,
-clipped, trimmed mean), where the pulse adds coherently and the noise does not. The peak of the combined
+clipped, inverse-variance weighted), where the pulse adds coherently and the noise does not. The peak of the combined
 signal's Welch spectrum, with sub-bin precision, is the rate. Combining many small patches rather than one
 skin mean is what pyVHR recommends; averaging their signals beats averaging their spectra when each patch
 alone is noise-dominated (compression, distant faces).
@@ -33,7 +33,7 @@ from typing import Any, Iterable, Sequence
 
 import cv2
 import numpy as np
-from scipy import interpolate, ndimage, stats
+from scipy import interpolate, ndimage
 
 from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
@@ -256,20 +256,22 @@ def _uniform(rgb: np.ndarray, stamps: np.ndarray) -> tuple[np.ndarray, float]:
     return interpolate.interp1d(stamps, rgb, axis=1, assume_sorted=True)(grid), fs
 
 
-def combine_pulses(pulses: np.ndarray, trim: float = 0.2, clip_sigma: float = 4.0) -> np.ndarray:
+def combine_pulses(pulses: np.ndarray, clip_sigma: float = 4.0) -> np.ndarray:
     """One pulse signal from many patches' pulse signals (patches, samples), combined in the time domain.
 
     The pulse reaches all facial skin nearly in phase and with the same sign, while noise (sensor,
     compression, texture shifting under a patch) is largely independent between patches, so averaging the
     signals adds the pulse coherently and the noise only in quadrature; averaging spectra instead keeps
-    each patch's noise floor. Each patch is standardised by a robust scale (so a noisy patch weighs less),
-    spikes (a badly exposed or misregistered frame) are clipped, and the trimmed mean across patches
-    ignores patches that an artefact dominates at that moment.
+    each patch's noise floor. Each patch is standardised by a robust scale and spikes beyond
+    ``clip_sigma`` (a badly exposed or misregistered frame) are clipped; the patches are then averaged with
+    inverse-variance weights (the standardised signal weighted by 1 / scale), the optimal linear
+    combination when the noise dominates each patch and is independent between them.
     """
     centred = pulses - np.median(pulses, axis=1, keepdims=True)
-    scale = 1.4826 * np.median(np.abs(centred), axis=1, keepdims=True)
-    z = np.clip(centred / np.maximum(scale, 1e-12), -clip_sigma, clip_sigma)
-    return stats.trim_mean(z, trim, axis=0) if len(z) > 2 else z.mean(axis=0)
+    scale = np.maximum(1.4826 * np.median(np.abs(centred), axis=1, keepdims=True), 1e-12)
+    z = np.clip(centred / scale, -clip_sigma, clip_sigma)
+    weight = (1.0 / scale) / (1.0 / scale).sum()
+    return (weight * z).sum(axis=0)
 
 
 def _spatial_groups(centres: np.ndarray) -> list[np.ndarray]:
