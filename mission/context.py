@@ -13,6 +13,7 @@ from hardware.clock import Clock
 from hardware.frames import CameraFrame
 from hardware.interfaces import Arkit, Arm, Base, Camera, Gimbal, Lidar, PeopleSensor, Speaker
 from hardware.sim.world import GeoOrigin
+from mission.analysis import PendingAnalysis
 from mission.registry import CasualtyRegistry
 from mission.scenario import MissionParams
 from mission.skill_executor import SkillExecutor
@@ -65,6 +66,7 @@ class MissionContext:
     people_detector: PeopleDetector | None = None
     registry: CasualtyRegistry = field(default_factory=CasualtyRegistry)
     evidence: dict[str, list[CameraFrame]] = field(default_factory=dict)
+    analyses: dict[int, list[PendingAnalysis]] = field(default_factory=dict)
     journal: Callable[[dict[str, Any]], None] = lambda event: None
     exploration_goals: list[tuple[float, float]] = field(default_factory=list)
     exploration_done: bool = False

@@ -58,7 +58,7 @@ class MissionResult:
 
 
 def build_sim_mission(scenario: Scenario, skills: dict[str, WindowSkill] | None = None,
-                      journal: Observer = lambda e: None, executor: str = "inline"
+                      journal: Observer = lambda e: None, wait_for_skills: bool = True
                       ) -> tuple[MissionContext, py_trees.trees.BehaviourTree, SimRobot]:
     """The simulated robot, the mission context over it, and the tree, set up and ready to tick."""
     py_trees.blackboard.Blackboard.clear()
@@ -74,7 +74,7 @@ def build_sim_mission(scenario: Scenario, skills: dict[str, WindowSkill] | None 
                       people_sensor=robot.people_sensor if scenario.robot.people_source == "modelled" else None,
                       lidar=robot.lidar if scenario.robot.people_source == "lidar" else None)
     ctx = MissionContext(clock=clock, devices=devices, params=scenario.mission, origin=scenario.world.origin,
-                         site_bounds=bounds, grid=grid, reporter=MemoryReporter(), executor=SkillExecutor(executor),
+                         site_bounds=bounds, grid=grid, reporter=MemoryReporter(), executor=SkillExecutor(block=wait_for_skills),
                          skills=dict(skills or {}), registry=CasualtyRegistry(), journal=journal,
                          people_detector=ClassicalPeopleDetector() if devices.lidar is not None else None,
                          exploration_goals=coverage_goals(grid, bounds, scenario.mission.exploration_spacing_m))
@@ -98,13 +98,14 @@ def casualty_notes(ctx: MissionContext) -> list[dict[str, Any]]:
 
 def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = None,
                 observers: Sequence[Observer] = (), journal: Observer = lambda e: None,
-                grace_s: float = 120.0, executor: str = "inline") -> MissionResult:
+                grace_s: float = 120.0, wait_for_skills: bool = True) -> MissionResult:
     """Tick the simulated mission to its end (or budget plus ``grace_s``) as fast as the machine allows.
 
-    ``executor="thread"`` runs window skills on a worker as a real robot does (the tree keeps ticking
-    while a skill computes); the default runs them inline so a simulated run is deterministic.
+    Window skills run on a worker while the mission goes on. ``wait_for_skills`` (the default) lets the
+    mission wait for them with the clock stopped, which keeps a simulated run deterministic; False polls
+    as a real robot does, so timing then depends on the machine.
     """
-    ctx, tree, robot = build_sim_mission(scenario, skills, journal, executor)
+    ctx, tree, robot = build_sim_mission(scenario, skills, journal, wait_for_skills)
     transitions: list[tuple[float, str, str]] = []
     previous = None
     last_snapshot = -SNAPSHOT_PERIOD_S

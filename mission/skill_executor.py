@@ -1,7 +1,8 @@
-"""Runs a window skill off the tick loop on a real robot, inline in simulation: same call, same result.
+"""Runs window skills on a worker thread, off the tick loop: same call, same result, in simulation and on a robot.
 
-``submit`` returns a job to poll; the tick loop never waits on it. In simulation the job completes
-before ``submit`` returns, so results do not depend on how fast the machine is.
+``submit`` returns a job to poll. ``block`` says whether the mission may wait for a job: true in simulation,
+where waiting stops the simulated clock too (so results and timing do not depend on the machine's speed),
+false on a robot, where the tree keeps ticking and polls.
 """
 
 from __future__ import annotations
@@ -31,26 +32,16 @@ class SkillJob:
 
 
 class SkillExecutor:
-    """``mode="inline"`` for simulated runs, ``mode="thread"`` for real ones (a worker per core)."""
+    """One worker (jobs run in submission order, so a seeded skill gives the same results every run)."""
 
-    def __init__(self, mode: str = "inline", workers: int = 1) -> None:
-        if mode not in ("inline", "thread"):
-            raise ValueError(f"executor mode must be 'inline' or 'thread', got {mode!r}")
-        self.mode = mode
-        self._pool = ThreadPoolExecutor(max_workers=workers) if mode == "thread" else None
+    def __init__(self, *, block: bool, workers: int = 1) -> None:
+        self.block = block
+        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="skill")
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> SkillJob:
-        """Start ``fn(*args)``."""
-        if self._pool is not None:
-            return SkillJob(self._pool.submit(fn, *args))
-        future: Future = Future()
-        try:
-            future.set_result(fn(*args))
-        except Exception as exc:  # the behaviour turns it into a reason, never a crash
-            future.set_exception(exc)
-        return SkillJob(future)
+        """Start ``fn(*args)`` on the worker."""
+        return SkillJob(self._pool.submit(fn, *args))
 
     def shutdown(self) -> None:
-        """Stop the workers."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+        """Stop the workers, dropping jobs not started."""
+        self._pool.shutdown(wait=False, cancel_futures=True)

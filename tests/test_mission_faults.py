@@ -50,8 +50,12 @@ def test_estop_mid_inspection_still_reports_the_casualty():
     assert result.score["casualties"][0]["points"]["location"] == 5
 
 
-def test_worker_thread_gives_the_same_measurement_as_inline():
-    inline = run_mission(_scenario(), skills={"face": HeartRateSkill()})
-    threaded = run_mission(_scenario(), skills={"face": HeartRateSkill()}, executor="thread")
-    assert threaded.reports[0]["hr"]["value"] == inline.reports[0]["hr"]["value"]
-    assert threaded.casualties[0]["windows"]["face"]["frames"] == inline.casualties[0]["windows"]["face"]["frames"]
+def test_polling_like_a_robot_gives_the_same_measurement_as_waiting():
+    waited = run_mission(_scenario(), skills={"face": HeartRateSkill()})
+    polled = run_mission(_scenario(), skills={"face": HeartRateSkill()}, wait_for_skills=False)
+    assert polled.reports[0]["hr"]["value"] == waited.reports[0]["hr"]["value"]
+    assert polled.casualties[0]["windows"]["face"]["frames"] == waited.casualties[0]["windows"]["face"]["frames"]
+    # The tree went on to the chest window while the face analysis ran on the worker.
+    collect = [t for t, n, s in polled.transitions if n == "Collect analyses" and s == "SUCCESS"]
+    chest = [t for t, n, s in polled.transitions if n == "Chest timer" and s == "RUNNING"]
+    assert chest[0] < collect[0]

@@ -46,7 +46,7 @@ class CameraModel:
 
 
 # Which close-up a zoomed camera films when that body point sits near the optical axis.
-CLOSE_UP_VIEWS: tuple[tuple[str, float, float], ...] = (("face", 2.5, 5.0), ("chest", 1.5, 6.0))
+CLOSE_UP_VIEWS: tuple[tuple[str, float, float], ...] = (("face", 2.5, 5.0), ("chest", 2.0, 6.0))
 """(view, minimum zoom, maximum distance in metres)."""
 
 

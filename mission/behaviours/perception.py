@@ -111,7 +111,7 @@ class ReadTag(MissionBehaviour):
 
     READS = ("target",)
     AIM_OFFSETS_M = (0.0, 0.7, -0.7)
-    ZOOM = 2.0
+    ZOOM = 1.8  # below the close-up zooms: the camera films the ground around the body
     READ_HZ = 5.0
 
     def initialise(self) -> None:

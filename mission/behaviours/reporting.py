@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from py_trees.common import Status
 
+from mission.analysis import collect
 from mission.behaviours.base import MissionBehaviour
 from mission.dtc import report_body
 from mission.registry import FALLBACK_ID_BASE, CasualtyRecord, Track
@@ -54,6 +55,7 @@ class FlushReports(MissionBehaviour):
                     track.record.failures.append("not inspected: the mission ended first")
                 else:
                     track.record.failures.append("inspection cut short: the mission ended")
+                    collect(track.record, self.ctx.analyses.get(track.track_id, []), block=self.ctx.executor.block)
                 send_report(self, track)
                 sent += 1
         self.feedback_message = f"{sent} unfinished casualties reported"

@@ -2,7 +2,8 @@
 
 A window is a py_trees Parallel that succeeds when its timer (or its polygon walk) does; tracking and
 capture run beside it and are terminated with it. ``AnalyseWindow`` then hands the frames to the skill
-registered for the window and copies its fields, or the reason there are none, into the record.
+registered for the window on a worker, and ``CollectAnalyses`` files its fields, or the reason there are
+none, into the record before the report goes out.
 """
 
 from __future__ import annotations
@@ -14,10 +15,9 @@ from hardware.command import CommandHandle, CommandStatus
 from mission.behaviours.base import MissionBehaviour
 from mission.behaviours.motion import MoveQueue
 from mission.behaviours.perception import aim_gimbal
-from mission.skill_executor import SkillJob
+from mission.analysis import PendingAnalysis, collect
 from skills.navigation.gimbal_tracking import HipTracker
 from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, polygon_steps
-from skills.outcome import SkillOutcome
 
 INSTRUCTIONS = {
     "face": "zoom in and hold the face in view",
@@ -148,7 +148,7 @@ class PolygonWalk(MoveQueue):
 
 
 class AnalyseWindow(MissionBehaviour):
-    """Run the window's skill on its frames (off the tick loop on a real robot) and file the outcome."""
+    """Hand the window's frames to its skill on the worker and move on; ``CollectAnalyses`` files the outcome."""
 
     READS = ("target",)
 
@@ -156,49 +156,30 @@ class AnalyseWindow(MissionBehaviour):
         super().__init__(name)
         self.window, self.fields = window, fields
 
-    def initialise(self) -> None:
-        self._job: SkillJob | None = None
-        skill = self.ctx.skills.get(self.window)
-        if skill is not None:
-            self._job = self.ctx.executor.submit(skill.analyse, list(self.ctx.evidence.get(self.window, [])))
-
-    def _file(self, outcome: SkillOutcome, observed_at: float) -> None:
-        rec = self.record()
-        if rec is None:
-            return
-        for name in self.fields:
-            if name in outcome.fields:
-                rec.set_field(name, outcome.fields[name], observed_at)
-            else:
-                rec.reasons[name] = outcome.reasons.get(name, f"the {self.window} skill gave no {name}")
-        rec.windows[self.window] = {"frames": len(self.ctx.evidence.get(self.window, [])),
-                                    "confidence": round(float(outcome.confidence), 3),
-                                    "fields": dict(outcome.fields), "reasons": dict(outcome.reasons),
-                                    "diagnostics": outcome.diagnostics}
-
     def update(self) -> Status:
-        frames = self.ctx.evidence.get(self.window, [])
-        observed_at = frames[-1].stamp if frames else self.now
-        if self._job is None:
-            reason = f"no skill registered for the {self.window} window"
-            self._file(SkillOutcome(reasons={f: reason for f in self.fields}), observed_at)
-            self.feedback_message = reason
-            return Status.SUCCESS
-        if not self._job.done:
-            self.feedback_message = "analysing"
-            return Status.RUNNING
-        try:
-            outcome = self._job.result()
-        except Exception as exc:  # a skill's error is a missing measurement, never a lost mission
-            reason = f"{self.window} skill failed: {type(exc).__name__}: {exc}"
-            self._file(SkillOutcome(reasons={f: reason for f in self.fields}), observed_at)
-            self.feedback_message = reason
-            return Status.SUCCESS
-        self._file(outcome, observed_at)
-        got = ", ".join(f"{k}={v}" for k, v in outcome.fields.items()) or "no value"
-        self.feedback_message = f"{got} (confidence {outcome.confidence:.2f})"
+        frames = list(self.ctx.evidence.get(self.window, []))
+        skill = self.ctx.skills.get(self.window)
+        job = self.ctx.executor.submit(skill.analyse, frames) if skill is not None else None
+        track = self.bb.get("target")
+        self.ctx.analyses.setdefault(track, []).append(
+            PendingAnalysis(self.window, self.fields, job, len(frames), frames[-1].stamp if frames else self.now))
+        self.feedback_message = f"{len(frames)} frames submitted" if job else f"no skill registered for the {self.window} window"
         return Status.SUCCESS
 
-    def terminate(self, new_status: Status) -> None:
-        if new_status is Status.INVALID and self._job is not None:
-            self._job.cancel()
+
+class CollectAnalyses(MissionBehaviour):
+    """Wait for this casualty's window analyses and file their fields into its record."""
+
+    READS = ("target",)
+
+    def update(self) -> Status:
+        track = self.bb.get("target")
+        rec = self.record()
+        if rec is None:
+            return self.fail("no casualty selected")
+        if not collect(rec, self.ctx.analyses.get(track, []), block=self.ctx.executor.block):
+            self.feedback_message = "waiting for window analyses"
+            return Status.RUNNING
+        got = ", ".join(f"{k}={v[0]}" for k, v in sorted(rec.fields.items())) or "no value"
+        self.feedback_message = got
+        return Status.SUCCESS

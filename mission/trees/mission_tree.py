@@ -12,8 +12,8 @@ from mission.behaviours.device import Connect, DeviceCommand
 from mission.behaviours.motion import Approach, Explore, TangentAlign
 from mission.behaviours.perception import DetectPeople, ReadTag, SelectCasualty, UseTrackId, WatchForTag
 from mission.behaviours.reporting import FlushReports, Report
-from mission.behaviours.windows import (AnalyseWindow, ArmGaze, CaptureFrames, PolygonWalk, TrackJoint,
-                                        WindowTimer)
+from mission.behaviours.windows import (AnalyseWindow, ArmGaze, CaptureFrames, CollectAnalyses, PolygonWalk,
+                                        TrackJoint, WindowTimer)
 from mission.context import MissionContext
 
 FACE_ZOOM = 3.0
@@ -57,7 +57,8 @@ def build_mission_tree(ctx: MissionContext) -> py_trees.trees.BehaviourTree:
         _multiview_window(w.multiview_fps),
     ])
     casualty = Sequence("Next casualty", memory=True, children=[
-        SelectCasualty("Select casualty"), FailureIsSuccess("Keep the report", inspect_steps), Report("Report")])
+        SelectCasualty("Select casualty"), FailureIsSuccess("Keep the report", inspect_steps),
+        CollectAnalyses("Collect analyses"), Report("Report")])
     cycle = Selector("Cycle", memory=True, children=[casualty, Explore("Explore")])
 
     def done() -> bool:

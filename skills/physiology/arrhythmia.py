@@ -1,7 +1,8 @@
 """Arrhythmic breathing and apnoea from short-time spectra of the breathing cells (thesis 2.3).
 
 The thesis' detector: an STFT per pixel, the dominant frequency in each time window, its standard deviation
-over time, a per-pixel threshold and the share of breathing-mask pixels above it. Here the "pixels" are the
+over time (estimated from the median absolute deviation, so one segment locking onto a harmonic does not
+count), a per-pixel threshold and the share of breathing-mask pixels above it. Here the "pixels" are the
 flow cells of the robust estimator and each short-time spectrum is a Lomb–Scargle power over a segment of
 time blocks (so removed motion spans are simply missing samples). The segment length follows the estimated
 rate — at least ``min_cycles`` breaths, else one slow breath reads as a change of rate. An apnoea pause shows
@@ -35,10 +36,10 @@ class ArrhythmiaParams:
     min_cycles: float = 2.0
     min_segments: int = 3
     min_coverage: float = 0.7
-    std_threshold_bpm: float = 1.5
-    relative_std: float = 0.0
-    cell_share: float = 0.5
-    apnoea_ratio: float = 0.3
+    std_threshold_bpm: float = 1.0
+    relative_std: float = 0.08
+    cell_share: float = 0.65
+    apnoea_ratio: float = 0.5
     apnoea_cycles: float = 1.5
 
 
