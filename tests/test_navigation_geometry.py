@@ -14,7 +14,7 @@ from hardware.sim.base import BaseLimits, SimBase
 from hardware.sim.robot import RobotConfig, SimRobot
 from hardware.sim.world import Casualty, GeoOrigin, Site, World
 from skills.navigation.gimbal_tracking import HipTracker, pointing_errors
-from skills.navigation.polygon_traversal import inspection_pace, polygon_steps, viewpoints
+from skills.navigation.polygon_traversal import inspection_pace, plan_polygon_walk, polygon_steps, viewpoints
 from skills.navigation.tangent_alignment import plan_tangent_alignment
 
 DT = 0.05
@@ -146,3 +146,48 @@ def test_tracker_never_drives_past_the_cable_wrap_limit():
     cmd = tracker.command(hip_left, yaw, 0.0)
     assert yaw + cmd.yaw_rate * 0.05 <= math.radians(155.0) + 1e-9
     assert cmd.at_limit or cmd.recentring
+
+
+def _all_free(x, y):
+    return True
+
+
+def _all_clear(a, b):
+    return True
+
+
+@settings(max_examples=30, deadline=None)
+@given(r=st.floats(1.0, 4.0), n=st.integers(3, 16), direction=st.sampled_from(["ccw", "cw"]))
+def test_unobstructed_polygon_plan_is_the_thesis_walk(r, n, direction):
+    start = SE2(0.5, -1.0, 0.2)
+    plan = plan_polygon_walk(start, r, n, direction, free=_all_free, segment_free=_all_clear)
+    assert plan.lost == [] and plan.visited == list(range(n))
+    pose = start
+    for move in plan.moves:
+        pose = pose.compose(move)
+    assert math.hypot(pose.x - start.x, pose.y - start.y) < 1e-6
+    assert abs(wrap_angle(pose.yaw - start.yaw)) < 1e-9
+    expected = [m for step in polygon_steps(r, n, direction) for m in (step.forward, step.rotate)]
+    walked = [start]
+    for move in plan.moves:
+        walked.append(walked[-1].compose(move))
+    thesis = [start]
+    for move in expected:
+        thesis.append(thesis[-1].compose(move))
+    assert all(math.hypot(a.x - b.x, a.y - b.y) < 1e-6 for a, b in zip(walked, thesis))
+
+
+def test_a_viewpoint_inside_an_obstacle_is_skipped_and_named():
+    r, n = 2.5, 8
+    start = SE2(r, 0.0, math.pi / 2.0)  # on the circle, tangent, casualty at the origin on the left
+    vertices = viewpoints(start, r, n)[1:-1]
+    blocked = vertices[2]
+    plan = plan_polygon_walk(start, r, n, free=lambda x, y: math.hypot(x - blocked.x, y - blocked.y) > 0.3,
+                             segment_free=_all_clear)
+    assert plan.lost == [2]
+    assert plan.visited == [0, 1, 3, 4, 5, 6, 7]
+    pose = start
+    for move in plan.moves:
+        pose = pose.compose(move)
+        assert math.hypot(pose.x - blocked.x, pose.y - blocked.y) > 0.3
+    assert math.hypot(pose.x - start.x, pose.y - start.y) < 1e-6

@@ -8,6 +8,8 @@ none, into the record before the report goes out.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from py_trees.common import Status
 
@@ -17,7 +19,7 @@ from mission.behaviours.motion import MoveQueue
 from mission.behaviours.perception import aim_gimbal
 from mission.analysis import PendingAnalysis, collect
 from skills.navigation.gimbal_tracking import HipTracker
-from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, polygon_steps
+from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, plan_polygon_walk
 
 INSTRUCTIONS = {
     "face": "zoom in and hold the face in view",
@@ -134,17 +136,42 @@ class ArmGaze(MissionBehaviour):
 
 
 class PolygonWalk(MoveQueue):
-    """N sides of forward c, rotate theta (thesis 3.4), at the pace the gimbal tracker can follow."""
+    """N sides of forward c, rotate theta (thesis 3.4), at the pace the gimbal tracker can follow.
+
+    Viewpoints inside obstacles are skipped; the window's record says which were lost and why.
+    """
 
     READS = ("target",)
+    KEEP_OUT_M = 1.2  # never cut across the casualty: a lying body reaches about 1 m from its hips
 
     def plan(self) -> str | None:
-        p = self.ctx.params
-        for step in polygon_steps(p.radius_m, p.polygon_steps, p.direction):
-            self.moves += [step.forward, step.rotate]
+        p, grid = self.ctx.params, self.ctx.grid
+        track = self.ctx.registry.track(self.bb.get("target"))
+
+        def clear(a: tuple[float, float], b: tuple[float, float]) -> bool:
+            return grid.segment_free(a, b) and _segment_distance((track.x, track.y), a, b) >= self.KEEP_OUT_M
+
+        walk = plan_polygon_walk(self.ctx.devices.base.odom_pose(), p.radius_m, p.polygon_steps, p.direction,
+                                 free=grid.free, segment_free=clear)
+        self.moves = list(walk.moves)
         pace = inspection_pace(p.radius_m, p.polygon_steps)
         self.max_speed_mps, self.max_yaw_rate_rps = pace.speed_mps, pace.yaw_rate_rps
+        rec = self.record()
+        if rec is not None:
+            rec.windows["viewpoints"] = {"planned": p.polygon_steps, "visited": walk.visited, "lost": walk.lost,
+                                         "reason": "inside or behind an obstacle" if walk.lost else ""}
+        if walk.lost:
+            self.ctx.journal({"t": round(self.now, 3), "event": "viewpoints_lost", "track": track.track_id,
+                              "lost": walk.lost})
         return None
+
+
+def _segment_distance(p: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+    """Distance from point ``p`` to the segment ``a``-``b``."""
+    ax, ay, bx, by = a[0], a[1], b[0], b[1]
+    dx, dy = bx - ax, by - ay
+    t = 0.0 if dx == dy == 0 else max(0.0, min(1.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / (dx * dx + dy * dy)))
+    return math.hypot(p[0] - ax - t * dx, p[1] - ay - t * dy)
 
 
 class AnalyseWindow(MissionBehaviour):

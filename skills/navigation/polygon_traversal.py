@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -78,6 +79,54 @@ def viewpoints(start: SE2, radius_m: float, steps: int, direction: str = "ccw", 
         poses.append(pose)
         pose = pose.compose(step.rotate)
     return poses
+
+
+@dataclass(frozen=True)
+class PolygonPlan:
+    """The moves to walk (relative, in order), the viewpoints reached and those given up.
+
+    Viewpoint i is the vertex reached by step i; the last one, N - 1, is the start, always walked back to.
+    """
+
+    moves: list[SE2]
+    visited: list[int]
+    lost: list[int]
+
+
+def plan_polygon_walk(start: SE2, radius_m: float, steps: int, direction: str = "ccw", *,
+                      free: Callable[[float, float], bool],
+                      segment_free: Callable[[tuple[float, float], tuple[float, float]], bool]) -> PolygonPlan:
+    """The thesis' polygon walk with the viewpoints that fall inside obstacles skipped (thesis 4.1).
+
+    Each kept vertex is reached by the thesis' forward-then-rotate moves when its neighbour is kept too;
+    across a lost vertex the robot walks straight from the last kept vertex to the next one, which it
+    only does if that chord is clear (``segment_free`` should also keep out the casualty's body). A vertex
+    that cannot be reached either way is lost too. The walk still ends back at the start.
+    """
+    plan = polygon_steps(radius_m, steps, direction)
+    vertex_poses, pose = [], start
+    for step in plan:
+        pose = pose.compose(step.forward)
+        vertex_poses.append(pose)  # heading on arrival, before the turn
+        pose = pose.compose(step.rotate)
+    final = pose
+    moves: list[SE2] = []
+    visited, lost = [], []
+    here = start  # the pose the robot holds now (after its last turn)
+    for i, (step, vertex) in enumerate(zip(plan, vertex_poses)):
+        last = i == len(plan) - 1
+        target_after_turn = final if last else vertex.compose(step.rotate)
+        if not last and not free(vertex.x, vertex.y):
+            lost.append(i)
+            continue
+        if segment_free((here.x, here.y), (vertex.x, vertex.y)):
+            moves.append(vertex.relative_to(here))
+            moves.append(target_after_turn.relative_to(vertex))
+            here = target_after_turn
+            visited.append(i)
+        elif not last:
+            lost.append(i)
+    return PolygonPlan(moves=moves, visited=visited, lost=lost)
 
 
 def gaze_target_odom(casualty_body_xyz: tuple[float, float, float], robot_odom: SE2) -> np.ndarray:
