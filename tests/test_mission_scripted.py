@@ -85,3 +85,15 @@ def test_scenario_file_runs_and_meets_its_expectations(scenario_dir):
     result = run_mission(scenario)
     assert len(result.reports) == scenario.expected.reported
     assert result.score["total"] >= 5
+
+
+def test_viewpoints_inside_an_obstacle_are_skipped_and_reported():
+    # A crate 2.5 m east of the casualty sits on the inspection circle.
+    crate = Box(12.6, 8.0, 0.8, 1.6, height=1.0)
+    result = run_mission(_scenario([Casualty("D", 10.0, 8.0, tag_id=11)], obstacles=[crate], start=SE2(3.0, 3.0, 0.0)))
+    assert len(result.reports) == 1
+    notes = result.casualties[0]
+    viewpoints = notes["windows"]["viewpoints"]
+    assert len(viewpoints["visited"]) + len(viewpoints["lost"]) == viewpoints["planned"] == 8
+    assert len(viewpoints["visited"]) >= 6, viewpoints  # moved out of the crate's way, not given up
+    assert not any("blocked by an obstacle" in f for f in notes["failures"]), notes["failures"]

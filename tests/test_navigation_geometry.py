@@ -177,17 +177,39 @@ def test_unobstructed_polygon_plan_is_the_thesis_walk(r, n, direction):
     assert all(math.hypot(a.x - b.x, a.y - b.y) < 1e-6 for a, b in zip(walked, thesis))
 
 
-def test_a_viewpoint_inside_an_obstacle_is_skipped_and_named():
+def _walk(start, plan):
+    poses = [start]
+    for move in plan.moves:
+        poses.append(poses[-1].compose(move))
+    return poses
+
+
+def test_a_viewpoint_inside_an_obstacle_is_moved_out_of_it():
     r, n = 2.5, 8
     start = SE2(r, 0.0, math.pi / 2.0)  # on the circle, tangent, casualty at the origin on the left
-    vertices = viewpoints(start, r, n)[1:-1]
-    blocked = vertices[2]
+    blocked = viewpoints(start, r, n)[3]  # vertex 2
     plan = plan_polygon_walk(start, r, n, free=lambda x, y: math.hypot(x - blocked.x, y - blocked.y) > 0.3,
                              segment_free=_all_clear)
+    assert plan.lost == [] and plan.visited == list(range(n))
+    poses = _walk(start, plan)
+    assert all(math.hypot(p.x - blocked.x, p.y - blocked.y) > 0.3 for p in poses)
+    moved = poses[5]  # arrival at vertex 2
+    assert math.isclose(math.hypot(moved.x, moved.y), r + 0.4, abs_tol=1e-9)
+    assert math.hypot(poses[-1].x - start.x, poses[-1].y - start.y) < 1e-6
+
+
+def test_a_viewpoint_that_cannot_be_moved_is_skipped_and_named():
+    r, n = 2.5, 8
+    start = SE2(r, 0.0, math.pi / 2.0)
+    blocked = viewpoints(start, r, n)[3]
+    direction = math.atan2(blocked.y, blocked.x)
+
+    def free(x, y):  # a wall along the whole ray through vertex 2
+        return abs(wrap_angle(math.atan2(y, x) - direction)) > math.radians(5.0)
+
+    plan = plan_polygon_walk(start, r, n, free=free, segment_free=_all_clear)
     assert plan.lost == [2]
     assert plan.visited == [0, 1, 3, 4, 5, 6, 7]
-    pose = start
-    for move in plan.moves:
-        pose = pose.compose(move)
-        assert math.hypot(pose.x - blocked.x, pose.y - blocked.y) > 0.3
-    assert math.hypot(pose.x - start.x, pose.y - start.y) < 1e-6
+    poses = _walk(start, plan)
+    assert all(free(p.x, p.y) for p in poses)
+    assert math.hypot(poses[-1].x - start.x, poses[-1].y - start.y) < 1e-6

@@ -8,8 +8,6 @@ none, into the record before the report goes out.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from py_trees.common import Status
 
@@ -19,6 +17,7 @@ from mission.behaviours.motion import MoveQueue
 from mission.behaviours.perception import aim_gimbal
 from mission.analysis import PendingAnalysis, collect
 from skills.navigation.gimbal_tracking import HipTracker
+from skills.navigation.planning import astar
 from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, plan_polygon_walk
 
 INSTRUCTIONS = {
@@ -145,14 +144,15 @@ class PolygonWalk(MoveQueue):
     KEEP_OUT_M = 1.2  # never cut across the casualty: a lying body reaches about 1 m from its hips
 
     def plan(self) -> str | None:
-        p, grid = self.ctx.params, self.ctx.grid
+        p = self.ctx.params
         track = self.ctx.registry.track(self.bb.get("target"))
+        grid = self.ctx.grid.with_disc(track.x, track.y, self.KEEP_OUT_M)
 
-        def clear(a: tuple[float, float], b: tuple[float, float]) -> bool:
-            return grid.segment_free(a, b) and _segment_distance((track.x, track.y), a, b) >= self.KEEP_OUT_M
+        def route(a: tuple[float, float], b: tuple[float, float]) -> list[tuple[float, float]] | None:
+            return astar(grid, a, [b])
 
         walk = plan_polygon_walk(self.ctx.devices.base.odom_pose(), p.radius_m, p.polygon_steps, p.direction,
-                                 free=grid.free, segment_free=clear)
+                                 free=self.ctx.grid.free, segment_free=grid.segment_free, route=route)
         self.moves = list(walk.moves)
         pace = inspection_pace(p.radius_m, p.polygon_steps)
         self.max_speed_mps, self.max_yaw_rate_rps = pace.speed_mps, pace.yaw_rate_rps
@@ -165,13 +165,6 @@ class PolygonWalk(MoveQueue):
                               "lost": walk.lost})
         return None
 
-
-def _segment_distance(p: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-    """Distance from point ``p`` to the segment ``a``-``b``."""
-    ax, ay, bx, by = a[0], a[1], b[0], b[1]
-    dx, dy = bx - ax, by - ay
-    t = 0.0 if dx == dy == 0 else max(0.0, min(1.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / (dx * dx + dy * dy)))
-    return math.hypot(p[0] - ax - t * dx, p[1] - ay - t * dy)
 
 
 class AnalyseWindow(MissionBehaviour):

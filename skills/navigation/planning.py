@@ -44,6 +44,13 @@ class OccupancyGrid:
             raster = cv2.dilate(raster, kernel)
         return cls(blocked=raster.astype(bool), x_min=x_min, y_min=y_min, resolution=resolution)
 
+    def with_disc(self, x: float, y: float, radius_m: float) -> "OccupancyGrid":
+        """A copy with a disc blocked, e.g. to keep the robot off a casualty's body."""
+        blocked = self.blocked.astype(np.uint8)
+        r, c = self.cell(x, y)
+        cv2.circle(blocked, (c, r), int(math.ceil(radius_m / self.resolution)), 1, thickness=-1)
+        return OccupancyGrid(blocked=blocked.astype(bool), x_min=self.x_min, y_min=self.y_min, resolution=self.resolution)
+
     def cell(self, x: float, y: float) -> tuple[int, int]:
         """(row, column) of a point."""
         return int((y - self.y_min) / self.resolution), int((x - self.x_min) / self.resolution)

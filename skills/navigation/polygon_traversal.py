@@ -95,38 +95,64 @@ class PolygonPlan:
 
 def plan_polygon_walk(start: SE2, radius_m: float, steps: int, direction: str = "ccw", *,
                       free: Callable[[float, float], bool],
-                      segment_free: Callable[[tuple[float, float], tuple[float, float]], bool]) -> PolygonPlan:
-    """The thesis' polygon walk with the viewpoints that fall inside obstacles skipped (thesis 4.1).
+                      segment_free: Callable[[tuple[float, float], tuple[float, float]], bool],
+                      route: Callable[[tuple[float, float], tuple[float, float]], list[tuple[float, float]] | None] | None = None,
+                      push_out_m: tuple[float, ...] = (0.4, 0.8, 1.2, 1.6)) -> PolygonPlan:
+    """The thesis' polygon walk with viewpoints inside obstacles moved out or skipped (thesis 4.1).
 
-    Each kept vertex is reached by the thesis' forward-then-rotate moves when its neighbour is kept too;
-    across a lost vertex the robot walks straight from the last kept vertex to the next one, which it
-    only does if that chord is clear (``segment_free`` should also keep out the casualty's body). A vertex
-    that cannot be reached either way is lost too. The walk still ends back at the start.
+    ``start`` is the tangent-aligned pose on the circle (casualty on the left for "ccw"). A vertex that is
+    not free is pushed outwards along its radius by each of ``push_out_m`` in turn; one that cannot be
+    reached on a clear straight line is reached along ``route`` (a planner's waypoints) when given; if
+    neither works it is skipped and the robot walks on to the next vertex. When nothing is in the way the
+    moves are exactly the thesis' forward-then-rotate pairs. ``segment_free`` and ``route`` should keep the
+    robot off the casualty's body as well as off obstacles.
     """
     plan = polygon_steps(radius_m, steps, direction)
+    side = 1.0 if direction == "ccw" else -1.0
+    cx, cy = start.to_world(0.0, side * abs(radius_m))
     vertex_poses, pose = [], start
     for step in plan:
-        pose = pose.compose(step.forward)
-        vertex_poses.append(pose)  # heading on arrival, before the turn
-        pose = pose.compose(step.rotate)
-    final = pose
+        arrive = pose.compose(step.forward)
+        pose = arrive.compose(step.rotate)
+        vertex_poses.append((arrive, pose))  # arriving, and after the turn
     moves: list[SE2] = []
     visited, lost = [], []
-    here = start  # the pose the robot holds now (after its last turn)
-    for i, (step, vertex) in enumerate(zip(plan, vertex_poses)):
-        last = i == len(plan) - 1
-        target_after_turn = final if last else vertex.compose(step.rotate)
-        if not last and not free(vertex.x, vertex.y):
-            lost.append(i)
-            continue
-        if segment_free((here.x, here.y), (vertex.x, vertex.y)):
-            moves.append(vertex.relative_to(here))
-            moves.append(target_after_turn.relative_to(vertex))
-            here = target_after_turn
-            visited.append(i)
-        elif not last:
+    here = start
+    for i, (arrive, leave) in enumerate(vertex_poses):
+        candidates = [(arrive, leave)]
+        if i < steps - 1:  # the last vertex is the start: always walked back to as planned
+            for push in push_out_m:
+                k = (abs(radius_m) + push) / abs(radius_m)
+                x, y = cx + k * (arrive.x - cx), cy + k * (arrive.y - cy)
+                candidates.append((SE2(x, y, arrive.yaw), SE2(x, y, leave.yaw)))
+        for a, b in candidates:
+            if i < steps - 1 and not free(a.x, a.y):
+                continue
+            legs = _legs(here, a, segment_free, route)
+            if legs is not None:
+                moves += legs + [b.relative_to(a)]
+                here = b
+                visited.append(i)
+                break
+        else:
             lost.append(i)
     return PolygonPlan(moves=moves, visited=visited, lost=lost)
+
+
+def _legs(here: SE2, goal: SE2, segment_free, route) -> list[SE2] | None:
+    """Relative moves from ``here`` to ``goal``: one straight leg if clear, else along the planner's route."""
+    if segment_free((here.x, here.y), (goal.x, goal.y)):
+        return [goal.relative_to(here)]
+    path = route((here.x, here.y), (goal.x, goal.y)) if route is not None else None
+    if not path:
+        return None
+    legs, pose = [], here
+    for x, y in path[1:-1]:
+        nxt = SE2(x, y, math.atan2(y - pose.y, x - pose.x))
+        legs.append(nxt.relative_to(pose))
+        pose = nxt
+    legs.append(goal.relative_to(pose))
+    return legs
 
 
 def gaze_target_odom(casualty_body_xyz: tuple[float, float, float], robot_odom: SE2) -> np.ndarray:

@@ -60,11 +60,13 @@ class HeartRateConfig:
     The confidence is a logistic of an evidence score: the peak's SNR in standard deviations above what
     white noise reaches through the same analysis, plus ``agreement_weight`` times the agreement and
     ``stability_weight`` times the stability (each in [0, 1]); it is 0.5 at ``evidence_mid`` and
-    ``min_confidence`` gates the report. The weights and ``evidence_mid`` were set on rendered clips
-    (seeds 3000, 5000 and 6000, which neither the tests nor the bench use; a third of them pulse-free and
-    half with real-footage nuisances: crop jitter, exposure hunting, low resolution, strong compression)
-    so that the highest-scoring pulse-free or wrong clip stays clearly below 0.5; nothing is fitted to
-    the real clips.
+    ``min_confidence`` gates the report. The weights and ``evidence_mid`` were set on 120 rendered clips
+    (bench seeds 2000, 2001, 3000 and 6000; the tests and the default bench seeds 1000/1001 are held out),
+    a quarter of them pulse-free and half with real-footage nuisances (crop jitter, exposure hunting, low
+    resolution, strong compression): ``evidence_mid`` is 0.5 above the highest-scoring pulse-free or wrong
+    clip, and the weights report the most right rates at that margin. Agreement weighs little because
+    what fools the halves (lighting, exposure, compression) is common to both; stability across disjoint
+    stretches is what separates a heart from an artefact. Nothing is fitted to the real clips.
     """
 
     method: str = "pos"
@@ -80,9 +82,9 @@ class HeartRateConfig:
     segment_s: float = 5.0
     max_segments: int = 4
     tolerance_bpm: float = 6.0
-    agreement_weight: float = 1.5
-    stability_weight: float = 1.5
-    evidence_mid: float = 4.5
+    agreement_weight: float = 0.5
+    stability_weight: float = 3.0
+    evidence_mid: float = 5.2
     evidence_scale: float = 0.5
     min_confidence: float = 0.5
 
