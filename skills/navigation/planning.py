@@ -44,6 +44,31 @@ class OccupancyGrid:
             raster = cv2.dilate(raster, kernel)
         return cls(blocked=raster.astype(bool), x_min=x_min, y_min=y_min, resolution=resolution)
 
+    @classmethod
+    def from_points(cls, bounds: tuple[float, float, float, float], points_world: np.ndarray, *,
+                    resolution: float = 0.2, clearance_m: float = 0.5, min_height_m: float = 0.15,
+                    max_height_m: float = 2.0, min_hits: int = 2) -> "OccupancyGrid":
+        """A grid from LiDAR points (N x 3, world frame, ground at z = 0): cells with ``min_hits`` returns
+        between ``min_height_m`` and ``max_height_m`` are obstacles, grown by ``clearance_m``.
+
+        Points below the band are ground, above it overhangs the robot walks under.
+        """
+        x_min, y_min, x_max, y_max = bounds
+        w = int(math.ceil((x_max - x_min) / resolution))
+        h = int(math.ceil((y_max - y_min) / resolution))
+        pts = np.asarray(points_world, dtype=float).reshape(-1, 3)
+        pts = pts[np.isfinite(pts).all(axis=1) & (pts[:, 2] >= min_height_m) & (pts[:, 2] <= max_height_m)]
+        cols = ((pts[:, 0] - x_min) / resolution).astype(int)
+        rows = ((pts[:, 1] - y_min) / resolution).astype(int)
+        inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+        hits = np.zeros((h, w), dtype=np.int32)
+        np.add.at(hits, (rows[inside], cols[inside]), 1)
+        raster = (hits >= min_hits).astype(np.uint8)
+        grow = int(math.ceil(clearance_m / resolution))
+        if grow > 0:
+            raster = cv2.dilate(raster, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * grow + 1, 2 * grow + 1)))
+        return cls(blocked=raster.astype(bool), x_min=x_min, y_min=y_min, resolution=resolution)
+
     def with_disc(self, x: float, y: float, radius_m: float) -> "OccupancyGrid":
         """A copy with a disc blocked, e.g. to keep the robot off a casualty's body."""
         blocked = self.blocked.astype(np.uint8)
