@@ -73,7 +73,7 @@ class CasualtyRegistry:
             track = self._tracks.get(t.track_id)
             if track is None:
                 track = self._tracks[t.track_id] = Track(t.track_id, *t.position)
-            if track.state in ("tentative", "pending"):  # an inspected casualty keeps the position it was reported at
+            if track.state != "reported":  # a reported casualty keeps the position it was reported at
                 track.x, track.y, track.z = t.position
             track.hits, track.last_seen = t.hits, t.last_seen
             if t.confirmed and not track.confirmed:

@@ -15,6 +15,7 @@ def send_report(behaviour: MissionBehaviour, track: Track) -> str | None:
     ctx = behaviour.ctx
     rec = track.record
     assert rec is not None
+    rec.position_odom = (track.x, track.y)  # the tracker's latest estimate, refined by the scans up close
     if rec.casualty_id is None:
         rec.casualty_id, rec.id_source = FALLBACK_ID_BASE + rec.track_id, "track"
         rec.reasons.setdefault("casualty_id", "inspection ended before the tag was read")
