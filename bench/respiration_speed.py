@@ -4,8 +4,8 @@ The baseline is Algorithm 1 as written (``method="thesis"``): it keeps the flow-
 (T x H x W) for its per-pixel FFT, so its memory grows with length x resolution. The robust estimator folds
 each frame into fixed-size spectral sums. Frames are rendered on the fly so the clip itself is never held.
 
-    python bench/respiration_memory.py          # 30/60/120 s at 160 px, 30 s at 160/240/320 px
-    python bench/respiration_memory.py --quick  # 30/60 s and 160/240 px only
+    python bench/respiration_speed.py          # 30/60/120 s at 160 px, 30 s at 160/240/320 px
+    python bench/respiration_speed.py --quick  # 30/60 s and 160/240 px only
 
 Tables: peak traced memory (MB) per run, the robust/baseline ratio, growth against the first row; then
 CPU time per second of video for the whole robust skill against bare Farneback flow on the same frames, on one
