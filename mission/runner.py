@@ -120,7 +120,7 @@ def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = N
         for name, status, _ in changed:
             transitions.append((round(now, 3), name, status))
         if observers and (changed or now - last_snapshot >= SNAPSHOT_PERIOD_S):
-            snap = take_snapshot(ctx, tree.root)
+            snap = take_snapshot(ctx, nodes)
             snap["changes"] = [list(c) for c in changed]
             for observe in observers:
                 observe(snap)

@@ -23,8 +23,8 @@ def tree_nodes(root: py_trees.behaviour.Behaviour) -> list[list[Any]]:
     return out
 
 
-def take_snapshot(ctx: MissionContext, root: py_trees.behaviour.Behaviour) -> dict[str, Any]:
-    """Everything the operator view shows at this instant, JSON-serialisable."""
+def take_snapshot(ctx: MissionContext, nodes: list[list[Any]]) -> dict[str, Any]:
+    """Everything the operator view shows at this instant (``nodes`` from ``tree_nodes``), JSON-serialisable."""
     pose = ctx.devices.base.odom_pose()
     window = py_trees.blackboard.Blackboard.storage.get("/mission/window")
     casualties = []
@@ -39,7 +39,7 @@ def take_snapshot(ctx: MissionContext, root: py_trees.behaviour.Behaviour) -> di
         })
     return {
         "t": round(ctx.clock.now(), 3),
-        "nodes": tree_nodes(root),
+        "nodes": nodes,
         "window": window,
         "gimbal": {"yaw_deg": round(math.degrees(ctx.devices.gimbal.joint_angles().yaw), 1),
                    "limit_deg": round(math.degrees(ctx.devices.gimbal.yaw_limit), 1)},

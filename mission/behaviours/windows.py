@@ -12,10 +12,10 @@ import numpy as np
 from py_trees.common import Status
 
 from hardware.command import CommandHandle, CommandStatus
+from mission.analysis import PendingAnalysis, collect
 from mission.behaviours.base import MissionBehaviour
 from mission.behaviours.motion import MoveQueue
 from mission.behaviours.perception import aim_gimbal
-from mission.analysis import PendingAnalysis, collect
 from skills.navigation.gimbal_tracking import HipTracker
 from skills.navigation.planning import astar
 from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, plan_polygon_walk
