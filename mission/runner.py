@@ -13,6 +13,7 @@ import py_trees
 
 from hardware.clock import SimClock
 from hardware.sim.robot import SimRobot
+from mission.behaviours.reporting import flush_unreported
 from mission.context import Devices, MissionContext
 from mission.registry import CasualtyRegistry
 from mission.scenario import Scenario
@@ -110,10 +111,17 @@ def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = N
     previous = None
     last_snapshot = -SNAPSHOT_PERIOD_S
     limit = scenario.mission.time_budget_s + grace_s
+    error = None
     while True:
         ctx.clock.advance(TICK_S)
         robot.step(TICK_S)
-        tree.tick()
+        try:
+            tree.tick()
+        except Exception as exc:  # a bug must not cost the reports already gathered
+            error = f"{type(exc).__name__}: {exc}"
+            ctx.journal({"t": round(ctx.clock.now(), 3), "event": "internal_error", "error": error})
+            flush_unreported(ctx, f"internal error ({error})")
+            break
         now = ctx.clock.now()
         nodes = tree_nodes(tree.root)
         changed = status_changes(previous, nodes)
@@ -132,5 +140,6 @@ def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = N
     reports = list(ctx.registry.reports)
     score = score_run(reports, scenario.world.casualties, scenario.world.origin)
     return MissionResult(reports=reports, casualties=casualty_notes(ctx), score=score, transitions=transitions,
-                         end_time_s=round(ctx.clock.now(), 3), status=tree.root.status.value)
+                         end_time_s=round(ctx.clock.now(), 3),
+                         status=f"ERROR {error}" if error else tree.root.status.value)
 

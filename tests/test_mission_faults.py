@@ -59,3 +59,22 @@ def test_polling_like_a_robot_gives_the_same_measurement_as_waiting():
     collect = [t for t, n, s in polled.transitions if n == "Collect analyses" and s == "SUCCESS"]
     chest = [t for t, n, s in polled.transitions if n == "Chest timer" and s == "RUNNING"]
     assert chest[0] < collect[0]
+
+
+def test_an_internal_error_mid_mission_still_sends_the_reports(monkeypatch):
+    from hardware.sim.cameras import SimArkit
+
+    clean = run_mission(_scenario())
+    start = _face_window_start(clean)
+    real_read = SimArkit.read
+
+    def broken_read(self):
+        if self.clock.now() > start + 5.0:
+            raise RuntimeError("ARKit session died")
+        return real_read(self)
+
+    monkeypatch.setattr(SimArkit, "read", broken_read)
+    result = run_mission(_scenario())
+    assert result.status == "ERROR RuntimeError: ARKit session died"
+    assert [r["casualty_id"] for r in result.reports] == [7]
+    assert any("internal error" in f for f in result.casualties[0]["failures"])

@@ -6,22 +6,23 @@ from py_trees.common import Status
 
 from mission.analysis import collect
 from mission.behaviours.base import MissionBehaviour
+from mission.context import MissionContext
 from mission.dtc import report_body
 from mission.registry import FALLBACK_ID_BASE, CasualtyRecord, Track
 
 
-def send_report(behaviour: MissionBehaviour, track: Track) -> str | None:
+def send_report(ctx: MissionContext, track: Track) -> str | None:
     """Journal then send one casualty's report; returns the delivery error, if any."""
-    ctx = behaviour.ctx
+    now = ctx.clock.now()
     rec = track.record
     assert rec is not None
     rec.position_odom = (track.x, track.y)  # the tracker's latest estimate, refined by the scans up close
     if rec.casualty_id is None:
         rec.casualty_id, rec.id_source = FALLBACK_ID_BASE + rec.track_id, "track"
         rec.reasons.setdefault("casualty_id", "inspection ended before the tag was read")
-    body = report_body(rec, origin=ctx.origin, team=ctx.params.team, system=ctx.params.system, now=behaviour.now,
+    body = report_body(rec, origin=ctx.origin, team=ctx.params.team, system=ctx.params.system, now=now,
                        report_not_testable=ctx.params.report_not_testable)
-    ctx.journal({"t": round(behaviour.now, 3), "event": "report", "body": body})
+    ctx.journal({"t": round(now, 3), "event": "report", "body": body})
     error = ctx.reporter.send(body)
     track.state = "reported"
     ctx.registry.reports.append(body)
@@ -35,7 +36,7 @@ class Report(MissionBehaviour):
 
     def update(self) -> Status:
         track = self.ctx.registry.track(self.bb.get("target"))
-        error = send_report(self, track)
+        error = send_report(self.ctx, track)
         if error:
             track.record.failures.append(f"delivery: {error}")
             return self.fail(f"report for casualty {track.record.casualty_id} not delivered: {error}")
@@ -43,21 +44,28 @@ class Report(MissionBehaviour):
         return Status.SUCCESS
 
 
+def flush_unreported(ctx: MissionContext, why: str) -> int:
+    """Report the casualty under inspection and every confirmed track never reached; returns how many."""
+    sent = 0
+    for track in ctx.registry.tracks:
+        if track.state not in ("pending", "inspecting"):
+            continue
+        if track.record is None:
+            track.record = CasualtyRecord(track_id=track.track_id, position_odom=(track.x, track.y),
+                                          observed_at=track.last_seen)
+            track.record.failures.append(f"not inspected: {why}")
+        else:
+            track.record.failures.append(f"inspection cut short: {why}")
+            collect(track.record, ctx.analyses.get(track.track_id, []), block=ctx.executor.block)
+        send_report(ctx, track)
+        sent += 1
+    return sent
+
+
 class FlushReports(MissionBehaviour):
     """At the end: report the casualty under inspection and every confirmed track never reached (location only)."""
 
     def update(self) -> Status:
-        sent = 0
-        for track in self.ctx.registry.tracks:
-            if track.state in ("pending", "inspecting"):
-                if track.record is None:
-                    track.record = CasualtyRecord(track_id=track.track_id, position_odom=(track.x, track.y),
-                                                  observed_at=track.last_seen)
-                    track.record.failures.append("not inspected: the mission ended first")
-                else:
-                    track.record.failures.append("inspection cut short: the mission ended")
-                    collect(track.record, self.ctx.analyses.get(track.track_id, []), block=self.ctx.executor.block)
-                send_report(self, track)
-                sent += 1
+        sent = flush_unreported(self.ctx, "the mission ended first")
         self.feedback_message = f"{sent} unfinished casualties reported"
         return Status.SUCCESS

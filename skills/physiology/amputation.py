@@ -63,6 +63,11 @@ class AmputationConfig:
     metres at the joint, and no rival point is backed by ``min_rival_views`` or more other views and more
     than ``max_rival_share`` of the winner's support (two clusters of agreeing views: which one is the
     joint is a guess).
+
+    The guard is asymmetric: a limb whose joints have only ``min_views_normal`` agreeing views (every other
+    test passed) may still be called ``normal`` when all its checks pass, but never ``amputation``. A
+    detector's errors pull a joint towards its parent (short limbs), so a few views agreeing on an intact
+    length are evidence for it; a short limb from a few views is exactly the thesis' Fig. 2.16 failure.
     """
 
     intra_ratio: float = 0.40
@@ -73,6 +78,7 @@ class AmputationConfig:
     doubt_margin: float = 0.05
     torso_side_tolerance: float = 0.15
     min_views: int = 4
+    min_views_normal: int = 3
     min_view_fraction: float = 0.25
     min_spread_deg: float = 30.0
     max_rms_error_m: float = 0.06
@@ -194,9 +200,9 @@ def _angular_spread_deg(point: np.ndarray, centres: np.ndarray) -> float:
 
 
 def joint_quality(
-    name: str, skeleton: SkeletonFit, cameras: Sequence[Camera], config: AmputationConfig
+    name: str, skeleton: SkeletonFit, cameras: Sequence[Camera], config: AmputationConfig, *, min_views: int | None = None
 ) -> JointQuality:
-    """Measure one joint's triangulation and decide whether the guard trusts it."""
+    """Measure one joint's triangulation and decide whether the guard trusts it (``min_views`` overrides)."""
     fit = skeleton.joints[KP[name]]
     if fit.point is None:
         return JointQuality(name, 0, 0, 0, fit.candidates, 0.0, math.nan, math.nan, False, f"{name}: {fit.reason}")
@@ -208,7 +214,8 @@ def joint_quality(
     err_px = fit.errors[used]
     rms_px = float(np.sqrt(np.mean(err_px**2)))
     rms_m = float(np.sqrt(np.mean((err_px * depths / focal) ** 2)))
-    need = max(config.min_views, int(math.ceil(config.min_view_fraction * len(cameras))))
+    floor = config.min_views if min_views is None else min_views
+    need = max(floor, int(math.ceil(config.min_view_fraction * len(cameras))))
     problems = []
     if used.size < need:
         problems.append(f"{used.size} of {len(cameras)} views agree, need {need}")
@@ -272,7 +279,9 @@ def check_limbs(
 
     The left-right check compares against the other side only when that side is testable and plausible
     (no segment impossibly long): a wrongly triangulated long forearm there must not make this one look
-    amputated. A testable limb with impossible proportions is not testable rather than normal.
+    amputated. A testable limb with impossible proportions is not testable rather than normal. A limb that
+    only passes the lenient guard (``min_views_normal``) keeps a ``normal`` verdict and is otherwise not
+    testable with the strict guard's reason.
     """
     pts = skeleton.points
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
@@ -282,6 +291,9 @@ def check_limbs(
     intra = {name: lo / up if up > 1e-9 else math.nan for name, (up, lo) in lengths.items()}
     shares = {name: _shares(name, *lengths[name], torso) for name in LIMBS}
     testable = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
+    lenient = {
+        name: all(joint_quality(j, skeleton, cameras, config, min_views=config.min_views_normal).trusted for j in joints)
+        for name, joints in LIMBS.items()}
     implausible = {name: _implausible(intra[name], shares[name], config) for name in LIMBS}
     out = {}
     for name in LIMBS:
@@ -308,7 +320,7 @@ def check_limbs(
             if math.isfinite(share) and share < config.torso_ratio]
         findings = intra_short + side_short + torso_short
         decisive = intra[name] < short[0] or (bool(torso_short) and any(r < short[1] for r in side_ratios))
-        if not testable[name]:
+        if not (testable[name] or (lenient[name] and not findings and not implausible[name])):
             status, reason = "not_testable", "; ".join(q.reason for q in quality[name] if not q.trusted)
         elif decisive:
             status, reason = "amputation", "; ".join(findings)
@@ -321,7 +333,8 @@ def check_limbs(
             status, reason = "not_testable", f"implausible proportions: {implausible[name]}"
         else:
             checked = "intra-limb and left-right" if reference else "intra-limb (no usable other side)"
-            status, reason = "normal", f"{seg_low}/{seg_up} {100 * intra[name]:.0f} %, {checked} checks passed"
+            support = "" if testable[name] else f" (from as few as {config.min_views_normal} agreeing views: normal only)"
+            status, reason = "normal", f"{seg_low}/{seg_up} {100 * intra[name]:.0f} %, {checked} checks passed{support}"
         out[name] = LimbAssessment(name, status, reason, upper, lower, intra[name], lr_upper, lr_lower, quality[name])
     return out
 
