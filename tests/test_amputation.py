@@ -205,3 +205,46 @@ def test_left_right_asymmetry_alone_is_not_an_amputation() -> None:
     right = verdicts["right_arm"]
     assert right.status == "not_testable" and "uncorroborated" in right.reason
     assert right.left_right_upper_ratio == pytest.approx(0.44, abs=0.02)
+
+
+def _wrist_views(c: Casualty, assignments: dict[int, np.ndarray], n: int = 16) -> tuple[list[Camera], np.ndarray]:
+    """n clean views where only the views in ``assignments`` detect the left wrist (at the given point)."""
+    cams, kps = projected_views(c, n=n)
+    kps[:, KP["left_wrist"], 2] = 0.1  # below the confidence filter everywhere else
+    for v, point in assignments.items():
+        kps[v, KP["left_wrist"]] = (*reproject(cams[v].projection[None], point)[0][0], 0.9)
+    return cams, kps
+
+
+def test_three_agreeing_views_may_call_normal_but_never_amputation() -> None:
+    """Three of 12 views (60 deg apart) agree on the wrist: enough for "normal", too few for "amputation"."""
+    c = casualty("supine")
+    body = skeleton(c)
+    elbow, wrist = body.points[KP["left_elbow"]], body.points[KP["left_wrist"]]
+    views = (0, 2, 4)  # 0, 60 and 120 deg around the casualty
+    intact = assess_amputations(*_wrist_views(c, {v: wrist for v in views}, n=12)).limbs["left_arm"]
+    assert intact.status == "normal" and "as few as 3" in intact.reason
+    assert intact.lower_m == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.02)
+    stump = elbow + 0.2 * (wrist - elbow)
+    short = assess_amputations(*_wrist_views(c, {v: stump for v in views}, n=12)).limbs["left_arm"]
+    assert short.status == "not_testable" and "3 of 12 views agree, need 4" in short.reason
+    assert short.intra_ratio < 0.35  # it does look amputated: the guard, not the ratio, holds it back
+
+
+def test_an_intact_rival_cluster_blocks_an_amputation() -> None:
+    """Five views put the wrist at a stump, three at the true wrist: not an amputation (ambiguous)."""
+    from skills.physiology.amputation import AmputationConfig, rival_lengths
+
+    c = casualty("supine")
+    body = skeleton(c)
+    elbow, wrist = body.points[KP["left_elbow"]], body.points[KP["left_wrist"]]
+    stump = elbow + 0.2 * (wrist - elbow)
+    cams, kps = _wrist_views(c, {**{v: stump for v in (0, 3, 6, 9, 12)}, **{v: wrist for v in (2, 7, 13)}})
+    result = assess_amputations(cams, kps)
+    arm = result.limbs["left_arm"]
+    assert arm.status == "not_testable" and "ambiguous" in arm.reason
+    assert arm.intra_ratio < 0.35
+    q = next(q for q in arm.joints if q.joint == "left_wrist")
+    assert (q.inliers, q.rival) == (5, 3) and q.trusted  # the per-joint guard alone would have let it through
+    (upper, lower), = rival_lengths("left_arm", result.skeleton, AmputationConfig())
+    assert lower == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.02)

@@ -6,11 +6,15 @@ shorter than 40 % of the upper one on the same limb, or a segment shorter than 5
 the other side. Before either check may speak, the limb's three joints must each be well triangulated:
 enough inlier views, spread over a wide enough angle, with a small reprojection error in metres. The
 thesis' own false amputation (Fig. 2.16) came from a side seen only in a few noisy views; such a limb is
-``not_testable`` here, never an amputation.
+``not_testable`` here, never an amputation. The guard is asymmetric, since a detector's errors shorten
+limbs: fewer agreeing views may confirm an intact limb than may call an amputation. A joint with a second
+cluster of agreeing views (a rival) is treated as two hypotheses: a verdict stands only if it holds for
+both.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Literal, Sequence
@@ -49,8 +53,10 @@ class AmputationConfig:
 
     ``torso_ratio`` adds a third check the thesis' "normalised lengths" suggest: a segment shorter than that
     share of its typical length for the measured torso. The left-right and torso checks are priors on
-    proportions, so neither calls an amputation alone: a limb whose own segments are in proportion is only
-    called amputated when both say it is short, otherwise it is not testable.
+    proportions, so a single short segment by either does not call an amputation alone: a limb whose own
+    segments are in proportion is called amputated when both say it is short, or, without a trusted torso to
+    ask, when both of its segments are under the left-right threshold (an amputation above the joint shortens
+    both); a lower segment just under the intra-limb threshold needs the torso check to agree.
 
     ``max_intra_ratio`` and ``max_torso_share`` bound what an intact limb can look like; beyond them the
     triangulation, not the body, is wrong. A ratio within ``doubt_margin`` under a threshold is too close
@@ -64,10 +70,12 @@ class AmputationConfig:
     than ``max_rival_share`` of the winner's support (two clusters of agreeing views: which one is the
     joint is a guess).
 
-    The guard is asymmetric: a limb whose joints have only ``min_views_normal`` agreeing views (every other
-    test passed) may still be called ``normal`` when all its checks pass, but never ``amputation``. A
-    detector's errors pull a joint towards its parent (short limbs), so a few views agreeing on an intact
-    length are evidence for it; a short limb from a few views is exactly the thesis' Fig. 2.16 failure.
+    The guard is asymmetric: a limb whose joints have only ``min_views_normal`` agreeing views spanning
+    ``min_spread_deg_normal`` (and a small error) may still be called ``normal`` when all its checks pass and
+    every rival point would also give an intact limb, but never ``amputation``. A detector's errors pull a
+    joint towards its parent (short limbs), so a few views agreeing on an intact length are evidence for it;
+    a short limb from a few views is exactly the thesis' Fig. 2.16 failure. Symmetrically, an amputation is
+    not called when a strong rival cluster would put the limb's joints in intact proportion.
     """
 
     intra_ratio: float = 0.40
@@ -79,6 +87,7 @@ class AmputationConfig:
     torso_side_tolerance: float = 0.15
     min_views: int = 4
     min_views_normal: int = 3
+    min_spread_deg_normal: float = 60.0
     min_view_fraction: float = 0.25
     min_spread_deg: float = 30.0
     max_rms_error_m: float = 0.06
@@ -200,9 +209,13 @@ def _angular_spread_deg(point: np.ndarray, centres: np.ndarray) -> float:
 
 
 def joint_quality(
-    name: str, skeleton: SkeletonFit, cameras: Sequence[Camera], config: AmputationConfig, *, min_views: int | None = None
+    name: str, skeleton: SkeletonFit, cameras: Sequence[Camera], config: AmputationConfig, *, lenient: bool = False
 ) -> JointQuality:
-    """Measure one joint's triangulation and decide whether the guard trusts it (``min_views`` overrides)."""
+    """Measure one joint's triangulation and decide whether the guard trusts it.
+
+    ``lenient`` is the guard a ``normal`` verdict may use: ``min_views_normal`` views spanning
+    ``min_spread_deg_normal``, and no ambiguity test (the caller checks every rival point instead).
+    """
     fit = skeleton.joints[KP[name]]
     if fit.point is None:
         return JointQuality(name, 0, 0, 0, fit.candidates, 0.0, math.nan, math.nan, False, f"{name}: {fit.reason}")
@@ -214,16 +227,18 @@ def joint_quality(
     err_px = fit.errors[used]
     rms_px = float(np.sqrt(np.mean(err_px**2)))
     rms_m = float(np.sqrt(np.mean((err_px * depths / focal) ** 2)))
-    floor = config.min_views if min_views is None else min_views
+    floor, min_spread = (config.min_views, config.min_spread_deg)
+    if lenient:
+        floor, min_spread = config.min_views_normal, config.min_spread_deg_normal
     need = max(floor, int(math.ceil(config.min_view_fraction * len(cameras))))
     problems = []
     if used.size < need:
         problems.append(f"{used.size} of {len(cameras)} views agree, need {need}")
-    if spread < config.min_spread_deg:
-        problems.append(f"views span {spread:.0f} deg < {config.min_spread_deg:.0f}")
+    if spread < min_spread:
+        problems.append(f"views span {spread:.0f} deg < {min_spread:.0f}")
     if rms_m > config.max_rms_error_m:
         problems.append(f"reprojection error {100 * rms_m:.1f} cm > {100 * config.max_rms_error_m:.1f}")
-    if fit.rival >= config.min_rival_views and fit.rival > config.max_rival_share * used.size:
+    if not lenient and fit.rival >= config.min_rival_views and fit.rival > config.max_rival_share * used.size:
         problems.append(f"{fit.rival} other views agree on a point elsewhere (ambiguous)")
     reason = f"{name}: {', '.join(problems)}" if problems else ""
     return JointQuality(name, int(used.size), swapped, fit.rival, fit.candidates, spread, rms_px, rms_m, not problems, reason)
@@ -272,6 +287,34 @@ def _implausible(intra: float, shares: tuple[float, float], config: AmputationCo
     return ""
 
 
+def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig) -> list[tuple[float, float]]:
+    """The limb's (upper, lower) lengths with each combination of its joints' rival points substituted.
+
+    A rival is a second cluster of at least ``min_views_normal`` agreeing views, and more than
+    ``max_rival_share`` of the joint's own support: the joint may be there instead. The measured limb
+    itself is not in the list; an empty list means no joint is ambiguous.
+    """
+    idx = [KP[j] for j in LIMBS[limb]]
+    options = [[(False, skeleton.points[i])] + (
+        [(True, f.rival_point)] if f.rival_point is not None and f.rival >= config.min_views_normal
+        and f.rival > config.max_rival_share * f.inlier_count else [])
+        for i, f in ((i, skeleton.joints[i]) for i in idx)]
+    out = []
+    for combo in itertools.product(*options):
+        if any(is_rival for is_rival, _ in combo):
+            root, middle, end = (point for _, point in combo)
+            out.append((float(np.linalg.norm(middle - root)), float(np.linalg.norm(end - middle))))
+    return out
+
+
+def _looks_intact(upper: float, lower: float, other: tuple[float, float] | None, config: AmputationConfig) -> bool:
+    """Whether segment lengths pass the intra-limb check (and the left-right one against ``other``)."""
+    if not (upper > 1e-9 and config.intra_ratio <= lower / upper <= config.max_intra_ratio):
+        return False
+    ratio = config.left_right_ratio
+    return other is None or (upper >= ratio * other[0] and lower >= ratio * other[1])
+
+
 def check_limbs(
     skeleton: SkeletonFit, cameras: Sequence[Camera], *, config: AmputationConfig = AmputationConfig()
 ) -> dict[str, LimbAssessment]:
@@ -281,7 +324,8 @@ def check_limbs(
     (no segment impossibly long): a wrongly triangulated long forearm there must not make this one look
     amputated. A testable limb with impossible proportions is not testable rather than normal. A limb that
     only passes the lenient guard (``min_views_normal``) keeps a ``normal`` verdict and is otherwise not
-    testable with the strict guard's reason.
+    testable with the strict guard's reason. Rival points are hypotheses too: ``normal`` needs every rival
+    substitution to stay intact, ``amputation`` needs none of them to look intact.
     """
     pts = skeleton.points
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
@@ -292,7 +336,8 @@ def check_limbs(
     shares = {name: _shares(name, *lengths[name], torso) for name in LIMBS}
     testable = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
     lenient = {
-        name: all(joint_quality(j, skeleton, cameras, config, min_views=config.min_views_normal).trusted for j in joints)
+        name: all(joint_quality(j, skeleton, cameras, config, lenient=True).trusted for j in joints)
+        and all(_looks_intact(*alt, None, config) for alt in rival_lengths(name, skeleton, config))
         for name, joints in LIMBS.items()}
     implausible = {name: _implausible(intra[name], shares[name], config) for name in LIMBS}
     out = {}
@@ -319,21 +364,34 @@ def check_limbs(
             for seg, length, share in ((seg_up, upper, shares[name][0]), (seg_low, lower, shares[name][1]))
             if math.isfinite(share) and share < config.torso_ratio]
         findings = intra_short + side_short + torso_short
-        decisive = intra[name] < short[0] or (bool(torso_short) and any(r < short[1] for r in side_ratios))
+        intact_rival = [alt for alt in rival_lengths(name, skeleton, config)
+                        if _looks_intact(*alt, lengths[other] if reference else None, config)]
+        lower_short_for_torso = math.isfinite(shares[name][1]) and shares[name][1] < config.torso_ratio
+        decisive = (
+            intra[name] < short[0]  # clearly short on its own
+            or (bool(intra_short) and lower_short_for_torso)  # short for its upper segment and for the torso
+            or (not math.isfinite(torso) and len(side_ratios) == 2 and all(r < short[1] for r in side_ratios))
+            or (bool(torso_short) and any(r < short[1] for r in side_ratios)))
         if not (testable[name] or (lenient[name] and not findings and not implausible[name])):
             status, reason = "not_testable", "; ".join(q.reason for q in quality[name] if not q.trusted)
+        elif decisive and intact_rival:
+            status, reason = "not_testable", (
+                f"ambiguous: {'; '.join(findings)}, but another cluster of views puts a joint where the limb "
+                f"would be intact ({intact_rival[0][0]:.3f} m and {intact_rival[0][1]:.3f} m)")
         elif decisive:
             status, reason = "amputation", "; ".join(findings)
         elif findings:
             status, reason = "not_testable", (
                 f"too close to call or uncorroborated: {'; '.join(findings)} (an amputation needs the "
-                f"{seg_low} under {100 * short[0]:.0f} % of the {seg_up}, or a side under {100 * short[1]:.0f} % "
-                "of the other with a short segment for the torso)")
+                f"{seg_low} under {100 * short[0]:.0f} % of the {seg_up} (or under {100 * config.intra_ratio:.0f} % "
+                f"and short for the torso), or a side under {100 * short[1]:.0f} % of the other with a short segment "
+                "for the torso (both segments, when there is no trusted torso))")
         elif implausible[name]:
             status, reason = "not_testable", f"implausible proportions: {implausible[name]}"
         else:
             checked = "intra-limb and left-right" if reference else "intra-limb (no usable other side)"
-            support = "" if testable[name] else f" (from as few as {config.min_views_normal} agreeing views: normal only)"
+            support = "" if testable[name] else (
+                f" (from as few as {config.min_views_normal} agreeing views: normal only)")
             status, reason = "normal", f"{seg_low}/{seg_up} {100 * intra[name]:.0f} %, {checked} checks passed{support}"
         out[name] = LimbAssessment(name, status, reason, upper, lower, intra[name], lr_upper, lr_lower, quality[name])
     return out
