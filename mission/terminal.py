@@ -100,12 +100,13 @@ def render(snap: dict[str, Any]) -> Layout:
     state = Text(f"t = {snap['t']:.1f} s\npose ({robot['x']:.1f}, {robot['y']:.1f}) yaw {robot['yaw_deg']:.0f}°\n"
                  f"base {robot['state']}\nreports sent {snap['reports']}")
     layout = Layout()
-    layout.split_row(Layout(Panel(_tree(snap), title="mission tree"), ratio=3), Layout(name="side", ratio=2))
+    layout.split_row(Layout(name="main", ratio=3), Layout(name="side", ratio=2))
+    layout["main"].split_column(Layout(Panel(_tree(snap), title="mission tree"), ratio=3),
+                                Layout(Panel(_casualty_table(snap), title="casualties"), ratio=2))
     layout["side"].split_column(
         Layout(Panel(win, title="window"), size=5),
         Layout(Panel(compass(snap["gimbal"]["yaw_deg"], snap["gimbal"]["limit_deg"]), title="gimbal"), size=DIAL_H + 3),
-        Layout(Panel(state, title="robot"), size=6),
-        Layout(Panel(_casualty_table(snap), title="casualties")))
+        Layout(Panel(state, title="robot"), size=6))
     return layout
 
 
