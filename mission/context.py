@@ -58,7 +58,6 @@ class MissionContext:
     devices: Devices
     params: MissionParams
     origin: GeoOrigin
-    site_bounds: tuple[float, float, float, float]
     grid: OccupancyGrid
     reporter: Reporter
     executor: SkillExecutor

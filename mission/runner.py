@@ -75,7 +75,7 @@ def build_sim_mission(scenario: Scenario, skills: dict[str, WindowSkill] | None 
                       people_sensor=robot.people_sensor if scenario.robot.people_source == "modelled" else None,
                       lidar=robot.lidar if scenario.robot.people_source == "lidar" else None)
     ctx = MissionContext(clock=clock, devices=devices, params=scenario.mission, origin=scenario.world.origin,
-                         site_bounds=bounds, grid=grid, reporter=MemoryReporter(), executor=SkillExecutor(block=wait_for_skills),
+                         grid=grid, reporter=MemoryReporter(), executor=SkillExecutor(block=wait_for_skills),
                          skills=dict(skills or {}), registry=CasualtyRegistry(), journal=journal,
                          people_detector=ClassicalPeopleDetector() if devices.lidar is not None else None,
                          exploration_goals=coverage_goals(grid, bounds, scenario.mission.exploration_spacing_m))

@@ -48,7 +48,6 @@ class SimBase:
         self._caps = (limits.max_speed_mps, limits.max_yaw_rate_rps)
         self._handle: CommandHandle | None = None
         self._timed: tuple[CommandHandle, float, str] | None = None
-        self.distance_walked_m = 0.0
 
     def odom_pose(self) -> SE2:
         """Where the base believes it is."""
@@ -160,12 +159,7 @@ class SimBase:
             self._handle.fail(f"blocked by an obstacle at ({nxt.x:.1f}, {nxt.y:.1f})")
             self._goal = self._velocity = None
             return
-        self.distance_walked_m += math.hypot(true_inc.x, true_inc.y)
         self.true_pose = nxt
         # Yaw in odometry is the commanded increment; only its error differs from the truth.
         self._odom = self._odom.compose(inc)
         self._handle.feedback = {"odom": (round(self._odom.x, 3), round(self._odom.y, 3), round(self._odom.yaw, 4))}
-
-    def odom_to_world(self) -> SE2:
-        """The transform that takes odometry coordinates to the truth (what drift has done so far)."""
-        return self.true_pose.compose(self._odom.inverse())

@@ -6,7 +6,6 @@ ticking the tree. Scripted faults (a camera dropout, a stalled gimbal, an e-stop
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -82,12 +81,6 @@ class SimRobot:
                                     odom_pose=self.base.odom_pose, seed=seed * 7 + 5)
         self.faults = sorted(faults, key=lambda f: f.at_s)
         self._next_fault = 0
-        self.fault_log: list[tuple[float, str]] = []
-
-    def devices(self) -> list:
-        """Every device, for connecting and for the operator's state view."""
-        return [self.base, self.arm, self.gimbal, self.gimbal_camera, self.hand_camera, self.arkit,
-                self.speaker, self.people_sensor, self.lidar]
 
     def _gimbal_rotation(self) -> np.ndarray:
         a = self.gimbal.joint_angles()
@@ -125,7 +118,6 @@ class SimRobot:
                 self.gimbal.stalled_until = now + fault.duration_s
             elif fault.kind == "estop":
                 self.base.estop()
-            self.fault_log.append((now, f"{fault.kind} {fault.device}".strip()))
 
     def step(self, dt: float) -> None:
         """Advance every device by ``dt`` seconds of the clock."""
@@ -138,6 +130,3 @@ class SimRobot:
         self.arm.step(dt, self._arm_direction())
         self.speaker.step(dt)
 
-    def gimbal_yaw_deg(self) -> float:
-        """The gimbal's yaw from the robot's front, for the operator's compass."""
-        return math.degrees(self.gimbal.joint_angles().yaw)

@@ -102,6 +102,29 @@ def aim_gimbal(ctx: MissionContext, tracker: HipTracker, point_odom: np.ndarray,
     return source
 
 
+class TagReader:
+    """Decodes the gimbal camera's newest frame at ``rate_hz`` and votes on the tag beside one casualty.
+
+    Only a frame that is due is fetched, so the camera renders (or decodes) nothing the reader would drop.
+    """
+
+    def __init__(self, ctx: MissionContext, near_xy: tuple[float, float], rate_hz: float) -> None:
+        self.ctx, self.period = ctx, 1.0 / rate_hz
+        self.vote = TagVote(near_xy=near_xy)
+        self._last = -math.inf
+        ctx.devices.gimbal_camera.read_new(max_frames=0, consumer="tags")
+
+    def poll(self) -> int | None:
+        """Read a frame if one is due; the confirmed tag id so far, if any."""
+        now = self.ctx.clock.now()
+        if now - self._last >= self.period - 1e-6:
+            frames = self.ctx.devices.gimbal_camera.read_new(max_frames=1, consumer="tags")
+            if frames:
+                self.vote.add(read_tags(frames[-1]))
+                self._last = now
+        return self.vote.decided()
+
+
 class ReadTag(MissionBehaviour):
     """Point the zoomed gimbal camera at the ground beside the casualty and decode its tag36h11 id.
 
@@ -117,12 +140,10 @@ class ReadTag(MissionBehaviour):
     def initialise(self) -> None:
         track = self.ctx.registry.track(self.bb.get("target"))
         self._start = self.now
-        self._last_read = -1e9
-        self._vote = TagVote(near_xy=(track.x, track.y))
+        self._reader = TagReader(self.ctx, (track.x, track.y), self.READ_HZ)
         self._tracker = HipTracker(yaw_limit_rad=self.ctx.devices.gimbal.yaw_limit)
         self._centre = np.array([track.x, track.y, 0.0])
         self.ctx.devices.gimbal_camera.set_zoom(self.ZOOM)
-        self.ctx.devices.gimbal_camera.read_new(max_frames=0, consumer="tags")
 
     def _aim_point(self) -> np.ndarray:
         """Sweep the aim across the casualty so a tag on either side comes into the zoomed view."""
@@ -134,12 +155,7 @@ class ReadTag(MissionBehaviour):
 
     def update(self) -> Status:
         aim_gimbal(self.ctx, self._tracker, self._aim_point())
-        if self.now - self._last_read >= 1.0 / self.READ_HZ - 1e-6:  # render and decode only when due
-            frames = self.ctx.devices.gimbal_camera.read_new(max_frames=1, consumer="tags")
-            if frames:
-                self._vote.add(read_tags(frames[-1]))
-                self._last_read = self.now
-        tag = self._vote.decided()
+        tag = self._reader.poll()
         rec = self.record()
         if tag is not None and rec is not None:
             if tag in self.ctx.registry.used_ids():
@@ -148,7 +164,7 @@ class ReadTag(MissionBehaviour):
             self.feedback_message = f"tag {tag}"
             return Status.SUCCESS
         if self.now - self._start >= self.ctx.params.windows.identify_s:
-            seen = dict(self._vote.counts)
+            seen = dict(self._reader.vote.counts)
             detail = f" (reads {seen})" if seen else ""
             return self.fail(f"no tag read in {self.ctx.params.windows.identify_s:.0f} s{detail}")
         self.feedback_message = f"looking for the tag ({self.now - self._start:.0f} s)"
@@ -171,21 +187,14 @@ class WatchForTag(MissionBehaviour):
 
     def initialise(self) -> None:
         track = self.ctx.registry.track(self.bb.get("target"))
-        self._vote = TagVote(near_xy=(track.x, track.y))
-        self._last_read = -1e9
-        self.ctx.devices.gimbal_camera.read_new(max_frames=0, consumer="tags")
+        self._reader = TagReader(self.ctx, (track.x, track.y), self.READ_HZ)
 
     def update(self) -> Status:
         rec = self.record()
         if rec is None or rec.id_source == "tag":
             self.feedback_message = "identified by tag"
             return Status.RUNNING
-        if self.now - self._last_read >= 1.0 / self.READ_HZ - 1e-6:
-            frames = self.ctx.devices.gimbal_camera.read_new(max_frames=1, consumer="tags")
-            if frames:
-                self._vote.add(read_tags(frames[-1]))
-                self._last_read = self.now
-        tag = self._vote.decided()
+        tag = self._reader.poll()
         if tag is not None and tag not in self.ctx.registry.used_ids():
             rec.casualty_id, rec.id_source = tag, "tag"
             rec.reasons.pop("casualty_id", None)

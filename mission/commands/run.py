@@ -12,8 +12,8 @@ from rich.live import Live
 
 from hardware.clock import WallClock
 from mission.journal import Journal
-from mission.runner import run_mission
-from mission.scenario import load_or_explain
+from mission.runner import MissionResult, run_mission
+from mission.scenario import Scenario, load_or_explain
 from mission.skills_registry import default_skills
 from mission.terminal import HeadlessPrinter, print_score, render
 
@@ -85,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
     return _verdict(scenario, result)
 
 
-def _verdict(scenario, result) -> int:
+def _verdict(scenario: Scenario, result: MissionResult) -> int:
+    """1 when the mission failed or missed the scenario's expectations, saying which; else 0."""
     problems = []
     if result.status != "SUCCESS":
         problems.append(f"mission ended {result.status}")
