@@ -10,6 +10,11 @@ Scoring: a full-circle case is exact when all four limbs match the truth; a one-
 no limb gets a wrong verdict (``not_testable`` is right for a side the robot never saw). A false amputation
 is an intact limb called ``amputation``. Targets: >= 98 % exact, zero false amputations.
 
+``unseen`` counts the full-circle cases where some joint of a limb is truly seen (a confident detection
+whose ray passes within 8 cm of it) in fewer than three views: no estimator can test that limb, so
+``exact if seen`` also takes ``not_testable`` as right for it. The gap between the two columns is what the
+views could not show; the gap to 100 % in the second is the estimator's own.
+
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 1
 """
 
@@ -32,7 +37,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 from hardware.geometry import look_at
 from hardware.frames import CameraFrame, Intrinsics
-from hardware.sim.body import KP, skeleton
+from hardware.sim.body import KP, LIMB_CHAINS, skeleton
 from hardware.sim.keypoint_model import SimKeypointModel
 from hardware.sim.world import LIMBS, POSTURES, Amputation, Casualty, Injuries
 from mission.commands.amputation import parse_views
@@ -138,6 +143,29 @@ def run_case(case: Case) -> dict[str, str]:
     return {name: a.status for name, a in assess_amputations(cameras, keypoints).limbs.items()}
 
 
+def good_views_per_limb(case: Case, tolerance_m: float = 0.08) -> dict[str, int]:
+    """For each limb, the fewest views any of its three joints is truly seen in: a confident detection
+    (0.5 or more) whose ray, from the pose the skill is given, passes within ``tolerance_m`` of the true
+    joint. A joint seen in fewer than three such views cannot be tested by any estimator; the table counts
+    those cases separately so the estimator's own misses show."""
+    model = SimKeypointModel([case.casualty], seed=case.seed, outlier_rate=case.outlier_rate)
+    truth = skeleton(case.casualty).points
+    counts = np.zeros(17, dtype=int)
+    k_inv = np.linalg.inv(INTRINSICS.matrix())
+    for i, (true_pose, noisy) in enumerate(zip(case.true_poses, case.noisy_poses)):
+        people = model.detect(CameraFrame(0.4 * i, _IMAGE, INTRINSICS, true_pose))
+        if not people:
+            continue
+        kp = people[0].keypoints
+        rays = (noisy[:3, :3] @ (k_inv @ np.column_stack([kp[:, :2], np.ones(17)]).T)).T
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        offset = truth - noisy[:3, 3]
+        along = np.einsum("jd,jd->j", offset, rays)
+        miss = np.linalg.norm(offset - along[:, None] * rays, axis=1)
+        counts += (kp[:, 2] >= 0.5) & (along > 0) & (miss < tolerance_m)
+    return {limb: int(min(counts[KP[j]] for j in LIMB_CHAINS[limb][:3])) for limb in LIMBS}
+
+
 def main() -> None:
     """Generate, run and tabulate."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -153,11 +181,16 @@ def main() -> None:
         wrong = [l for l in LIMBS if verdict[l] not in (truth[l], "not_testable")]
         untested = [l for l in LIMBS if verdict[l] == "not_testable"]
         exact = not wrong and (case.one_sided or not untested)
+        seen = good_views_per_limb(case)
+        unseen = [l for l in LIMBS if seen[l] < 3]
+        exact_seen = not wrong and (case.one_sided or all(l in unseen for l in untested))
         arc = "one-sided" if case.one_sided else "full"
         for key in (f"{case.casualty.posture:<8} {arc}", f"all      {arc}", "all"):
             row = rows[key]
             row["cases"] += 1
             row["exact"] += exact
+            row["exact_seen"] += exact_seen
+            row["unseen"] += bool(unseen) and not case.one_sided
             row["false_amp"] += sum(truth[l] == "normal" and verdict[l] == "amputation" for l in LIMBS)
             row["missed_amp"] += sum(truth[l] == "amputation" and verdict[l] == "normal" for l in LIMBS)
             row["amp_limbs"] += sum(truth[l] == "amputation" for l in LIMBS)
@@ -165,12 +198,14 @@ def main() -> None:
             row["not_testable"] += len(untested)
     elapsed = time.perf_counter() - start
     print(f"amputation_eval: {args.cases} cases, seed {args.seed}, {1000 * elapsed / args.cases:.1f} ms per case")
-    print(f"{'set':<19}{'cases':>6}{'exact %':>9}{'false amp':>10}{'missed':>8}{'amp found':>11}{'not testable':>14}")
+    print(f"{'set':<19}{'cases':>6}{'exact %':>9}{'false amp':>10}{'missed':>8}{'amp found':>11}{'not testable':>14}"
+          f"{'unseen':>8}{'exact if seen %':>17}")
     for key in sorted(rows, key=lambda k: (k == "all", k.startswith("all"), k)):
         r = rows[key]
         found = f"{r['amp_found']}/{r['amp_limbs']}"
         print(f"{key:<19}{r['cases']:>6}{100 * r['exact'] / r['cases']:>9.1f}{r['false_amp']:>10}"
-              f"{r['missed_amp']:>8}{found:>11}{r['not_testable']:>14}")
+              f"{r['missed_amp']:>8}{found:>11}{r['not_testable']:>14}{r['unseen']:>8}"
+              f"{100 * r['exact_seen'] / r['cases']:>17.1f}")
 
 
 if __name__ == "__main__":

@@ -4,6 +4,11 @@ Varied set: random rates 45-180 BPM, 15-30 fps, 10-30 s, skin tones, pulse stren
 noise and compression drawn from ``--seed`` (the tests and the confidence calibration use other seeds),
 plus pulse-free clips that the skill must stay silent on. Poor-footage set (``--seed`` + 1): the same plus
 the nuisances of the real clips (crop jitter, exposure hunting, low resolution, strong compression).
+Dark-camera set (``--seed`` + 2): what the real forehead clips look like, measured on them: an all-skin crop of
+a dark face resolved by 60 x 30 pixels, lit dimly (mean level ~7-70 of 255), a sensor black level (so the
+colour moves with exposure, as in the real clips), a per-frame exposure jitter that is not uniform over the
+view, occasional flash frames, strong JPEG, blown up again; 20-60 s. Its per-frame chroma noise (1-4 %,
+~10 % for the darkest) is that of the real clips (1-2 %, 7-9 % for the two darkest).
 Prints, per method: ``raw<5`` the share of pulse clips whose estimate before the confidence gate is
 within +-5 BPM, its MAE, ``reported`` the share of pulse clips with a rate, ``right<5`` the share of ALL
 pulse clips reported within +-5 BPM (the issue's target for the default on the varied set: >= 90 %),
@@ -25,6 +30,7 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 # Run as a script, this directory comes first on sys.path, and bench/mission.py would shadow the package.
@@ -45,6 +51,7 @@ class Clip:
     config: FaceViewConfig
     fps: float
     duration_s: float
+    camera: DarkCamera | None = None
 
     @property
     def truth(self) -> float | None:
@@ -87,6 +94,67 @@ def varied_clips(count: int, seed: int, null_share: float = 0.2, poor: bool = Fa
     return clips
 
 
+@dataclass(frozen=True)
+class DarkCamera:
+    """A dim phone camera filming a small skin region: applied to rendered frames (see the module docstring).
+
+    ``light`` scales the scene; ``black_level`` grey levels are subtracted before clipping at 0 (the
+    nonlinearity that makes chroma follow exposure); ``exposure_jitter`` is the std of a per-frame log gain
+    whose x and y ramps have ``gain_ramp`` of its size; ``flash_share`` of the frames are 5-20 x too bright.
+    """
+
+    light: float
+    black_level: float
+    exposure_jitter: float
+    flash_share: float
+    jpeg_quality: int
+    gain_ramp: float = 0.5
+    noise: float = 1.0
+    source_px: tuple[int, int] = (60, 30)
+    output_px: int = 100
+    seed: int = 0
+
+    def apply(self, frames: np.ndarray) -> np.ndarray:
+        """The frames as this camera records them (all-skin crop, dark, jittered, compressed, upscaled)."""
+        rng = np.random.default_rng([self.seed, 0xDA4C])
+        sw, sh = self.source_px
+        yy, xx = np.mgrid[0:sh, 0:sw].astype(np.float32)
+        ramp_x, ramp_y = (xx - sw / 2) / sw, (yy - sh / 2) / sh
+        h, w = frames.shape[1:3]
+        crop = frames[:, int(0.52 * h) : int(0.70 * h), int(0.28 * w) : int(0.72 * w)]  # cheeks and nose: all skin
+        out = []
+        for frame in crop:
+            small = cv2.resize(frame, (sw, sh), interpolation=cv2.INTER_AREA).astype(np.float32)
+            a, bx, by = rng.normal(0.0, self.exposure_jitter, 3)
+            gain = np.exp(a + 2.0 * self.gain_ramp * (bx * ramp_x + by * ramp_y))
+            if rng.random() < self.flash_share:
+                gain = gain * rng.uniform(5.0, 20.0)
+            value = small * self.light * gain[..., None] - self.black_level + rng.normal(0.0, self.noise, small.shape)
+            _, buf = cv2.imencode(".jpg", np.clip(np.rint(value), 0, 255).astype(np.uint8),
+                                  [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+            out.append(cv2.resize(cv2.imdecode(buf, cv2.IMREAD_COLOR), (self.output_px, self.output_px),
+                                  interpolation=cv2.INTER_LINEAR))
+        return np.stack(out)
+
+
+def dark_camera_clips(count: int, seed: int, null_share: float = 0.25) -> list[Clip]:
+    """Clips of dark skin as the real forehead clips show it; 15 fps, 20-60 s, a share without a pulse."""
+    rng = np.random.default_rng(seed)
+    clips = []
+    for k in range(count):
+        config = FaceViewConfig(
+            heart_rate_bpm=float(rng.uniform(45.0, 180.0)),
+            pulse_amplitude=0.0 if rng.random() < null_share else float(rng.uniform(0.0015, 0.005)),
+            hrv_bpm=float(rng.uniform(0.0, 3.0)), skin_tone=float(rng.uniform(0.7, 1.0)),
+            lighting_change=float(rng.uniform(0.0, 0.08)), head_motion_px=float(rng.uniform(0.0, 1.5)),
+            sensor_noise=float(rng.uniform(0.5, 4.0)), jpeg_quality=None, face_scale=1.0, seed=seed * 1000 + k)
+        camera = DarkCamera(light=float(rng.uniform(0.15, 1.0)), black_level=float(rng.uniform(0.0, 15.0)),
+                            exposure_jitter=float(rng.uniform(0.05, 0.3)), flash_share=float(rng.choice([0.0, 0.03])),
+                            jpeg_quality=int(rng.integers(30, 90)), seed=seed * 1000 + k)
+        clips.append(Clip(config, fps=15.0, duration_s=float(rng.uniform(20.0, 60.0)), camera=camera))
+    return clips
+
+
 def score(estimate: float | None, truth: float) -> int:
     """DTC heart-rate scoring: +1 within 5 BPM, -1 outside, 0 for no report."""
     if estimate is None:
@@ -119,6 +187,8 @@ def rendered_table(title: str, clips: list[Clip], methods: list[str]) -> None:
     started = time.perf_counter()
     for clip in clips:
         frames, stamps = render_clip(clip.config, clip.fps, clip.duration_s)
+        if clip.camera is not None:
+            frames = clip.camera.apply(frames)
         for method in methods:
             est = estimate_heart_rate(frames, stamps, config=HeartRateConfig(method=method))
             results[method].append((clip.truth, est))
@@ -155,6 +225,8 @@ def main() -> None:
     rendered_table(f"Varied rendered set, seed {args.seed}", varied_clips(args.clips, args.seed), methods)
     rendered_table(f"Poor-footage rendered set, seed {args.seed + 1}",
                    varied_clips(args.clips, args.seed + 1, null_share=0.3, poor=True), methods)
+    rendered_table(f"Dark-camera rendered set (like the real clips), seed {args.seed + 2}",
+                   dark_camera_clips(args.clips, args.seed + 2), methods)
 
     clips_real = real_clips()
     if not clips_real:
@@ -163,10 +235,13 @@ def main() -> None:
     print(f"\nReal clips ({RPPG}), scored +1 within 5 BPM / -1 outside / 0 silent")
     print(f"{'clip':34s} {'truth':>6s} " + " ".join(f"{m:>22s}" for m in methods))
     totals = {m: 0 for m in methods}
+    evidence = []
     for path, truth in clips_real:
         cells = []
         for method in methods:
             est = estimate_file(path, method)
+            if method == methods[0]:
+                evidence.append((path.name, est.diagnostics))
             s = score(est.bpm, truth)
             totals[method] += s
             shown = "silent" if est.bpm is None else f"{est.bpm:.1f}"
@@ -175,6 +250,13 @@ def main() -> None:
         print(f"{path.name:34s} {truth:6.1f} " + " ".join(f"{c:>22s}" for c in cells))
     print(f"{'total (target >= +30 % of clips)':34s} {'':6s} "
           + " ".join(f"{f'{totals[m]:+d} = {100 * totals[m] / len(clips_real):+.0f} %':>22s}" for m in methods))
+    print(f"\nEvidence behind the {methods[0]} confidence (white-noise peaks sit at snr_excess ~0; a heart "
+          "keeps its rate over the disjoint stretches)")
+    print(f"{'clip':34s} {'snr_excess':>10s} {'agreement':>9s} {'stability':>9s}  "
+          "rates of the halves / of the stretches")
+    for name, diag in evidence:
+        print(f"{name:34s} {diag.get('snr_excess', float('nan')):10.2f} {diag.get('agreement', float('nan')):9.2f} "
+              f"{diag.get('stability', float('nan')):9.2f}  {diag.get('group_bpm')} / {diag.get('segment_bpm')}")
 
 
 if __name__ == "__main__":

@@ -101,6 +101,7 @@ def left_side_angle(c: Casualty) -> float:
 
 @pytest.mark.parametrize("posture", ["supine", "standing"])
 def test_one_sided_arc_is_not_testable_rather_than_a_false_amputation(posture: str) -> None:
+    """From the left only, the right arm of a body lying on its back is hidden; standing, the front views see it."""
     c = casualty(posture)
     centre = left_side_angle(c)
     poses = arc_poses(c, 14, start=centre - np.radians(50), arc=np.radians(100))
@@ -108,10 +109,15 @@ def test_one_sided_arc_is_not_testable_rather_than_a_false_amputation(posture: s
     outcome = AmputationSkill(model).analyse(sim_frames(c, poses))
     limbs = outcome.diagnostics["limbs"]
     assert "amputation" not in limbs.values()
-    assert limbs["right_arm"] == "not_testable"
-    reason = outcome.diagnostics["details"]["right_arm"]["reason"]
-    assert "views agree" in reason or "span" in reason or "reprojection" in reason
     assert outcome.fields.get("trauma_upper_ext") != 2 and outcome.fields.get("trauma_lower_ext") != 2
+    right_arm = outcome.diagnostics["details"]["right_arm"]
+    if posture == "supine":
+        assert limbs["right_arm"] == "not_testable"
+        assert any(key in right_arm["reason"] for key in ("views agree", "span", "reprojection"))
+    else:  # a verdict on the far arm must come from at least three agreeing views spanning 60 deg
+        assert limbs["right_arm"] in ("normal", "not_testable")
+        if limbs["right_arm"] == "normal":
+            assert all(q["inliers"] >= 3 and q["spread_deg"] >= 60 for q in right_arm["joints"])
 
 
 def test_skill_reports_dtc_codes_for_a_full_walk() -> None:
@@ -185,26 +191,28 @@ def test_a_rival_cluster_makes_the_joint_untrusted_not_an_amputation() -> None:
     assert result.limbs["right_arm"].status == "normal"
 
 
-def test_left_right_asymmetry_alone_is_not_an_amputation() -> None:
-    """A limb in proportion, 44 % of the other side but of a normal length for the torso, is not called."""
+def test_a_proportionate_short_limb_is_too_close_to_call() -> None:
+    """Both arms rescaled with their proportions kept: 70 % of typical reach is neither a stump nor intact."""
     from dataclasses import replace as dc_replace
 
-    from skills.physiology.amputation import check_limbs
+    from skills.physiology.amputation import TYPICAL_REACH, check_limbs, torso_length
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("standing")
     cams, kps = projected_views(c, n=16)
     fit = triangulate_skeleton(cams, kps)
     points = fit.points.copy()
-    for side, scale in (("right", 0.55), ("left", 1.25)):  # both arms rescaled, proportions kept
+    for side, scale in (("right", 0.7), ("left", 1.2)):
         shoulder = points[KP[f"{side}_shoulder"]]
         for joint in (f"{side}_elbow", f"{side}_wrist"):
             points[KP[joint]] = shoulder + scale * (points[KP[joint]] - shoulder)
     verdicts = check_limbs(dc_replace(fit, points=points), cams)
     assert verdicts["left_arm"].status == "normal"
     right = verdicts["right_arm"]
-    assert right.status == "not_testable" and "uncorroborated" in right.reason
-    assert right.left_right_upper_ratio == pytest.approx(0.44, abs=0.02)
+    assert right.status == "not_testable" and "too close to call" in right.reason
+    reach = (right.upper_m + right.lower_m) / (TYPICAL_REACH["arm"] * torso_length(points))
+    assert reach == pytest.approx(0.7, abs=0.03) and f"{100 * reach:.0f} % of the typical" in right.reason
+    assert right.intra_ratio == pytest.approx(0.785, abs=0.05)
 
 
 def _wrist_views(c: Casualty, assignments: dict[int, np.ndarray], n: int = 16) -> tuple[list[Camera], np.ndarray]:
@@ -216,19 +224,32 @@ def _wrist_views(c: Casualty, assignments: dict[int, np.ndarray], n: int = 16) -
     return cams, kps
 
 
-def test_three_agreeing_views_may_call_normal_but_never_amputation() -> None:
-    """Three of 12 views (60 deg apart) agree on the wrist: enough for "normal", too few for "amputation"."""
+def test_three_views_must_span_60_degrees_and_amputation_needs_the_view_share() -> None:
+    """Of 24 views, three 60 deg apart may call "normal" but not "amputation" (4 = 15 % of 24 are needed);
+    three within 30 deg call nothing."""
     c = casualty("supine")
     body = skeleton(c)
     elbow, wrist = body.points[KP["left_elbow"]], body.points[KP["left_wrist"]]
-    views = (0, 2, 4)  # 0, 60 and 120 deg around the casualty
-    intact = assess_amputations(*_wrist_views(c, {v: wrist for v in views}, n=12)).limbs["left_arm"]
-    assert intact.status == "normal" and "as few as 3" in intact.reason
-    assert intact.lower_m == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.02)
     stump = elbow + 0.2 * (wrist - elbow)
-    short = assess_amputations(*_wrist_views(c, {v: stump for v in views}, n=12)).limbs["left_arm"]
-    assert short.status == "not_testable" and "3 of 12 views agree, need 4" in short.reason
-    assert short.intra_ratio < 0.35  # it does look amputated: the guard, not the ratio, holds it back
+    spread, bunched = (0, 4, 8), (0, 1, 2)  # 15 deg apart around the casualty
+    intact = assess_amputations(*_wrist_views(c, {v: wrist for v in spread}, n=24)).limbs["left_arm"]
+    assert intact.status == "normal" and "lenient guard" in intact.reason
+    assert intact.lower_m == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.02)
+    short = assess_amputations(*_wrist_views(c, {v: stump for v in spread}, n=24)).limbs["left_arm"]
+    assert short.status == "not_testable" and "3 of 24 views agree, need 4" in short.reason
+    assert short.intra_ratio < 0.35 and "it looks amputated" in short.reason  # the guard, not the ratio, holds it
+    for point in (wrist, stump):
+        close = assess_amputations(*_wrist_views(c, {v: point for v in bunched}, n=24)).limbs["left_arm"]
+        assert close.status == "not_testable" and "views span" in close.reason and "deg < 60" in close.reason
+
+
+def test_three_well_spread_views_of_twelve_may_call_an_amputation() -> None:
+    c = casualty("supine")
+    body = skeleton(c)
+    elbow, wrist = body.points[KP["left_elbow"]], body.points[KP["left_wrist"]]
+    stump = elbow + 0.2 * (wrist - elbow)
+    arm = assess_amputations(*_wrist_views(c, {v: stump for v in (0, 2, 4)}, n=12)).limbs["left_arm"]
+    assert arm.status == "amputation" and arm.intra_ratio == pytest.approx(0.2 * 0.146 / 0.186, abs=0.02)
 
 
 def test_an_intact_rival_cluster_blocks_an_amputation() -> None:

@@ -161,9 +161,10 @@ def test_bad_cameras_are_rejected_with_the_reason(k: np.ndarray, pose: np.ndarra
         Camera.from_pose(k, pose)
 
 
-def _two_joint_views(n: int, rng: np.random.Generator) -> tuple[list[Camera], np.ndarray, np.ndarray]:
-    """A left and a right joint 30 cm apart seen by n ring cameras: cameras, true points, keypoints n x 2 x 3."""
-    truth = np.array([[0.0, 0.15, 0.3], [0.0, -0.15, 0.3]])
+def _two_joint_views(n: int, rng: np.random.Generator, gap: float = 0.3
+                     ) -> tuple[list[Camera], np.ndarray, np.ndarray]:
+    """A left and a right joint ``gap`` apart seen by n ring cameras: cameras, true points, keypoints n x 2 x 3."""
+    truth = np.array([[0.0, gap / 2, 0.3], [0.0, -gap / 2, 0.3]])
     cams = ring(np.array([0.0, 0.0, 0.3]), n)
     kps = np.zeros((n, 2, 3))
     for v, cam in enumerate(cams):
@@ -209,6 +210,23 @@ def test_when_most_left_labels_sit_on_the_right_joint_the_pair_is_separated() ->
     assert np.linalg.norm(fit.points[1] - truth[1]) < 0.01
     assert np.linalg.norm(fit.points[0] - truth[0]) < 0.01  # re-picked away from the right joint
     assert np.linalg.norm(fit.points[0] - fit.points[1]) > 0.25
+
+
+def test_close_pair_with_both_labels_on_one_joint_keeps_both_joints() -> None:
+    """Knees 19 cm apart (a body lying straight): in a third of the views both labels sit on the left knee.
+
+    Each view's two detections go to the two knees one each, so a double detection cannot support both
+    points, and the right knee is still found from its own few views.
+    """
+    rng = np.random.default_rng(11)
+    cams, truth, kps = _two_joint_views(12, rng, gap=0.19)
+    double = [0, 3, 6, 9]  # the right knee's label on the left knee, as confident as the left's own
+    kps[double, 1, :2] = kps[double, 0, :2] + rng.normal(0, 2.0, (4, 2))
+    kps[double, 1, 2] = 0.9
+    kps[[1, 4], 1, 2] = 0.3  # two honest right detections too unsure to use
+    fit = triangulate_skeleton(cams, kps, mirror=[1, 0])
+    for j in range(2):
+        assert np.linalg.norm(fit.points[j] - truth[j]) < 0.02
 
 
 def test_two_equal_clusters_report_a_rival() -> None:

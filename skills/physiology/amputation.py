@@ -3,13 +3,15 @@
 A keypoint detector still predicts a missing wrist or ankle, confidently and close to its parent joint;
 triangulated, that gives a short lower segment. Two checks from the thesis flag it: the lower segment
 shorter than 40 % of the upper one on the same limb, or a segment shorter than 50 % of the same segment on
-the other side. Before either check may speak, the limb's three joints must each be well triangulated:
-enough inlier views, spread over a wide enough angle, with a small reprojection error in metres. The
-thesis' own false amputation (Fig. 2.16) came from a side seen only in a few noisy views; such a limb is
-``not_testable`` here, never an amputation. The guard is asymmetric, since a detector's errors shorten
-limbs: fewer agreeing views may confirm an intact limb than may call an amputation. A joint with a second
-cluster of agreeing views (a rival) is treated as two hypotheses: a verdict stands only if it holds for
-both.
+the other side. Both are noisy when the stump is a few centimetres long, so the limb's reach (both
+segments) is also measured against the torso, which tells an amputation above the joint (reach under
+60 % of typical) from one below it (a short lower segment) from an intact limb. Before any check may
+speak, the limb's three joints must each be well triangulated: enough inlier views, spread over a wide
+enough angle, with a small reprojection error in metres. The thesis' own false amputation (Fig. 2.16)
+came from a side seen only in a few noisy views; such a limb is ``not_testable`` here, never an
+amputation. The guard is asymmetric, since a detector's errors shorten limbs: a limb may be confirmed
+intact on weaker evidence than an amputation needs. A joint with a second cluster of agreeing views (a
+rival) is treated as two hypotheses.
 """
 
 from __future__ import annotations
@@ -37,8 +39,13 @@ LIMBS: dict[str, tuple[str, str, str]] = {
 }
 OTHER_SIDE = {"left_arm": "right_arm", "right_arm": "left_arm", "left_leg": "right_leg", "right_leg": "left_leg"}
 SEGMENT_NAMES = {"arm": ("upper_arm", "forearm"), "leg": ("thigh", "shank")}
-#: Typical segment length over torso length (same-side shoulder to hip), after Drillis and Contini.
-TYPICAL_PROPORTION = {"upper_arm": 0.63, "forearm": 0.50, "thigh": 0.83, "shank": 0.84}
+#: Segment lengths as shares of stature (Drillis and Contini), the torso (shoulder to hip) being 0.288.
+SEGMENT_OF_STATURE = {"upper_arm": 0.186, "forearm": 0.146, "thigh": 0.245, "shank": 0.246}
+TORSO_OF_STATURE = 0.288
+#: Typical reach (upper plus lower segment) over torso length.
+TYPICAL_REACH = {kind: sum(SEGMENT_OF_STATURE[s] for s in segs) / TORSO_OF_STATURE for kind, segs in SEGMENT_NAMES.items()}
+#: No adult segment is longer than a person this tall would have.
+MAX_STATURE_M = 2.1
 TORSO_JOINTS = ("left_shoulder", "right_shoulder", "left_hip", "right_hip")
 #: Typical shoulder width over torso length (Drillis and Contini: 0.24 / 0.288 of stature).
 TYPICAL_SHOULDER_WIDTH = 0.83
@@ -49,50 +56,63 @@ CODE_NORMAL, CODE_AMPUTATION, CODE_NOT_TESTABLE = 0, 2, 3
 
 @dataclass(frozen=True)
 class AmputationConfig:
-    """Thresholds: the thesis' two ratios, and the view guard that keeps poor views from calling amputations.
+    """Thresholds: the thesis' two ratios, the limb's reach on the torso's scale, and the view guard.
 
-    ``torso_ratio`` adds a third check the thesis' "normalised lengths" suggest: a segment shorter than that
-    share of its typical length for the measured torso. The left-right and torso checks are priors on
-    proportions, so a single short segment by either does not call an amputation alone: a limb whose own
-    segments are in proportion is called amputated when both say it is short, or, without a trusted torso to
-    ask, when both of its segments are under the left-right threshold (an amputation above the joint shortens
-    both); a lower segment just under the intra-limb threshold needs the torso check to agree.
+    The scale is the torso (same-side shoulder to hip) when its joints are trusted, its two sides agree
+    within ``torso_side_tolerance`` and its shoulder width is typical within twice that; else the other
+    side when it is testable and intact; else only an adult's shortest reach (``min_adult_reach_m``).
+    With a scale, ``share`` is the limb's reach (upper plus lower segment) over the scale's, and the limb
+    is
 
-    ``max_intra_ratio`` and ``max_torso_share`` bound what an intact limb can look like; beyond them the
-    triangulation, not the body, is wrong. A ratio within ``doubt_margin`` under a threshold is too close
-    to call. The torso scales the limbs only when its two sides agree within ``torso_side_tolerance`` and
-    its shoulder width is typical within twice that.
+    - ``amputation`` when ``share`` < ``stump_reach`` (above the joint both segments go); or when
+      ``share`` < ``short_reach`` and the lower segment is under ``normal_intra`` of the upper, or a
+      segment is under ``left_right_ratio`` of the other side's (the thesis' left-right check); or when
+      the lower segment is under ``intra_ratio`` less ``doubt_margin`` of the upper (the thesis' intra-limb
+      check) and ``share`` < ``full_reach`` (a short lower segment on a limb of full reach is a misplaced
+      joint, not a stump);
+    - ``normal`` when the lower segment is at least ``intra_ratio`` of the upper and ``share`` is at least
+      ``short_reach``;
+    - otherwise too close to call. Without a scale, the intra-limb check alone calls an amputation (or a
+      reach under ``stump_reach`` of any adult's), and ``normal`` needs ``normal_intra`` and an adult's
+      reach.
+
+    A segment over ``max_segment_margin`` times a 2.1 m adult's, a lower segment over ``max_intra_ratio`` of
+    the upper or a ``share`` over ``max_reach`` is a triangulation failure: not testable.
 
     A joint is trusted when at least ``min_views`` views, and ``min_view_fraction`` of the views with a
     person, agree on it (their rays pass within the estimator's tolerance), their viewing directions span
     ``min_spread_deg`` or more, the RMS reprojection error of its inliers is under ``max_rms_error_m``
-    metres at the joint, and no rival point is backed by ``min_rival_views`` or more other views and more
-    than ``max_rival_share`` of the winner's support (two clusters of agreeing views: which one is the
+    metres at the joint, and no rival point is backed by ``min_rival_views`` or more other views and at
+    least ``max_rival_share`` of the winner's support (two clusters of agreeing views: which one is the
     joint is a guess).
 
-    The guard is asymmetric: a limb whose joints have only ``min_views_normal`` agreeing views spanning
-    ``min_spread_deg_normal`` (and a small error) may still be called ``normal`` when all its checks pass and
-    every rival point would also give an intact limb, but never ``amputation``. A detector's errors pull a
-    joint towards its parent (short limbs), so a few views agreeing on an intact length are evidence for it;
-    a short limb from a few views is exactly the thesis' Fig. 2.16 failure. Symmetrically, an amputation is
-    not called when a strong rival cluster would put the limb's joints in intact proportion.
+    The guard is asymmetric: a limb whose joints fall short only of ``min_view_fraction`` or of the rival
+    test may still be called ``normal``, never ``amputation``. A detector's errors pull a joint towards
+    its parent (short limbs), so a few views agreeing on an intact length are evidence for it; a short
+    limb from a few views is exactly the thesis' Fig. 2.16 failure. Rival points are hypotheses too: an
+    amputation stands only when no rival substitution looks intact, and a normal limb only when no rival
+    backed by ``normal_rival_share`` of the winner's support looks amputated.
     """
 
     intra_ratio: float = 0.40
     left_right_ratio: float = 0.50
-    torso_ratio: float = 0.50
-    max_intra_ratio: float = 1.6
-    max_torso_share: float = 1.4
     doubt_margin: float = 0.05
+    normal_intra: float = 0.50
+    stump_reach: float = 0.60
+    short_reach: float = 0.80
+    full_reach: float = 0.90
+    min_adult_reach_m: tuple[float, float] = (0.42, 0.62)  # arm, leg: a 1.45 m adult's
+    max_intra_ratio: float = 1.6
+    max_reach: float = 1.4
+    max_segment_margin: float = 1.3
     torso_side_tolerance: float = 0.15
-    min_views: int = 4
-    min_views_normal: int = 3
-    min_spread_deg_normal: float = 60.0
-    min_view_fraction: float = 0.25
-    min_spread_deg: float = 30.0
-    max_rms_error_m: float = 0.06
+    min_views: int = 3
+    min_view_fraction: float = 0.15
+    min_spread_deg: float = 60.0
+    max_rms_error_m: float = 0.07
     min_rival_views: int = 4
     max_rival_share: float = 0.5
+    normal_rival_share: float = 1.0
     ransac: RansacConfig = field(default_factory=RansacConfig)
 
 
@@ -213,8 +233,8 @@ def joint_quality(
 ) -> JointQuality:
     """Measure one joint's triangulation and decide whether the guard trusts it.
 
-    ``lenient`` is the guard a ``normal`` verdict may use: ``min_views_normal`` views spanning
-    ``min_spread_deg_normal``, and no ambiguity test (the caller checks every rival point instead).
+    ``lenient`` is the guard a ``normal`` verdict may use: no ``min_view_fraction`` and no ambiguity test
+    (the caller checks every rival point instead).
     """
     fit = skeleton.joints[KP[name]]
     if fit.point is None:
@@ -227,15 +247,12 @@ def joint_quality(
     err_px = fit.errors[used]
     rms_px = float(np.sqrt(np.mean(err_px**2)))
     rms_m = float(np.sqrt(np.mean((err_px * depths / focal) ** 2)))
-    floor, min_spread = (config.min_views, config.min_spread_deg)
-    if lenient:
-        floor, min_spread = config.min_views_normal, config.min_spread_deg_normal
-    need = max(floor, int(math.ceil(config.min_view_fraction * len(cameras))))
+    need = config.min_views if lenient else max(config.min_views, int(math.ceil(config.min_view_fraction * len(cameras))))
     problems = []
     if used.size < need:
         problems.append(f"{used.size} of {len(cameras)} views agree, need {need}")
-    if spread < min_spread:
-        problems.append(f"views span {spread:.0f} deg < {min_spread:.0f}")
+    if spread < config.min_spread_deg:
+        problems.append(f"views span {spread:.0f} deg < {config.min_spread_deg:.0f}")
     if rms_m > config.max_rms_error_m:
         problems.append(f"reprojection error {100 * rms_m:.1f} cm > {100 * config.max_rms_error_m:.1f}")
     if not lenient and fit.rival >= config.min_rival_views and fit.rival > config.max_rival_share * used.size:
@@ -269,35 +286,83 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     return bool(agree and shape)
 
 
-def _shares(limb: str, upper: float, lower: float, torso: float) -> tuple[float, float]:
-    """Each segment's length over its typical length for this torso (NaN without a trusted torso)."""
-    seg_up, seg_low = SEGMENT_NAMES[limb.split("_")[1]]
-    if not (math.isfinite(torso) and torso > 0):
-        return math.nan, math.nan
-    return upper / (TYPICAL_PROPORTION[seg_up] * torso), lower / (TYPICAL_PROPORTION[seg_low] * torso)
+def _percent(value: float) -> str:
+    return f"{100 * value:.0f} %"
 
 
-def _implausible(intra: float, shares: tuple[float, float], config: AmputationConfig) -> str:
-    """Why a limb's proportions are anatomically impossible (too long, never too short), or ''."""
-    if math.isfinite(intra) and intra > config.max_intra_ratio:
-        return f"lower segment {100 * intra:.0f} % of the upper (> {100 * config.max_intra_ratio:.0f} %)"
-    long = [s for s in shares if math.isfinite(s) and s > config.max_torso_share]
-    if long:
-        return f"a segment is {100 * max(long):.0f} % of its typical length (> {100 * config.max_torso_share:.0f} %)"
-    return ""
+@dataclass(frozen=True)
+class _Verdict:
+    """What a limb's lengths say on their own: ``amputation``, ``normal``, ``doubt`` or ``implausible``."""
+
+    kind: str
+    findings: str
 
 
-def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig) -> list[tuple[float, float]]:
+def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[float, float] | None,
+           config: AmputationConfig) -> _Verdict:
+    """Apply the proportion checks of :class:`AmputationConfig` to one limb's segment lengths.
+
+    ``torso`` is NaN when the torso is not trusted; ``other`` is the other side's (upper, lower) when that
+    side may serve as the scale.
+    """
+    kind = limb.split("_")[1]
+    seg_up, seg_low = SEGMENT_NAMES[kind]
+    if not (math.isfinite(upper) and math.isfinite(lower) and upper > 1e-9):
+        return _Verdict("implausible", f"{seg_up} has no length")
+    intra, reach = lower / upper, upper + lower
+    longest = {seg: config.max_segment_margin * SEGMENT_OF_STATURE[seg] * MAX_STATURE_M for seg in (seg_up, seg_low)}
+    too_long = [f"{seg} {length:.3f} m is over {longest[seg]:.3f} m, {_percent(config.max_segment_margin)} of a "
+                f"{MAX_STATURE_M:.1f} m adult's" for seg, length in ((seg_up, upper), (seg_low, lower)) if length > longest[seg]]
+    if intra > config.max_intra_ratio:
+        too_long.append(f"{seg_low} is {_percent(intra)} of the {seg_up} (> {_percent(config.max_intra_ratio)})")
+    if too_long:
+        return _Verdict("implausible", "; ".join(too_long))
+    intra_text = f"{seg_low} {lower:.3f} m is {_percent(intra)} of the {seg_up} {upper:.3f} m" + (
+        f" (< {_percent(config.intra_ratio)})" if intra < config.intra_ratio else "")
+    side = [] if other is None else [(seg, length / ref) for seg, length, ref in
+                                     ((seg_up, upper, other[0]), (seg_low, lower, other[1])) if ref > 1e-9]
+    side_short = [f"{seg} is {_percent(r)} of the other side's (< {_percent(config.left_right_ratio)})"
+                  for seg, r in side if r < config.left_right_ratio]
+    clear = config.intra_ratio - config.doubt_margin
+    if math.isfinite(torso) or other is not None:
+        share = reach / (TYPICAL_REACH[kind] * torso if math.isfinite(torso) else other[0] + other[1])
+        scale = f"reach {reach:.3f} m is {_percent(share)} of " + (
+            f"the typical for a {torso:.2f} m torso" if math.isfinite(torso) else "the other side's")
+        if share > config.max_reach:
+            return _Verdict("implausible", f"{scale} (> {_percent(config.max_reach)})")
+        if share < config.stump_reach:
+            return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})")
+        if share < config.short_reach and (intra < config.normal_intra or side_short):
+            return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"] + side_short))
+        if intra < clear and share < config.full_reach:
+            return _Verdict("amputation", f"{intra_text}, {scale}")
+        if intra >= config.intra_ratio and share >= config.short_reach:
+            return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}")
+    else:
+        shortest = config.min_adult_reach_m[0 if kind == "arm" else 1]
+        scale = f"reach {reach:.3f} m (no torso or other side to compare)"
+        if reach < config.stump_reach * shortest:
+            return _Verdict("amputation", f"{scale} is under {_percent(config.stump_reach)} of any adult's ({shortest:.2f} m)")
+        if intra < clear:
+            return _Verdict("amputation", f"{intra_text}, {scale}")
+        if intra >= config.normal_intra and reach >= shortest:
+            return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}")
+    return _Verdict("doubt", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}: between a stump and an intact limb")
+
+
+def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig, share: float | None = None
+                  ) -> list[tuple[float, float]]:
     """The limb's (upper, lower) lengths with each combination of its joints' rival points substituted.
 
-    A rival is a second cluster of at least ``min_views_normal`` agreeing views, and more than
-    ``max_rival_share`` of the joint's own support: the joint may be there instead. The measured limb
+    A rival is a second cluster of at least ``min_views`` agreeing views, and at least ``share`` (default
+    ``max_rival_share``) of the joint's own support: the joint may be there instead. The measured limb
     itself is not in the list; an empty list means no joint is ambiguous.
     """
+    share = config.max_rival_share if share is None else share
     idx = [KP[j] for j in LIMBS[limb]]
     options = [[(False, skeleton.points[i])] + (
-        [(True, f.rival_point)] if f.rival_point is not None and f.rival >= config.min_views_normal
-        and f.rival > config.max_rival_share * f.inlier_count else [])
+        [(True, f.rival_point)] if f.rival_point is not None and f.rival >= config.min_views
+        and f.rival >= share * f.inlier_count else [])
         for i, f in ((i, skeleton.joints[i]) for i in idx)]
     out = []
     for combo in itertools.product(*options):
@@ -307,93 +372,59 @@ def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig) ->
     return out
 
 
-def _looks_intact(upper: float, lower: float, other: tuple[float, float] | None, config: AmputationConfig) -> bool:
-    """Whether segment lengths pass the intra-limb check (and the left-right one against ``other``)."""
-    if not (upper > 1e-9 and config.intra_ratio <= lower / upper <= config.max_intra_ratio):
-        return False
-    ratio = config.left_right_ratio
-    return other is None or (upper >= ratio * other[0] and lower >= ratio * other[1])
-
-
 def check_limbs(
     skeleton: SkeletonFit, cameras: Sequence[Camera], *, config: AmputationConfig = AmputationConfig()
 ) -> dict[str, LimbAssessment]:
-    """Apply the guard, then the intra-limb, left-right and torso checks, to each of the four limbs.
+    """Apply the guard, then the proportion checks of :class:`AmputationConfig`, to each of the four limbs.
 
-    The left-right check compares against the other side only when that side is testable and plausible
-    (no segment impossibly long): a wrongly triangulated long forearm there must not make this one look
-    amputated. A testable limb with impossible proportions is not testable rather than normal. A limb that
-    only passes the lenient guard (``min_views_normal``) keeps a ``normal`` verdict and is otherwise not
-    testable with the strict guard's reason. Rival points are hypotheses too: ``normal`` needs every rival
-    substitution to stay intact, ``amputation`` needs none of them to look intact.
+    The other side is a scale only when its joints pass the guard and its own proportions (against the
+    torso, or an adult's reach) look intact: a mis-triangulated or amputated limb there must not make this
+    one look long or short. A limb that only passes the lenient guard may be called
+    ``normal`` and is otherwise not testable with the strict guard's reason. Rival points are hypotheses
+    too: a verdict stands only when no rival substitution gives the opposite one.
     """
     pts = skeleton.points
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
     torso_ok = all(joint_quality(j, skeleton, cameras, config).trusted for j in TORSO_JOINTS)
     torso = torso_length(pts) if torso_ok and torso_plausible(pts, config) else math.nan
     lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
-    intra = {name: lo / up if up > 1e-9 else math.nan for name, (up, lo) in lengths.items()}
-    shares = {name: _shares(name, *lengths[name], torso) for name in LIMBS}
-    testable = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
-    lenient = {
-        name: all(joint_quality(j, skeleton, cameras, config, lenient=True).trusted for j in joints)
-        and all(_looks_intact(*alt, None, config) for alt in rival_lengths(name, skeleton, config))
-        for name, joints in LIMBS.items()}
-    implausible = {name: _implausible(intra[name], shares[name], config) for name in LIMBS}
+    strict = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
+    lenient = {name: strict[name] or all(joint_quality(j, skeleton, cameras, config, lenient=True).trusted for j in joints)
+               for name, joints in LIMBS.items()}
+    alone = {name: _judge(name, *lengths[name], torso, None, config) for name in LIMBS}
     out = {}
     for name in LIMBS:
         upper, lower = lengths[name]
         other = OTHER_SIDE[name]
-        seg_up, seg_low = SEGMENT_NAMES[name.split("_")[1]]
-        lr_upper = lr_lower = math.nan
-        reference = testable[other] and not implausible[other]
-        if reference:
-            o_upper, o_lower = lengths[other]
-            lr_upper = upper / o_upper if o_upper > 1e-9 else math.nan
-            lr_lower = lower / o_lower if o_lower > 1e-9 else math.nan
-        short = config.intra_ratio - config.doubt_margin, config.left_right_ratio - config.doubt_margin
-        intra_short = [] if intra[name] >= config.intra_ratio else [
-            f"{seg_low} {lower:.3f} m is {100 * intra[name]:.0f} % of the {seg_up} {upper:.3f} m (< {100 * config.intra_ratio:.0f} %)"]
-        side_ratios = [r for r in (lr_upper, lr_lower) if math.isfinite(r)]
-        side_short = [
-            f"{seg} is {100 * ratio:.0f} % of the {other.replace('_', ' ')}'s (< {100 * config.left_right_ratio:.0f} %)"
-            for seg, ratio in ((seg_up, lr_upper), (seg_low, lr_lower))
-            if math.isfinite(ratio) and ratio < config.left_right_ratio]
-        torso_short = [
-            f"{seg} {length:.3f} m is {100 * share:.0f} % of its typical length for a {torso:.2f} m torso (< {100 * config.torso_ratio:.0f} %)"
-            for seg, length, share in ((seg_up, upper, shares[name][0]), (seg_low, lower, shares[name][1]))
-            if math.isfinite(share) and share < config.torso_ratio]
-        findings = intra_short + side_short + torso_short
-        intact_rival = [alt for alt in rival_lengths(name, skeleton, config)
-                        if _looks_intact(*alt, lengths[other] if reference else None, config)]
-        lower_short_for_torso = math.isfinite(shares[name][1]) and shares[name][1] < config.torso_ratio
-        decisive = (
-            intra[name] < short[0]  # clearly short on its own
-            or (bool(intra_short) and lower_short_for_torso)  # short for its upper segment and for the torso
-            or (not math.isfinite(torso) and len(side_ratios) == 2 and all(r < short[1] for r in side_ratios))
-            or (bool(torso_short) and any(r < short[1] for r in side_ratios)))
-        if not (testable[name] or (lenient[name] and not findings and not implausible[name])):
-            status, reason = "not_testable", "; ".join(q.reason for q in quality[name] if not q.trusted)
-        elif decisive and intact_rival:
+        reference = lengths[other] if lenient[other] and alone[other].kind == "normal" else None
+        verdict = _judge(name, upper, lower, torso, reference, config)
+        rivals = [_judge(name, *alt, torso, reference, config).kind for alt in rival_lengths(name, skeleton, config)]
+        strong = [_judge(name, *alt, torso, reference, config).kind
+                  for alt in rival_lengths(name, skeleton, config, config.normal_rival_share)]
+        untrusted = "; ".join(q.reason for q in quality[name] if not q.trusted)
+        if not lenient[name]:
+            status, reason = "not_testable", untrusted
+        elif verdict.kind == "implausible":
+            status, reason = "not_testable", f"implausible proportions: {verdict.findings}"
+        elif verdict.kind == "doubt":
+            status, reason = "not_testable", f"too close to call: {verdict.findings}"
+        elif verdict.kind == "amputation" and not strict[name]:
+            status, reason = "not_testable", f"{untrusted} (it looks amputated: {verdict.findings})"
+        elif verdict.kind == "amputation" and "normal" in rivals:
             status, reason = "not_testable", (
-                f"ambiguous: {'; '.join(findings)}, but another cluster of views puts a joint where the limb "
-                f"would be intact ({intact_rival[0][0]:.3f} m and {intact_rival[0][1]:.3f} m)")
-        elif decisive:
-            status, reason = "amputation", "; ".join(findings)
-        elif findings:
+                f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be intact")
+        elif verdict.kind == "normal" and ("amputation" in strong or (not strict[name] and set(rivals) - {"normal"})):
             status, reason = "not_testable", (
-                f"too close to call or uncorroborated: {'; '.join(findings)} (an amputation needs the "
-                f"{seg_low} under {100 * short[0]:.0f} % of the {seg_up} (or under {100 * config.intra_ratio:.0f} % "
-                f"and short for the torso), or a side under {100 * short[1]:.0f} % of the other with a short segment "
-                "for the torso (both segments, when there is no trusted torso))")
-        elif implausible[name]:
-            status, reason = "not_testable", f"implausible proportions: {implausible[name]}"
+                f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be short")
+        elif verdict.kind == "amputation":
+            status, reason = "amputation", verdict.findings
         else:
-            checked = "intra-limb and left-right" if reference else "intra-limb (no usable other side)"
-            support = "" if testable[name] else (
-                f" (from as few as {config.min_views_normal} agreeing views: normal only)")
-            status, reason = "normal", f"{seg_low}/{seg_up} {100 * intra[name]:.0f} %, {checked} checks passed{support}"
-        out[name] = LimbAssessment(name, status, reason, upper, lower, intra[name], lr_upper, lr_lower, quality[name])
+            support = "" if strict[name] else f" (lenient guard, normal only: {untrusted})"
+            status, reason = "normal", f"{verdict.findings}{support}"
+        lr_upper, lr_lower = ((upper / reference[0], lower / reference[1]) if reference is not None
+                              and min(reference) > 1e-9 else (math.nan, math.nan))
+        intra = lower / upper if upper > 1e-9 else math.nan
+        out[name] = LimbAssessment(name, status, reason, upper, lower, intra, lr_upper, lr_lower, quality[name])
     return out
 
 

@@ -274,7 +274,8 @@ def _ray_intersection(centres: np.ndarray, dirs: np.ndarray, weights: np.ndarray
     proj = np.eye(3) - d[..., :, None] * d[..., None, :]  # (J, n, 3, 3)
     a = np.einsum("jn,jnab->jab", weights, proj)
     b = np.einsum("jn,jnab,nb->ja", weights, proj, centres)
-    ok = np.linalg.cond(a) < 1e8
+    eig = np.linalg.eigvalsh(a)  # a is symmetric positive semi-definite: its condition is max / min eigenvalue
+    ok = eig[:, 0] > 1e-8 * np.maximum(eig[:, -1], 1e-300)
     safe = np.where(ok[:, None, None], a, np.eye(3))
     return np.where(ok[:, None], np.linalg.solve(safe, b[..., None])[..., 0], np.nan)
 
@@ -320,17 +321,15 @@ def _consensus_joints(
     dist = np.where(usable.T[:, None, :], _ray_distances(hyp, centres, dirs), np.inf)  # (J, P, n)
     score = np.where(ok, np.einsum("jpn,jn->jp", np.clip(1.0 - (dist / tol) ** 2, 0.0, None), weight), -1.0)
     best = np.argmax(score, axis=1)
+    starts = hyp[np.arange(joints), best]
     has = score[np.arange(joints), best] > 0.0
+    if mirror is not None:
+        for j in np.flatnonzero(mirror > np.arange(joints)):
+            pair = _assign_pair(hyp, score, centres, dirs, weight, j, int(mirror[j]), tol)
+            if pair is not None:
+                starts[[j, mirror[j]]], has[[j, mirror[j]]] = pair
     lend = mirror if (mirror is not None and config.use_mirror) else None
-    refined = _refine(p, x, weight, centres, dirs, usable, hyp[np.arange(joints), best], has, lend, tol, config.refinements)
-    for _ in range(2 if mirror is not None else 0):
-        place = np.nan_to_num(0.5 * (refined[0] + refined[0][mirror]))[:, None]  # same for j and its mirror
-        votes = (weight * (_ray_distances(place, centres, dirs)[:, 0] < tol)).sum(axis=1)
-        moved = _separate_mirrors(score, best, has, refined[0], hyp, mirror, votes, 2.0 * tol)
-        if moved is None:
-            break
-        best, has = moved
-        refined = _refine(p, x, weight, centres, dirs, usable, hyp[np.arange(joints), best], has, lend, tol, config.refinements)
+    refined = _refine(p, x, weight, centres, dirs, usable, starts, has, lend, tol, config.refinements)
     points, used, swapped, pixels = refined
     rivals, rival_points = _rivals(hyp, ok, dist, used, points, mirror, tol)
 
@@ -391,30 +390,65 @@ def _refine(
     return points, used, swapped, pixels
 
 
-def _separate_mirrors(
-    score: np.ndarray, best: np.ndarray, has: np.ndarray, points: np.ndarray, hyp: np.ndarray,
-    mirror: np.ndarray, votes: np.ndarray, min_gap: float,
+def _assign_pair(
+    hyp: np.ndarray, score: np.ndarray, centres: np.ndarray, dirs: np.ndarray, weight: np.ndarray,
+    j: int, m: int, tol: float, top: int = 32,
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Left and right joints are never one point: when both end up in one place, one re-picks away.
+    """Place a left/right pair of joints together: the two points, and whether each has support.
 
-    The place belongs to the label with more confident detections on it (``votes[j]``: the confidence sum
-    of joint j's own detections within tolerance of the pair's midpoint); the other label's detections there
-    were mirror predictions (the left ankle on the right leg), so that joint takes its best proposal at
-    least ``min_gap`` from the place, or none. Returns None when no pair collides.
+    A detector's commonest confident error is the mirror joint, so each label's proposals hold both
+    joints' clusters. The pair is chosen jointly from the ``top`` proposals of either label, each moved to
+    the middle of the rays near it: the two points at least two tolerances apart (so that no ray supports
+    both) that the most views agree with (a hard count, softly tie-broken by closeness), where each
+    view's two detections may go to the two points either way round (a swapped view is a mirror mistake,
+    not evidence against the pair). Each point then takes the label whose own detections agree with it
+    more. Picking the joints one at a time instead lets one cluster win both labels, and pushing the
+    loser away by a fixed gap loses the real joint when the two lie close (the knees of a body lying
+    straight).
     """
-    best, has = best.copy(), has.copy()
-    collided = False
-    for j in np.flatnonzero(mirror > np.arange(len(best))):
-        m = mirror[j]
-        if not (has[j] and has[m]) or np.linalg.norm(points[j] - points[m]) >= min_gap:
-            continue
-        collided = True
-        weak, strong = (j, m) if votes[j] < votes[m] else (m, j)
-        place = 0.5 * (points[j] + points[m])
-        away = np.where(np.linalg.norm(hyp[weak] - place, axis=1) >= min_gap, score[weak], -1.0)
-        best[weak] = int(np.argmax(away))
-        has[weak] = away[best[weak]] > 0.0
-    return (best, has) if collided else None
+    cands = np.concatenate([hyp[k][np.argsort(-score[k])[:top]] for k in (j, m) if np.any(score[k] > 0.0)])
+    cands = cands[np.all(np.isfinite(cands), axis=1)]
+    cands = cands[_distinct(cands, np.zeros(len(cands)), 0.25 * tol)]
+    if len(cands) < 2:
+        return None
+    n = len(centres)
+    label_dirs = np.concatenate([np.broadcast_to(dirs[:, [k]], (n, len(cands), 3)) for k in (j, m)])  # (2n, C, 3)
+    pair_dirs = dirs[:, [j, m]]
+    # Move each proposal to the middle of the rays of either label near it (a pair's midpoint is noisy).
+    near = _ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)  # (2, C, n)
+    w = np.where(near < tol, weight[[j, m]][:, None, :], 0.0)
+    w = np.concatenate([w[0], w[1]], axis=1)  # (C, 2n)
+    moved = _ray_intersection(np.concatenate([centres, centres]), label_dirs, w)
+    cands = np.where((np.all(np.isfinite(moved), axis=1) & ((w > 0).sum(axis=1) >= 2))[:, None], moved, cands)
+    near = _ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)
+    keep = _distinct(cands, ((near < tol) * weight[[j, m]][:, None, :]).sum(axis=(0, 2)), 0.25 * tol)
+    cands, near = cands[keep], near[:, keep]
+    agree = ((near < tol) + 0.1 * np.clip(1.0 - (near / tol) ** 2, 0.0, None)) * weight[[j, m]][:, None, :]
+    straight = agree[0][:, None] + agree[1][None]  # point a as j, point b as m, per view
+    crossed = agree[0][None] + agree[1][:, None]
+    total = np.maximum(straight, crossed).sum(axis=2)
+    apart = np.linalg.norm(cands[:, None] - cands[None], axis=2) >= 2.0 * tol
+    total = np.where(apart, total, -1.0)
+    a, b = np.unravel_index(int(np.argmax(total)), total.shape)
+    if total[a, b] <= 0.0:
+        return None
+    if agree[0][b].sum() + agree[1][a].sum() > agree[0][a].sum() + agree[1][b].sum():
+        a, b = b, a
+    views = [(np.maximum(agree[0][a], agree[1][a]) > 0).sum(), (np.maximum(agree[0][b], agree[1][b]) > 0).sum()]
+    return np.stack([cands[a], cands[b]]), np.array(views) >= 2
+
+
+def _distinct(points: np.ndarray, support: np.ndarray, radius: float) -> np.ndarray:
+    """Indices of the best-supported points no closer than ``radius`` to a better one (refined proposals
+    of one cluster converge to nearly one point; scoring every pair of them would only cost time)."""
+    close = np.linalg.norm(points[:, None] - points[None], axis=2) < radius
+    suppressed = np.zeros(len(points), dtype=bool)
+    kept = []
+    for i in np.argsort(-support, kind="stable"):
+        if not suppressed[i]:
+            kept.append(i)
+            suppressed |= close[i]
+    return np.array(kept, dtype=int)
 
 
 def _rivals(
