@@ -71,7 +71,7 @@ class AmputationConfig:
       check) and ``share`` < ``full_reach`` (a short lower segment on a limb of full reach is a misplaced
       joint, not a stump);
     - ``normal`` when the lower segment is at least ``intra_ratio`` of the upper and ``share`` is at least
-      ``short_reach``;
+      ``short_reach`` (and, against the other side, at most its inverse: two intact sides differ little);
     - otherwise too close to call. Without a scale, the intra-limb check alone calls an amputation (or a
       reach under ``stump_reach`` of any adult's), and ``normal`` needs ``normal_intra`` and an adult's
       reach.
@@ -87,9 +87,12 @@ class AmputationConfig:
     joint is a guess).
 
     The guard is asymmetric: a limb whose joints fall short only of ``min_view_fraction`` or of the rival
-    test may still be called ``normal``, never ``amputation``. A detector's errors pull a joint towards
-    its parent (short limbs), so a few views agreeing on an intact length are evidence for it; a short
-    limb from a few views is exactly the thesis' Fig. 2.16 failure. Rival points are hypotheses too: an
+    test may still be called ``normal``, never ``amputation``; and an amputation from a joint seen in
+    fewer than ``min_views_amputation`` views also needs ``share`` under ``short_reach`` less
+    ``doubt_margin``. A detector's errors pull a joint towards its parent (short limbs), so a few views
+    agreeing on an intact length are evidence for it; a short limb from a few views is exactly the thesis'
+    Fig. 2.16 failure. Without a trusted torso to check the limb's root joint against, a root with a
+    rival of ``min_views`` views cannot anchor an amputation. Rival points are hypotheses too: an
     amputation stands only when no rival substitution looks intact, and a normal limb only when no rival
     backed by ``normal_rival_share`` of the winner's support looks amputated.
     """
@@ -107,6 +110,7 @@ class AmputationConfig:
     max_segment_margin: float = 1.3
     torso_side_tolerance: float = 0.15
     min_views: int = 3
+    min_views_amputation: int = 4
     min_view_fraction: float = 0.15
     min_spread_deg: float = 60.0
     max_rms_error_m: float = 0.07
@@ -296,6 +300,7 @@ class _Verdict:
 
     kind: str
     findings: str
+    share: float = math.nan  # reach over the scale's, NaN without a scale
 
 
 def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[float, float] | None,
@@ -329,15 +334,16 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         scale = f"reach {reach:.3f} m is {_percent(share)} of " + (
             f"the typical for a {torso:.2f} m torso" if math.isfinite(torso) else "the other side's")
         if share > config.max_reach:
-            return _Verdict("implausible", f"{scale} (> {_percent(config.max_reach)})")
+            return _Verdict("implausible", f"{scale} (> {_percent(config.max_reach)})", share)
         if share < config.stump_reach:
-            return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})")
+            return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})", share)
         if share < config.short_reach and (intra < config.normal_intra or side_short):
-            return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"] + side_short))
+            return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"] + side_short), share)
         if intra < clear and share < config.full_reach:
-            return _Verdict("amputation", f"{intra_text}, {scale}")
-        if intra >= config.intra_ratio and share >= config.short_reach:
-            return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}")
+            return _Verdict("amputation", f"{intra_text}, {scale}", share)
+        longest = config.max_reach if math.isfinite(torso) else 1.0 / config.short_reach  # two sides differ little
+        if intra >= config.intra_ratio and config.short_reach <= share <= longest:
+            return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}", share)
     else:
         shortest = config.min_adult_reach_m[0 if kind == "arm" else 1]
         scale = f"reach {reach:.3f} m (no torso or other side to compare)"
@@ -347,7 +353,8 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
             return _Verdict("amputation", f"{intra_text}, {scale}")
         if intra >= config.normal_intra and reach >= shortest:
             return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}")
-    return _Verdict("doubt", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}: between a stump and an intact limb")
+    return _Verdict("doubt", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}: between a stump and an intact limb",
+                    share if math.isfinite(torso) or other is not None else math.nan)
 
 
 def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig, share: float | None = None
@@ -410,6 +417,16 @@ def check_limbs(
             status, reason = "not_testable", f"too close to call: {verdict.findings}"
         elif verdict.kind == "amputation" and not strict[name]:
             status, reason = "not_testable", f"{untrusted} (it looks amputated: {verdict.findings})"
+        elif verdict.kind == "amputation" and min(q.inliers for q in quality[name]) < config.min_views_amputation and not (
+                verdict.share < config.short_reach - config.doubt_margin):
+            status, reason = "not_testable", (
+                f"{', '.join(q.joint for q in quality[name] if q.inliers < config.min_views_amputation)} seen in fewer "
+                f"than {config.min_views_amputation} views: an amputation then needs the reach under "
+                f"{_percent(config.short_reach - config.doubt_margin)} too (it looks amputated: {verdict.findings})")
+        elif verdict.kind == "amputation" and not math.isfinite(torso) and quality[name][0].rival >= config.min_views:
+            status, reason = "not_testable", (
+                f"{quality[name][0].rival} views put {LIMBS[name][0]} elsewhere and no trusted torso says which is "
+                f"right (it looks amputated: {verdict.findings})")
         elif verdict.kind == "amputation" and "normal" in rivals:
             status, reason = "not_testable", (
                 f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be intact")

@@ -12,9 +12,11 @@ Two robust estimators pick the views a joint's final DLT uses:
 - ``"consensus"`` (the default): every pair of confident views proposes the midpoint of its two rays; the
   proposal that the most views' rays pass close to (in metres at the joint, weighted by confidence) wins.
   A detector's commonest confident error is the mirror joint (the left ankle on the right leg), so a
-  view whose own detection misses the winner may lend its mirror detection instead, when that detection
-  lies on this joint's ray and its own joint does not need it. The strongest proposal far from the winner
-  is kept as the ``rival``: a second cluster of agreeing views means the joint is ambiguous.
+  left/right pair is placed together (:func:`_assign_pair`), and a view whose own detection misses the
+  winner may lend its mirror detection instead, when that detection lies on this joint's ray and its own
+  joint does not need it. The strongest proposal far from the winner, over views not spent on the
+  joint or its mirror, is kept as the ``rival``: a second cluster of agreeing views means the joint is
+  ambiguous.
 - ``"thesis"``: the thesis' procedure exactly (top 75 % by confidence, 70 % samples, 75th-percentile
   inliers, final DLT on the best iteration's inliers).
 """
@@ -331,7 +333,11 @@ def _consensus_joints(
     lend = mirror if (mirror is not None and config.use_mirror) else None
     refined = _refine(p, x, weight, centres, dirs, usable, starts, has, lend, tol, config.refinements)
     points, used, swapped, pixels = refined
-    rivals, rival_points = _rivals(hyp, ok, dist, used, points, mirror, tol)
+    spent = used.copy()  # views that cannot back a rival: used here, or a detection on the mirror joint
+    if mirror is not None:
+        on_mirror = _ray_distances(np.nan_to_num(points[mirror], nan=1e9)[:, None], centres, dirs)[:, 0] < tol
+        spent |= on_mirror & (mirror != np.arange(joints))[:, None]
+    rivals, rival_points = _rivals(hyp, ok, dist, spent, points, mirror, tol)
 
     fits = []
     for j in range(joints):
@@ -426,7 +432,23 @@ def _assign_pair(
     agree = ((near < tol) + 0.1 * np.clip(1.0 - (near / tol) ** 2, 0.0, None)) * weight[[j, m]][:, None, :]
     straight = agree[0][:, None] + agree[1][None]  # point a as j, point b as m, per view
     crossed = agree[0][None] + agree[1][:, None]
-    total = np.maximum(straight, crossed).sum(axis=2)
+    hit = agree > 0.0
+    as_straight = straight >= crossed
+    views_a = np.where(as_straight, hit[0][:, None], hit[1][:, None])
+    views_b = np.where(as_straight, hit[1][None], hit[0][None])
+    # A view whose two labels sit on one spot (the detector put both on one joint) is one observation:
+    # it may back one point, not two (two points along its ray would otherwise both take it).
+    spread = np.arccos(np.clip(np.einsum("nd,nd->n", pair_dirs[:, 0], pair_dirs[:, 1]), -1.0, 1.0))
+    depth = np.median(np.linalg.norm(cands[:, None] - centres[None], axis=2), axis=0)
+    single = spread * depth < tol
+    best = agree.max(axis=0)  # (C, n): either label's support of each point
+    a_wins = best[:, None] >= best[None]
+    per_view = np.where(single, np.maximum(best[:, None], best[None]), np.maximum(straight, crossed))
+    views_a = np.where(single, a_wins & (best[:, None] > 0.0), views_a).sum(axis=2)
+    views_b = np.where(single, ~a_wins & (best[None] > 0.0), views_b).sum(axis=2)
+    # Any two rays pass close to some point, so a point backed by two views proves little: prefer pairs
+    # whose points both have three or more views, then the most support.
+    total = per_view.sum(axis=2) + len(centres) * ((views_a >= 3).astype(float) + (views_b >= 3))
     apart = np.linalg.norm(cands[:, None] - cands[None], axis=2) >= 2.0 * tol
     total = np.where(apart, total, -1.0)
     a, b = np.unravel_index(int(np.argmax(total)), total.shape)
@@ -452,10 +474,11 @@ def _distinct(points: np.ndarray, support: np.ndarray, radius: float) -> np.ndar
 
 
 def _rivals(
-    hyp: np.ndarray, ok: np.ndarray, dist: np.ndarray, used: np.ndarray, points: np.ndarray,
+    hyp: np.ndarray, ok: np.ndarray, dist: np.ndarray, spent: np.ndarray, points: np.ndarray,
     mirror: np.ndarray | None, tol: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Each joint's strongest proposal more than two tolerances from its point, counted over unused views.
+    """Each joint's strongest proposal more than two tolerances from its point, counted over the views
+    not ``spent`` (J, n) on something else.
 
     A proposal on another joint's estimate is not a rival: those are that joint's detections put on the
     wrong limb (within two tolerances of the mirror joint, one of any other). Returns the counts (J, ) and
@@ -468,7 +491,7 @@ def _rivals(
         reach[np.arange(joints), mirror] = 2.0 * tol
     reach[np.arange(joints), np.arange(joints)] = 2.0 * tol
     far = ok & np.all(gap > reach[:, None, :], axis=2)
-    counts = np.where(far, ((dist < tol) & ~used[:, None, :]).sum(axis=2), 0)
+    counts = np.where(far, ((dist < tol) & ~spent[:, None, :]).sum(axis=2), 0)
     k = np.argmax(counts, axis=1)
     best = counts[np.arange(joints), k]
     return best, np.where((best > 0)[:, None], hyp[np.arange(joints), k], np.nan)
