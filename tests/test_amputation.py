@@ -269,3 +269,23 @@ def test_an_intact_rival_cluster_blocks_an_amputation() -> None:
     assert (q.inliers, q.rival) == (5, 3) and q.trusted  # the per-joint guard alone would have let it through
     (upper, lower), = rival_lengths("left_arm", result.skeleton, AmputationConfig())
     assert lower == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.02)
+
+
+def test_wrists_labelled_the_other_way_round_are_exchanged_back() -> None:
+    """Both wrists triangulated on the other arm make two half-metre forearms; exchanging them is the fix."""
+    from dataclasses import replace as dc_replace
+
+    from skills.physiology.amputation import AmputationConfig, untangle_sides
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    c = casualty("supine", ("left_arm", "below"))
+    cams, kps = projected_views(c, n=16)
+    fit = triangulate_skeleton(cams, kps)
+    crossed = fit.points.copy()
+    crossed[[KP["left_wrist"], KP["right_wrist"]]] = crossed[[KP["right_wrist"], KP["left_wrist"]]]
+    untangled, exchanged = untangle_sides(dc_replace(fit, points=crossed), AmputationConfig())
+    assert exchanged == ["left_wrist <-> right_wrist"]
+    assert np.allclose(untangled.points, fit.points)
+    # A skeleton already in order is left alone, amputation and all.
+    same, none = untangle_sides(fit, AmputationConfig())
+    assert none == [] and np.array_equal(same.points, fit.points)

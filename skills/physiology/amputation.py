@@ -11,7 +11,8 @@ enough angle, with a small reprojection error in metres. The thesis' own false a
 came from a side seen only in a few noisy views; such a limb is ``not_testable`` here, never an
 amputation. The guard is asymmetric, since a detector's errors shorten limbs: a limb may be confirmed
 intact on weaker evidence than an amputation needs. A joint with a second cluster of agreeing views (a
-rival) is treated as two hypotheses.
+rival) is treated as two hypotheses, and two limbs made impossible by crossed left/right labels are
+exchanged back before the checks.
 """
 
 from __future__ import annotations
@@ -188,6 +189,7 @@ class AmputationAssessment:
     segments: dict[str, dict[str, float | None]]
     torso_m: float
     views: int
+    exchanged: tuple[str, ...] = ()  # left/right joints exchanged back by :func:`untangle_sides`
 
     def extremity(self, field_name: str) -> ExtremityCall:
         """Combine two limbs into one DTC field.
@@ -212,6 +214,7 @@ class AmputationAssessment:
             "segments": self.segments,
             "torso_m": _num(self.torso_m),
             "views": self.views,
+            "exchanged": list(self.exchanged),
             "details": {name: a.to_dict() for name, a in self.limbs.items()},
             "fields": {f: self.extremity(f).code for f in EXTREMITY_LIMBS},
         }
@@ -445,6 +448,36 @@ def check_limbs(
     return out
 
 
+def untangle_sides(skeleton: SkeletonFit, config: AmputationConfig) -> tuple[SkeletonFit, list[str]]:
+    """Exchange a left and a right joint (and the joints below it) when that makes two impossible limbs
+    possible: the detector's labels, not the body, crossed them (both wrists labelled the other way gives
+    two forearms of half a metre). Only limbs that are both implausible as measured are touched, so a
+    verdict can only move from not testable to one the checks then make; returns what was exchanged."""
+    pts = skeleton.points
+    torso = torso_length(pts) if torso_plausible(pts, config) else math.nan
+    joints = list(skeleton.joints)
+    points = pts.copy()
+    exchanged = []
+    for left, right in (("left_arm", "right_arm"), ("left_leg", "right_leg")):
+        def kinds(p: np.ndarray) -> list[str]:
+            return [_judge(limb, *(_length(p, r, m), _length(p, m, e)), torso, None, config).kind
+                    for limb, (r, m, e) in ((limb, LIMBS[limb]) for limb in (left, right))]
+        if kinds(points) != ["implausible", "implausible"]:
+            continue
+        for start in (2, 1):  # the end joints alone, then the middle and end joints
+            trial = points.copy()
+            names = [(LIMBS[left][k], LIMBS[right][k]) for k in range(start, 3)]
+            for a, b in names:
+                trial[[KP[a], KP[b]]] = trial[[KP[b], KP[a]]]
+            if "implausible" not in kinds(trial):
+                points = trial
+                for a, b in names:
+                    joints[KP[a]], joints[KP[b]] = joints[KP[b]], joints[KP[a]]
+                exchanged += [f"{a} <-> {b}" for a, b in names]
+                break
+    return SkeletonFit(points, tuple(joints)), exchanged
+
+
 def assess_amputations(
     cameras: Sequence[Camera],
     keypoints: np.ndarray,
@@ -459,7 +492,8 @@ def assess_amputations(
     kp = np.asarray(keypoints, dtype=float)
     if kp.ndim != 3 or kp.shape[1:] != (len(COCO_KEYPOINTS), 3) or kp.shape[0] != len(cameras):
         raise ValueError(f"keypoints must be {len(cameras)} views x 17 x 3, got {kp.shape}")
-    skeleton = triangulate_skeleton(list(cameras), kp, config=config.ransac, mirror=COCO_LIMB_MIRROR, seed=seed)
+    skeleton, exchanged = untangle_sides(
+        triangulate_skeleton(list(cameras), kp, config=config.ransac, mirror=COCO_LIMB_MIRROR, seed=seed), config)
     limbs = check_limbs(skeleton, cameras, config=config)
     torso = torso_length(skeleton.points)
     segments: dict[str, dict[str, float | None]] = {}
@@ -467,7 +501,8 @@ def assess_amputations(
         side, kind = name.split("_")
         for seg, length in zip(SEGMENT_NAMES[kind], (a.upper_m, a.lower_m)):
             segments[f"{side}_{seg}"] = {"length_m": _num(length), "normalised": _num(length / torso)}
-    return AmputationAssessment(limbs=limbs, skeleton=skeleton, segments=segments, torso_m=torso, views=len(cameras))
+    return AmputationAssessment(limbs=limbs, skeleton=skeleton, segments=segments, torso_m=torso, views=len(cameras),
+                                exchanged=tuple(exchanged))
 
 
 def frames_to_views(
