@@ -382,6 +382,24 @@ def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig, sh
     return out
 
 
+def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQuality, ...], strict: bool,
+                        torso: float, rivals: list[str], config: AmputationConfig) -> str:
+    """Why a limb that looks amputated may not be called so (the asymmetric guard), or '' when it may."""
+    looks = f"it looks amputated: {verdict.findings}"
+    if not strict:
+        return "; ".join(q.reason for q in quality if not q.trusted) + f" ({looks})"
+    few = [q.joint for q in quality if q.inliers < config.min_views_amputation]
+    if few and not verdict.share < config.short_reach - config.doubt_margin:
+        return (f"{', '.join(few)} seen in fewer than {config.min_views_amputation} views: an amputation then needs "
+                f"the reach under {_percent(config.short_reach - config.doubt_margin)} too ({looks})")
+    if not math.isfinite(torso) and quality[0].rival >= config.min_views:
+        return (f"{quality[0].rival} views put {LIMBS[limb][0]} elsewhere and no trusted torso says which is "
+                f"right ({looks})")
+    if "normal" in rivals:
+        return f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be intact"
+    return ""
+
+
 def check_limbs(
     skeleton: SkeletonFit, cameras: Sequence[Camera], *, config: AmputationConfig = AmputationConfig()
 ) -> dict[str, LimbAssessment]:
@@ -418,26 +436,12 @@ def check_limbs(
             status, reason = "not_testable", f"implausible proportions: {verdict.findings}"
         elif verdict.kind == "doubt":
             status, reason = "not_testable", f"too close to call: {verdict.findings}"
-        elif verdict.kind == "amputation" and not strict[name]:
-            status, reason = "not_testable", f"{untrusted} (it looks amputated: {verdict.findings})"
-        elif verdict.kind == "amputation" and min(q.inliers for q in quality[name]) < config.min_views_amputation and not (
-                verdict.share < config.short_reach - config.doubt_margin):
-            status, reason = "not_testable", (
-                f"{', '.join(q.joint for q in quality[name] if q.inliers < config.min_views_amputation)} seen in fewer "
-                f"than {config.min_views_amputation} views: an amputation then needs the reach under "
-                f"{_percent(config.short_reach - config.doubt_margin)} too (it looks amputated: {verdict.findings})")
-        elif verdict.kind == "amputation" and not math.isfinite(torso) and quality[name][0].rival >= config.min_views:
-            status, reason = "not_testable", (
-                f"{quality[name][0].rival} views put {LIMBS[name][0]} elsewhere and no trusted torso says which is "
-                f"right (it looks amputated: {verdict.findings})")
-        elif verdict.kind == "amputation" and "normal" in rivals:
-            status, reason = "not_testable", (
-                f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be intact")
+        elif verdict.kind == "amputation":
+            blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, config)
+            status, reason = ("not_testable", blocked) if blocked else ("amputation", verdict.findings)
         elif verdict.kind == "normal" and ("amputation" in strong or (not strict[name] and set(rivals) - {"normal"})):
             status, reason = "not_testable", (
                 f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be short")
-        elif verdict.kind == "amputation":
-            status, reason = "amputation", verdict.findings
         else:
             support = "" if strict[name] else f" (lenient guard, normal only: {untrusted})"
             status, reason = "normal", f"{verdict.findings}{support}"

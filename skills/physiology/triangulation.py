@@ -412,23 +412,11 @@ def _assign_pair(
     loser away by a fixed gap loses the real joint when the two lie close (the knees of a body lying
     straight).
     """
-    cands = np.concatenate([hyp[k][np.argsort(-score[k])[:top]] for k in (j, m) if np.any(score[k] > 0.0)])
-    cands = cands[np.all(np.isfinite(cands), axis=1)]
-    cands = cands[_distinct(cands, np.zeros(len(cands)), 0.25 * tol)]
+    pair_dirs = dirs[:, [j, m]]
+    cands = _pair_candidates(hyp, score, centres, pair_dirs, weight, j, m, tol, top)
     if len(cands) < 2:
         return None
-    n = len(centres)
-    label_dirs = np.concatenate([np.broadcast_to(dirs[:, [k]], (n, len(cands), 3)) for k in (j, m)])  # (2n, C, 3)
-    pair_dirs = dirs[:, [j, m]]
-    # Move each proposal to the middle of the rays of either label near it (a pair's midpoint is noisy).
     near = _ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)  # (2, C, n)
-    w = np.where(near < tol, weight[[j, m]][:, None, :], 0.0)
-    w = np.concatenate([w[0], w[1]], axis=1)  # (C, 2n)
-    moved = _ray_intersection(np.concatenate([centres, centres]), label_dirs, w)
-    cands = np.where((np.all(np.isfinite(moved), axis=1) & ((w > 0).sum(axis=1) >= 2))[:, None], moved, cands)
-    near = _ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)
-    keep = _distinct(cands, ((near < tol) * weight[[j, m]][:, None, :]).sum(axis=(0, 2)), 0.25 * tol)
-    cands, near = cands[keep], near[:, keep]
     agree = ((near < tol) + 0.1 * np.clip(1.0 - (near / tol) ** 2, 0.0, None)) * weight[[j, m]][:, None, :]
     straight = agree[0][:, None] + agree[1][None]  # point a as j, point b as m, per view
     crossed = agree[0][None] + agree[1][:, None]
@@ -458,6 +446,28 @@ def _assign_pair(
         a, b = b, a
     views = [(np.maximum(agree[0][a], agree[1][a]) > 0).sum(), (np.maximum(agree[0][b], agree[1][b]) > 0).sum()]
     return np.stack([cands[a], cands[b]]), np.array(views) >= 2
+
+
+def _pair_candidates(
+    hyp: np.ndarray, score: np.ndarray, centres: np.ndarray, pair_dirs: np.ndarray, weight: np.ndarray,
+    j: int, m: int, tol: float, top: int,
+) -> np.ndarray:
+    """Distinct candidate points (C, 3) for a left/right pair: both labels' ``top`` proposals, each moved to
+    the middle of the rays of either label near it (a two-view midpoint is noisy)."""
+    cands = np.concatenate([hyp[k][np.argsort(-score[k])[:top]] for k in (j, m) if np.any(score[k] > 0.0)])
+    cands = cands[np.all(np.isfinite(cands), axis=1)]
+    cands = cands[_distinct(cands, np.zeros(len(cands)), 0.25 * tol)]
+    if len(cands) < 2:
+        return cands
+    n = len(centres)
+    near = _ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)  # (2, C, n)
+    w = np.where(near < tol, weight[[j, m]][:, None, :], 0.0)
+    w = np.concatenate([w[0], w[1]], axis=1)  # (C, 2n): both labels' rays
+    label_dirs = np.concatenate([np.broadcast_to(pair_dirs[:, [k]], (n, len(cands), 3)) for k in (0, 1)])
+    moved = _ray_intersection(np.concatenate([centres, centres]), label_dirs, w)
+    cands = np.where((np.all(np.isfinite(moved), axis=1) & ((w > 0).sum(axis=1) >= 2))[:, None], moved, cands)
+    near = _ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)
+    return cands[_distinct(cands, ((near < tol) * weight[[j, m]][:, None, :]).sum(axis=(0, 2)), 0.25 * tol)]
 
 
 def _distinct(points: np.ndarray, support: np.ndarray, radius: float) -> np.ndarray:
