@@ -59,6 +59,13 @@ class Clip:
         return self.config.heart_rate_bpm if self.config.pulse_amplitude > 0 else None
 
 
+def _pulse(rng: np.random.Generator, null_share: float) -> dict[str, float]:
+    """A clip's heart: rate 45-180 BPM, a pulse of 0.15-0.5 % (none for ``null_share`` of clips), variability."""
+    return {"heart_rate_bpm": float(rng.uniform(45.0, 180.0)),
+            "pulse_amplitude": 0.0 if rng.random() < null_share else float(rng.uniform(0.0015, 0.005)),
+            "hrv_bpm": float(rng.uniform(0.0, 3.0))}
+
+
 def varied_clips(count: int, seed: int, null_share: float = 0.2, poor: bool = False) -> list[Clip]:
     """A varied rendered set: every nuisance drawn independently, a share of clips without any pulse.
 
@@ -70,9 +77,7 @@ def varied_clips(count: int, seed: int, null_share: float = 0.2, poor: bool = Fa
     clips = []
     for k in range(count):
         config = FaceViewConfig(
-            heart_rate_bpm=float(rng.uniform(45.0, 180.0)),
-            pulse_amplitude=0.0 if rng.random() < null_share else float(rng.uniform(0.0015, 0.005)),
-            hrv_bpm=float(rng.uniform(0.0, 3.0)),
+            **_pulse(rng, null_share),
             skin_tone=float(rng.uniform(0.0, 1.0)),
             lighting_change=float(rng.uniform(0.0, 0.08)),
             side_light=float(rng.uniform(0.0, 0.1)),
@@ -143,9 +148,7 @@ def dark_camera_clips(count: int, seed: int, null_share: float = 0.25) -> list[C
     clips = []
     for k in range(count):
         config = FaceViewConfig(
-            heart_rate_bpm=float(rng.uniform(45.0, 180.0)),
-            pulse_amplitude=0.0 if rng.random() < null_share else float(rng.uniform(0.0015, 0.005)),
-            hrv_bpm=float(rng.uniform(0.0, 3.0)), skin_tone=float(rng.uniform(0.7, 1.0)),
+            **_pulse(rng, null_share), skin_tone=float(rng.uniform(0.7, 1.0)),
             lighting_change=float(rng.uniform(0.0, 0.08)), head_motion_px=float(rng.uniform(0.0, 1.5)),
             sensor_noise=float(rng.uniform(0.5, 4.0)), jpeg_quality=None, face_scale=1.0, seed=seed * 1000 + k)
         camera = DarkCamera(light=float(rng.uniform(0.15, 1.0)), black_level=float(rng.uniform(0.0, 15.0)),

@@ -85,6 +85,12 @@ class SelectCasualty(MissionBehaviour):
         return Status.SUCCESS
 
 
+def release_gimbal(ctx: MissionContext) -> None:
+    """Stop the gimbal and zoom out: what every behaviour that aimed it leaves behind when it ends."""
+    ctx.devices.gimbal.command_rates(0.0, 0.0, 0.0)
+    ctx.devices.gimbal_camera.set_zoom(1.0)
+
+
 def aim_gimbal(ctx: MissionContext, tracker: HipTracker, point_odom: np.ndarray, joint: str | None = None) -> str:
     """One gimbal command toward ``joint`` as ARKit tracks it, or toward an odometry point when it does not.
 
@@ -171,8 +177,7 @@ class ReadTag(MissionBehaviour):
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        self.ctx.devices.gimbal.command_rates(0.0, 0.0, 0.0)
-        self.ctx.devices.gimbal_camera.set_zoom(1.0)
+        release_gimbal(self.ctx)
 
 
 class WatchForTag(MissionBehaviour):

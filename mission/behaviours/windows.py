@@ -15,7 +15,7 @@ from hardware.command import CommandHandle, CommandStatus
 from mission.analysis import PendingAnalysis, collect
 from mission.behaviours.base import MissionBehaviour
 from mission.behaviours.motion import MoveQueue
-from mission.behaviours.perception import aim_gimbal
+from mission.behaviours.perception import aim_gimbal, release_gimbal
 from skills.navigation.gimbal_tracking import HipTracker
 from skills.navigation.planning import astar
 from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, plan_polygon_walk
@@ -74,8 +74,7 @@ class TrackJoint(MissionBehaviour):
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        self.ctx.devices.gimbal.command_rates(0.0, 0.0, 0.0)
-        self.ctx.devices.gimbal_camera.set_zoom(1.0)
+        release_gimbal(self.ctx)
 
 
 class CaptureFrames(MissionBehaviour):
