@@ -283,9 +283,97 @@ def test_wrists_labelled_the_other_way_round_are_exchanged_back() -> None:
     fit = triangulate_skeleton(cams, kps)
     crossed = fit.points.copy()
     crossed[[KP["left_wrist"], KP["right_wrist"]]] = crossed[[KP["right_wrist"], KP["left_wrist"]]]
-    untangled, exchanged = untangle_sides(dc_replace(fit, points=crossed), AmputationConfig())
+    untangled, exchanged = untangle_sides(dc_replace(fit, points=crossed), cams, AmputationConfig())
     assert exchanged == ["left_wrist <-> right_wrist"]
     assert np.allclose(untangled.points, fit.points)
     # A skeleton already in order is left alone, amputation and all.
-    same, none = untangle_sides(fit, AmputationConfig())
+    same, none = untangle_sides(fit, cams, AmputationConfig())
     assert none == [] and np.array_equal(same.points, fit.points)
+
+
+def _swap(points: np.ndarray, *pairs: tuple[str, str]) -> np.ndarray:
+    out = points.copy()
+    for a, b in pairs:
+        out[[KP[a], KP[b]]] = out[[KP[b], KP[a]]]
+    return out
+
+
+@pytest.mark.parametrize("pairs", [
+    (("left_shoulder", "right_shoulder"),),
+    (("left_hip", "right_hip"),),
+    (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")),
+    (("left_elbow", "right_elbow"), ("left_wrist", "right_wrist")),
+], ids=["shoulders", "hips", "mirrored-torso", "elbows-and-wrists"])
+def test_crossed_left_right_labels_are_exchanged_back(pairs) -> None:
+    """Crossed shoulders or hips twist the torso, both crossed mirror it (the nose ends up behind the chest),
+    crossed elbows lie on the far side of the body: each is put back, and the verdicts are right again."""
+    from dataclasses import replace as dc_replace
+
+    from skills.physiology.amputation import AmputationConfig, check_limbs, torso_plausible, untangle_sides
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    c = casualty("supine", ("left_arm", "below"))
+    cams, kps = projected_views(c, n=16)
+    fit = triangulate_skeleton(cams, kps)
+    tangled = _swap(fit.points, *pairs)
+    if pairs[0][0].endswith(("shoulder", "hip")):
+        assert torso_plausible(fit.points, AmputationConfig()) and not torso_plausible(tangled, AmputationConfig())
+    untangled, exchanged = untangle_sides(dc_replace(fit, points=tangled), cams, AmputationConfig())
+    assert sorted(exchanged) == sorted(f"{a} <-> {b}" for a, b in pairs)
+    assert np.allclose(untangled.points, fit.points)
+    verdicts = {name: a.status for name, a in check_limbs(untangled, cams, keypoints=kps).items()}
+    assert verdicts == {"left_arm": "amputation", "right_arm": "normal", "left_leg": "normal", "right_leg": "normal"}
+
+
+def test_a_limb_with_its_middle_joint_unseen_is_intact_by_its_chord() -> None:
+    """With no elbow at all, the wrist 98 % of a typical reach from the shoulder still proves the arm whole;
+    an arm cut below the elbow with its elbow unseen keeps its wrist near the shoulder and stays untested."""
+    for amputation, expected in ((None, "normal"), (("left_arm", "below"), "not_testable")):
+        c = casualty("supine", *([amputation] if amputation else []))
+        cams, kps = projected_views(c, n=16)
+        kps[:, KP["left_elbow"], 2] = 0.0
+        limb = assess_amputations(cams, kps).limbs["left_arm"]
+        assert limb.status == expected, limb.reason
+        if expected == "normal":
+            assert "typical reach from the left_shoulder" in limb.reason
+
+
+def test_intact_alternative_tells_a_stump_from_a_wrist_misplaced_along_the_forearm() -> None:
+    """Rays that run along the forearm back a wrist anywhere on it. For an intact arm whose wrist was put at
+    a stump's place, the views that tell the two apart all back the intact wrist; for a real stump, they
+    back the stump."""
+    from dataclasses import replace as dc_replace
+
+    from skills.physiology.amputation import AmputationConfig, intact_alternative
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    config = AmputationConfig()
+    intact = casualty("supine")
+    cams, kps = projected_views(intact, n=16)
+    fit = triangulate_skeleton(cams, kps)
+    points = fit.points.copy()
+    elbow, wrist = points[KP["right_elbow"]], points[KP["right_wrist"]]
+    points[KP["right_wrist"]] = elbow + 0.3 * (wrist - elbow)  # where a below-elbow stump would end
+    only_stump, only_intact = intact_alternative("right_arm", dc_replace(fit, points=points), cams, kps, config)
+    assert only_stump == 0 and only_intact >= 8
+
+    stump = casualty("supine", ("right_arm", "below"))
+    cams, kps = projected_views(stump, n=16)
+    fit = triangulate_skeleton(cams, kps)
+    only_stump, only_intact = intact_alternative("right_arm", fit, cams, kps, config)
+    assert only_stump >= 8 and only_intact <= 2
+
+
+def test_end_joint_views_explained_by_other_joints_do_not_count() -> None:
+    """A wrist whose every detection sits on the hip is the hip's evidence, not the wrist's. (A supine arm
+    lies by the hip, so even the true wrist shares a few of its 12 views with the hip.)"""
+    from skills.physiology.amputation import AmputationConfig, end_views_of_its_own
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    c = casualty("supine")
+    cams, kps = projected_views(c, n=12)
+    fit = triangulate_skeleton(cams, kps)
+    assert end_views_of_its_own("right_arm", fit, cams, kps, AmputationConfig()) >= 8
+    kps[:, KP["right_wrist"]] = kps[:, KP["right_hip"]]
+    fit = triangulate_skeleton(cams, kps)
+    assert end_views_of_its_own("right_arm", fit, cams, kps, AmputationConfig()) == 0

@@ -11,8 +11,11 @@ enough angle, with a small reprojection error in metres. The thesis' own false a
 came from a side seen only in a few noisy views; such a limb is ``not_testable`` here, never an
 amputation. The guard is asymmetric, since a detector's errors shorten limbs: a limb may be confirmed
 intact on weaker evidence than an amputation needs. A joint with a second cluster of agreeing views (a
-rival) is treated as two hypotheses, and two limbs made impossible by crossed left/right labels are
-exchanged back before the checks.
+rival) is treated as two hypotheses, and left/right labels the detector crossed (a twisted or mirrored
+torso, two impossible limbs, elbows on the far side of the body) are exchanged back before the checks. A
+limb whose end joint lies too far from its root, or whose lower segment is too long, for any stump is
+intact whatever its other joint says; an amputation needs the views themselves to tell the stump end from
+where an intact limb's end joint would be.
 """
 
 from __future__ import annotations
@@ -27,7 +30,9 @@ import numpy as np
 from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
 from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_LIMB_MIRROR, KeypointDetector, central_person
-from skills.physiology.triangulation import Camera, RansacConfig, SkeletonFit, reproject, triangulate_skeleton
+from skills.physiology.triangulation import (
+    Camera, RansacConfig, SkeletonFit, pixel_rays, ray_distances, reproject, triangulate_skeleton,
+)
 
 LimbStatus = Literal["normal", "amputation", "not_testable"]
 KP = {name: i for i, name in enumerate(COCO_KEYPOINTS)}
@@ -60,7 +65,7 @@ class AmputationConfig:
     """Thresholds: the thesis' two ratios, the limb's reach on the torso's scale, and the view guard.
 
     The scale is the torso (same-side shoulder to hip) when its joints are trusted, its two sides agree
-    within ``torso_side_tolerance`` and its shoulder width is typical within twice that; else the other
+    within ``torso_side_tolerance`` and its shoulder width is typical within ``torso_width_tolerance``; else the other
     side when it is testable and intact; else only an adult's shortest reach (``min_adult_reach_m``).
     With a scale, ``share`` is the limb's reach (upper plus lower segment) over the scale's, and the limb
     is
@@ -76,6 +81,12 @@ class AmputationConfig:
     - otherwise too close to call. Without a scale, the intra-limb check alone calls an amputation (or a
       reach under ``stump_reach`` of any adult's), and ``normal`` needs ``normal_intra`` and an adult's
       reach.
+
+    Two spans survive no amputation at full length (:func:`_span_intact`): a root-to-end chord within
+    ``intact_chord`` of the typical reach, or a lower segment within ``intact_lower`` of the typical one,
+    calls a limb ``normal`` that would otherwise not be testable. The torso also needs its shoulder line
+    within ``max_torso_twist_deg`` of the hip line and, when a trusted nose is near, the nose no more than
+    ``facing_margin_m`` behind the chest.
 
     A segment over ``max_segment_margin`` times a 2.1 m adult's, a lower segment over ``max_intra_ratio`` of
     the upper or a ``share`` over ``max_reach`` is a triangulation failure: not testable.
@@ -109,7 +120,10 @@ class AmputationConfig:
     max_intra_ratio: float = 1.6
     max_reach: float = 1.4
     max_segment_margin: float = 1.3
-    torso_side_tolerance: float = 0.15
+    torso_side_tolerance: float = 0.25
+    torso_width_tolerance: float = 0.30
+    max_torso_twist_deg: float = 60.0
+    facing_margin_m: float = 0.05
     min_views: int = 3
     min_views_amputation: int = 4
     min_view_fraction: float = 0.15
@@ -118,6 +132,8 @@ class AmputationConfig:
     min_rival_views: int = 4
     max_rival_share: float = 0.5
     normal_rival_share: float = 1.0
+    intact_chord: tuple[float, float] = (0.85, 1.1)
+    intact_lower: tuple[float, float] = (0.85, 1.25)
     ransac: RansacConfig = field(default_factory=RansacConfig)
 
 
@@ -280,17 +296,34 @@ def torso_length(points: np.ndarray) -> float:
 
 
 def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
-    """Whether the torso can scale the limbs: both sides about as long, shoulders about as wide as typical.
+    """Whether the torso can scale the limbs: both sides about as long, shoulders about as wide as typical,
+    the shoulder line turned less than ``max_torso_twist_deg`` from the hip line, and the nose (when located)
+    on the chest's side.
 
-    A torso with a mis-triangulated hip or shoulder would make every segment look short or long.
+    A torso with a mis-triangulated hip or shoulder would make every segment look short or long. Two
+    shoulders whose labels crossed keep the sides equal and the width typical, but turn the shoulder line
+    around: no spine twists that far. Shoulders and hips both crossed make a mirror image of the torso,
+    which only the face tells from the real one: the nose lies some 10 cm in front of the chest, so one
+    more than ``facing_margin_m`` behind it is the mirror image (a nose further than 0.6 torso lengths
+    from the shoulders is itself misplaced and tells nothing).
     """
     sides = [_length(points, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
-    width = _length(points, "left_shoulder", "right_shoulder")
-    if not all(math.isfinite(v) and v > 1e-6 for v in (*sides, width)):
+    shoulder_line = points[KP["left_shoulder"]] - points[KP["right_shoulder"]]
+    hip_line = points[KP["left_hip"]] - points[KP["right_hip"]]
+    width, hips = float(np.linalg.norm(shoulder_line)), float(np.linalg.norm(hip_line))
+    if not all(math.isfinite(v) and v > 1e-6 for v in (*sides, width, hips)):
         return False
     agree = min(sides) / max(sides) >= 1.0 - config.torso_side_tolerance
-    shape = abs(width / np.mean(sides) / TYPICAL_SHOULDER_WIDTH - 1.0) <= config.torso_side_tolerance * 2.0
-    return bool(agree and shape)
+    shape = abs(width / np.mean(sides) / TYPICAL_SHOULDER_WIDTH - 1.0) <= config.torso_width_tolerance
+    turn = float(shoulder_line @ hip_line) / (width * hips)
+    shoulders = (points[KP["left_shoulder"]] + points[KP["right_shoulder"]]) / 2.0
+    hip_centre = (points[KP["left_hip"]] + points[KP["right_hip"]]) / 2.0
+    chest = np.cross(shoulder_line + hip_line, shoulders - hip_centre)
+    nose = points[KP["nose"]] - shoulders
+    norm = float(np.linalg.norm(chest))
+    located = np.all(np.isfinite(nose)) and norm > 1e-9 and float(np.linalg.norm(nose)) <= 0.6 * float(np.mean(sides))
+    facing = not located or float(nose @ chest) / norm >= -config.facing_margin_m
+    return bool(agree and shape and facing and turn >= math.cos(math.radians(config.max_torso_twist_deg)))
 
 
 def _percent(value: float) -> str:
@@ -304,6 +337,7 @@ class _Verdict:
     kind: str
     findings: str
     share: float = math.nan  # reach over the scale's, NaN without a scale
+    marginal: bool = False  # an amputation by the short-reach rule alone, the intra-limb check silent
 
 
 def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[float, float] | None,
@@ -332,8 +366,9 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
     side_short = [f"{seg} is {_percent(r)} of the other side's (< {_percent(config.left_right_ratio)})"
                   for seg, r in side if r < config.left_right_ratio]
     clear = config.intra_ratio - config.doubt_margin
-    if math.isfinite(torso) or other is not None:
-        share = reach / (TYPICAL_REACH[kind] * torso if math.isfinite(torso) else other[0] + other[1])
+    scale_reach = TYPICAL_REACH[kind] * torso if math.isfinite(torso) else (math.nan if other is None else sum(other))
+    if math.isfinite(scale_reach):
+        share = reach / scale_reach
         scale = f"reach {reach:.3f} m is {_percent(share)} of " + (
             f"the typical for a {torso:.2f} m torso" if math.isfinite(torso) else "the other side's")
         if share > config.max_reach:
@@ -341,7 +376,8 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         if share < config.stump_reach:
             return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})", share)
         if share < config.short_reach and (intra < config.normal_intra or side_short):
-            return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"] + side_short), share)
+            return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"] + side_short),
+                            share, marginal=intra >= clear)
         if intra < clear and share < config.full_reach:
             return _Verdict("amputation", f"{intra_text}, {scale}", share)
         longest = config.max_reach if math.isfinite(torso) else 1.0 / config.short_reach  # two sides differ little
@@ -357,7 +393,7 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         if intra >= config.normal_intra and reach >= shortest:
             return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}")
     return _Verdict("doubt", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}: between a stump and an intact limb",
-                    share if math.isfinite(torso) or other is not None else math.nan)
+                    share if math.isfinite(scale_reach) else math.nan)
 
 
 def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig, share: float | None = None
@@ -382,10 +418,92 @@ def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig, sh
     return out
 
 
+def _end_rays(limb: str, cameras: Sequence[Camera], keypoints: np.ndarray, config: AmputationConfig
+              ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Camera centres and rays (n, 1, 3) of the limb's confident end-joint detections, None without any."""
+    end = KP[LIMBS[limb][2]]
+    pixels, conf = keypoints[:, end, :2], keypoints[:, end, 2]
+    usable = np.isfinite(conf) & np.all(np.isfinite(pixels), axis=1) & (conf >= config.ransac.min_confidence)
+    if not usable.any():
+        return None
+    return pixel_rays(np.stack([cam.projection for cam in cameras])[usable], pixels[usable][:, None])
+
+
+def intact_alternative(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera], keypoints: np.ndarray,
+                       config: AmputationConfig) -> tuple[int, int] | None:
+    """Whether the views tell a stump from an intact limb: (views whose end-joint ray passes the stump end
+    but not the best intact alternative, views that pass the alternative but not the stump end), or None
+    when the lower segment a limb of this upper segment would have is too short to tell apart.
+
+    A view that looks along the forearm (or shank) sees the wrist and the elbow on nearly one ray, so its
+    detection backs a stump and a whole limb alike; only the views that back one of the two and not the
+    other decide. The intact candidates are where each confident end-joint ray meets spheres around the
+    middle joint of 0.8, 1 and 1.2 times the typical lower segment for this upper segment, at least a
+    tolerance from the end joint.
+    """
+    _, middle, end = (KP[j] for j in LIMBS[limb])
+    seg_up, seg_low = SEGMENT_NAMES[limb.split("_")[1]]
+    points = skeleton.points
+    tol = config.ransac.tolerance_m
+    expected = _length(points, *LIMBS[limb][:2]) * SEGMENT_OF_STATURE[seg_low] / SEGMENT_OF_STATURE[seg_up]
+    rays = _end_rays(limb, cameras, keypoints, config)
+    if rays is None or not (0.8 * expected >= 2.0 * tol and np.all(np.isfinite(points[[middle, end]]))):
+        return None
+    centres, dirs = rays
+    offset = centres - points[middle]
+    along = np.einsum("nd,nd->n", offset, dirs[:, 0])
+    candidates = []
+    for radius in expected * np.array([0.8, 1.0, 1.2]):
+        disc = along**2 - (np.einsum("nd,nd->n", offset, offset) - radius**2)
+        for t in (-along - np.sqrt(np.maximum(disc, 0.0)), -along + np.sqrt(np.maximum(disc, 0.0))):
+            keep = (disc >= 0.0) & (t > 0.0)
+            candidates.append(centres[keep] + t[keep, None] * dirs[keep, 0])
+    stacked = np.concatenate(candidates)
+    stacked = stacked[np.linalg.norm(stacked - points[end], axis=1) >= tol]
+    here = ray_distances(points[end][None, None], centres, dirs)[0, 0] < tol
+    if not len(stacked):
+        return int(here.sum()), 0
+    there = ray_distances(stacked[None], centres, dirs)[0] < tol  # (candidates, views)
+    only_here, only_there = (here & ~there).sum(axis=1), (there & ~here).sum(axis=1)
+    best = int(np.argmax(only_there - only_here))
+    return int(only_here[best]), int(only_there[best])
+
+
+def end_views_of_its_own(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera], keypoints: np.ndarray,
+                         config: AmputationConfig) -> int:
+    """How many views back the limb's end joint with a detection of its own label whose ray passes no other
+    joint's point (the limb's middle joint aside: a stump end lies next to it).
+
+    A wrist lying by the hip (a prone body's arms) gathers the hip's and the elbow's mislabelled
+    detections; those rays are already explained by the joints they pass, so only the others are evidence
+    of the end joint itself.
+    """
+    _, middle, end = (KP[j] for j in LIMBS[limb])
+    points = skeleton.points
+    rays = _end_rays(limb, cameras, keypoints, config)
+    if rays is None or not np.all(np.isfinite(points[end])):
+        return 0
+    centres, dirs = rays
+    tol = config.ransac.tolerance_m
+    others = [j for j in range(len(points)) if j not in (middle, end) and np.all(np.isfinite(points[j]))]
+    near_end = ray_distances(points[end][None, None], centres, dirs)[0, 0] < tol
+    near_other = (ray_distances(points[others][None], centres, dirs)[0] < tol).any(axis=0)
+    return int((near_end & ~near_other).sum())
+
+
 def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQuality, ...], strict: bool,
-                        torso: float, rivals: list[str], config: AmputationConfig) -> str:
-    """Why a limb that looks amputated may not be called so (the asymmetric guard), or '' when it may."""
+                        torso: float, rivals: list[str], intact: tuple[int, int] | None, own_end: int | None,
+                        config: AmputationConfig) -> str:
+    """Why a limb that looks amputated may not be called so (the asymmetric guard), or '' when it may.
+
+    ``intact`` is (views that back the stump end only, views that back an intact end joint only), from
+    :func:`intact_alternative`, or None when that test does not apply: more views for the intact limb, or
+    as many and at least two, leave the limb not testable (one view each way is noise). ``own_end`` is
+    :func:`end_views_of_its_own`: a marginal verdict, where the end joint's place alone decides, needs
+    two such views.
+    """
     looks = f"it looks amputated: {verdict.findings}"
+    root, _, end = LIMBS[limb]
     if not strict:
         return "; ".join(q.reason for q in quality if not q.trusted) + f" ({looks})"
     few = [q.joint for q in quality if q.inliers < config.min_views_amputation]
@@ -393,15 +511,75 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
         return (f"{', '.join(few)} seen in fewer than {config.min_views_amputation} views: an amputation then needs "
                 f"the reach under {_percent(config.short_reach - config.doubt_margin)} too ({looks})")
     if not math.isfinite(torso) and quality[0].rival >= config.min_views:
-        return (f"{quality[0].rival} views put {LIMBS[limb][0]} elsewhere and no trusted torso says which is "
-                f"right ({looks})")
+        return f"{quality[0].rival} views put {root} elsewhere and no trusted torso says which is right ({looks})"
+    if not math.isfinite(torso) and quality[0].swapped * 2 >= quality[0].inliers:
+        return (f"{root} rests on the other side's detections in {quality[0].swapped} of its {quality[0].inliers} views "
+                f"and no trusted torso vouches for it ({looks})")
+    if intact is not None and (intact[0] < intact[1] or intact[0] == intact[1] >= 2):
+        return (f"ambiguous along the views: {intact[1]} views back the {end} where an intact limb would have it and "
+                f"only {intact[0]} back it at the stump alone ({looks})")
+    if verdict.marginal and own_end is not None and own_end < 2:
+        return (f"only {own_end} view(s) see the {end} apart from other joints, and its place alone decides this "
+                f"limb ({looks})")
     if "normal" in rivals:
         return f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be intact"
     return ""
 
 
+def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, ...], torso: float,
+                 config: AmputationConfig) -> str:
+    """Why the limb is intact whatever one of its joints says, or '' when no span of it shows that.
+
+    Two spans of a limb survive no amputation at full length: the chord from the root to the end joint (at
+    most the reach, by the triangle inequality, while a stump keeps at most the upper segment and part of
+    the lower one) and the lower segment itself (half of it at most is left below the joint, none above).
+    So a chord over ``intact_chord`` of the typical reach proves the limb whole even when the middle joint
+    (a hidden elbow or knee) is misplaced or seen too seldom, and a lower segment over ``intact_lower`` of
+    the typical one does the same for a misplaced root (a hip inside the body). Each span needs its two
+    joints trusted in ``min_views_amputation`` views and a scale: the trusted torso, else (a hip inside
+    the body is the torso joint most often misplaced) the torso length a trusted pair of shoulders implies.
+    An upper bound catches a misplaced end joint, and a rival cluster of either joint that would move the
+    span out of its range leaves the question open.
+    """
+    if not math.isfinite(torso):
+        return ""
+    kind = limb.split("_")[1]
+    names = LIMBS[limb]
+    lower = SEGMENT_OF_STATURE[SEGMENT_NAMES[kind][1]] / TORSO_OF_STATURE
+    spans = ((0, 2, TYPICAL_REACH[kind] * torso, "reach", config.intact_chord),
+             (1, 2, lower * torso, SEGMENT_NAMES[kind][1], config.intact_lower))
+    for a, b, typical, what, (low, high) in spans:
+        if not all(quality[k].trusted and quality[k].inliers >= config.min_views_amputation for k in (a, b)):
+            continue
+        ends = [[skeleton.points[KP[names[k]]]] + ([f.rival_point] if f.rival_point is not None and f.rival >= config.min_views else [])
+                for k, f in ((k, skeleton.joints[KP[names[k]]]) for k in (a, b))]
+        shares = [float(np.linalg.norm(q - p)) / typical for p, q in itertools.product(*ends)]
+        if low <= min(shares) and max(shares) <= high:
+            unsure = ", ".join(n for k, n in enumerate(names) if k not in (a, b))
+            return (f"{names[b]} is {_percent(shares[0])} of the typical {what} from the {names[a]}, more than any "
+                    f"stump leaves, whatever the {unsure}")
+    return ""
+
+
+def _face_checked(skeleton: SkeletonFit, cameras: Sequence[Camera], config: AmputationConfig) -> np.ndarray:
+    """The skeleton's points without the nose unless the guard trusts it: the torso's mirror test rests on it."""
+    points = skeleton.points.copy()
+    if not joint_quality("nose", skeleton, cameras, config).trusted:
+        points[KP["nose"]] = np.nan
+    return points
+
+
+def crossed(points: np.ndarray, limb: str, ratio: float = 0.7) -> bool:
+    """Whether the limb's middle joint lies much nearer the other side's root than its own (under ``ratio``
+    of the distance): an elbow or knee there is the detector's labels crossing, not a pose a casualty
+    holds. Straight legs put a knee at 0.9 of the distance to its own hip from the other."""
+    root, middle, _ = LIMBS[limb]
+    return _length(points, middle, LIMBS[OTHER_SIDE[limb]][0]) < ratio * _length(points, middle, root)
+
+
 def check_limbs(
-    skeleton: SkeletonFit, cameras: Sequence[Camera], *, config: AmputationConfig = AmputationConfig()
+    skeleton: SkeletonFit, cameras: Sequence[Camera], *, keypoints: np.ndarray | None = None,
+    config: AmputationConfig = AmputationConfig(),
 ) -> dict[str, LimbAssessment]:
     """Apply the guard, then the proportion checks of :class:`AmputationConfig`, to each of the four limbs.
 
@@ -409,16 +587,22 @@ def check_limbs(
     torso, or an adult's reach) look intact: a mis-triangulated or amputated limb there must not make this
     one look long or short. A limb that only passes the lenient guard may be called
     ``normal`` and is otherwise not testable with the strict guard's reason. Rival points are hypotheses
-    too: a verdict stands only when no rival substitution gives the opposite one.
+    too: a verdict stands only when no rival substitution gives the opposite one. With the ``keypoints``
+    (views x 17 x 3) the triangulation came from, an amputation must also be told apart from an intact
+    limb by the views themselves (:func:`intact_alternative`).
     """
     pts = skeleton.points
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
     torso_ok = all(joint_quality(j, skeleton, cameras, config).trusted for j in TORSO_JOINTS)
-    torso = torso_length(pts) if torso_ok and torso_plausible(pts, config) else math.nan
+    torso = torso_length(pts) if torso_ok and torso_plausible(_face_checked(skeleton, cameras, config), config) else math.nan
+    shoulders_ok = all(joint_quality(j, skeleton, cameras, config).trusted for j in TORSO_JOINTS[:2])
+    span_scale = torso if math.isfinite(torso) or not shoulders_ok else (
+        _length(pts, *TORSO_JOINTS[:2]) / TYPICAL_SHOULDER_WIDTH)
     lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
     strict = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
-    lenient = {name: strict[name] or all(joint_quality(j, skeleton, cameras, config, lenient=True).trusted for j in joints)
-               for name, joints in LIMBS.items()}
+    loose = {name: tuple(q.trusted or joint_quality(q.joint, skeleton, cameras, config, lenient=True).trusted
+                         for q in qs) for name, qs in quality.items()}
+    lenient = {name: all(ok) for name, ok in loose.items()}
     alone = {name: _judge(name, *lengths[name], torso, None, config) for name in LIMBS}
     out = {}
     for name in LIMBS:
@@ -437,7 +621,11 @@ def check_limbs(
         elif verdict.kind == "doubt":
             status, reason = "not_testable", f"too close to call: {verdict.findings}"
         elif verdict.kind == "amputation":
-            blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, config)
+            intact, own_end = (None, None) if keypoints is None else (
+                intact_alternative(name, skeleton, cameras, keypoints, config),
+                end_views_of_its_own(name, skeleton, cameras, keypoints, config))
+            blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, intact, own_end,
+                                          config)
             status, reason = ("not_testable", blocked) if blocked else ("amputation", verdict.findings)
         elif verdict.kind == "normal" and ("amputation" in strong or (not strict[name] and set(rivals) - {"normal"})):
             status, reason = "not_testable", (
@@ -445,6 +633,13 @@ def check_limbs(
         else:
             support = "" if strict[name] else f" (lenient guard, normal only: {untrusted})"
             status, reason = "normal", f"{verdict.findings}{support}"
+        roots_trusted = quality[name][0].trusted and quality[OTHER_SIDE[name]][0].trusted
+        if status != "not_testable" and roots_trusted and crossed(pts, name):
+            status, reason = "not_testable", (f"the {LIMBS[name][1]} lies much nearer the {LIMBS[OTHER_SIDE[name]][0]} "
+                                              f"than its own: left and right labels crossed ({reason})")
+        span = _span_intact(name, skeleton, quality[name], span_scale, config) if status == "not_testable" else ""
+        if span:
+            status, reason = "normal", f"{span} ({reason})"
         lr_upper, lr_lower = ((upper / reference[0], lower / reference[1]) if reference is not None
                               and min(reference) > 1e-9 else (math.nan, math.nan))
         intra = lower / upper if upper > 1e-9 else math.nan
@@ -452,33 +647,59 @@ def check_limbs(
     return out
 
 
-def untangle_sides(skeleton: SkeletonFit, config: AmputationConfig) -> tuple[SkeletonFit, list[str]]:
-    """Exchange a left and a right joint (and the joints below it) when that makes two impossible limbs
-    possible: the detector's labels, not the body, crossed them (both wrists labelled the other way gives
-    two forearms of half a metre). Only limbs that are both implausible as measured are touched, so a
-    verdict can only move from not testable to one the checks then make; returns what was exchanged."""
-    pts = skeleton.points
-    torso = torso_length(pts) if torso_plausible(pts, config) else math.nan
-    joints = list(skeleton.joints)
-    points = pts.copy()
-    exchanged = []
+def untangle_sides(skeleton: SkeletonFit, cameras: Sequence[Camera], config: AmputationConfig
+                   ) -> tuple[SkeletonFit, list[str]]:
+    """Exchange left and right joints whose labels the detector, not the body, crossed; returns what was
+    exchanged.
+
+    First the torso: shoulders (or hips) crossed turn the shoulder line against the hip line, and both
+    crossed make a mirror image that faces backwards; the first exchange of the shoulders, the hips or both
+    that makes the torso plausible (:func:`torso_plausible`) is taken. Then each pair of limbs: a left and
+    a right joint (and the joints below it) are exchanged when that makes two impossible limbs possible
+    (both wrists labelled the other way gives two forearms of half a metre), and both middle and end
+    joints when each middle joint lies on the other side (:func:`crossed`) and the exchange puts both back.
+    Only limbs that are both wrong as measured are touched.
+    """
+    points, joints = _face_checked(skeleton, cameras, config), list(skeleton.joints)
+    nose = skeleton.points[KP["nose"]]
+    exchanged: list[str] = []
+
+    def exchange(p: np.ndarray, names: Sequence[tuple[str, str]]) -> np.ndarray:
+        trial = p.copy()
+        for a, b in names:
+            trial[[KP[a], KP[b]]] = trial[[KP[b], KP[a]]]
+        return trial
+
+    def keep(names: Sequence[tuple[str, str]]) -> None:
+        nonlocal points
+        points = exchange(points, names)
+        for a, b in names:
+            joints[KP[a]], joints[KP[b]] = joints[KP[b]], joints[KP[a]]
+        exchanged.extend(f"{a} <-> {b}" for a, b in names)
+
+    shoulders, hips = ("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")
+    if not torso_plausible(points, config):
+        for names in ((shoulders,), (hips,), (shoulders, hips)):
+            if torso_plausible(exchange(points, names), config):
+                keep(names)
+                break
+    torso = torso_length(points) if torso_plausible(points, config) else math.nan
     for left, right in (("left_arm", "right_arm"), ("left_leg", "right_leg")):
         def kinds(p: np.ndarray) -> list[str]:
             return [_judge(limb, *(_length(p, r, m), _length(p, m, e)), torso, None, config).kind
                     for limb, (r, m, e) in ((limb, LIMBS[limb]) for limb in (left, right))]
+        limbs_below = [(LIMBS[left][k], LIMBS[right][k]) for k in (1, 2)]
+        if crossed(points, left) and crossed(points, right):
+            trial = exchange(points, limbs_below)
+            if not (crossed(trial, left) or crossed(trial, right)):
+                keep(limbs_below)
         if kinds(points) != ["implausible", "implausible"]:
             continue
-        for start in (2, 1):  # the end joints alone, then the middle and end joints
-            trial = points.copy()
-            names = [(LIMBS[left][k], LIMBS[right][k]) for k in range(start, 3)]
-            for a, b in names:
-                trial[[KP[a], KP[b]]] = trial[[KP[b], KP[a]]]
-            if "implausible" not in kinds(trial):
-                points = trial
-                for a, b in names:
-                    joints[KP[a]], joints[KP[b]] = joints[KP[b]], joints[KP[a]]
-                exchanged += [f"{a} <-> {b}" for a, b in names]
+        for names in (limbs_below[1:], limbs_below):  # the end joints alone, then the middle and end joints
+            if "implausible" not in kinds(exchange(points, names)):
+                keep(names)
                 break
+    points[KP["nose"]] = nose
     return SkeletonFit(points, tuple(joints)), exchanged
 
 
@@ -497,8 +718,8 @@ def assess_amputations(
     if kp.ndim != 3 or kp.shape[1:] != (len(COCO_KEYPOINTS), 3) or kp.shape[0] != len(cameras):
         raise ValueError(f"keypoints must be {len(cameras)} views x 17 x 3, got {kp.shape}")
     skeleton, exchanged = untangle_sides(
-        triangulate_skeleton(list(cameras), kp, config=config.ransac, mirror=COCO_LIMB_MIRROR, seed=seed), config)
-    limbs = check_limbs(skeleton, cameras, config=config)
+        triangulate_skeleton(list(cameras), kp, config=config.ransac, mirror=COCO_LIMB_MIRROR, seed=seed), cameras, config)
+    limbs = check_limbs(skeleton, cameras, keypoints=kp, config=config)
     torso = torso_length(skeleton.points)
     segments: dict[str, dict[str, float | None]] = {}
     for name, a in limbs.items():

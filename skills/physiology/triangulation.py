@@ -246,7 +246,7 @@ def _thesis_joint(p: np.ndarray, x: np.ndarray, c: np.ndarray, config: RansacCon
 # ------------------------------------------------------------------------------------------ consensus
 
 
-def _rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def pixel_rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Camera centres (n, 3) and unit ray directions (n, J, 3) through pixels x (n, J, 2) for P = K [R | t]."""
     m = p[:, :, :3] * np.sign(np.linalg.det(p[:, :, :3]))[:, None, None]
     m_inv = np.linalg.inv(m)
@@ -256,7 +256,7 @@ def _rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centres, d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def _ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+def ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     """Distances (J, H, n) from points (J, H, 3) to the rays (centres (n, 3), dirs (n, J, 3)); inf behind.
 
     Expanded into matrix products (|w|^2 - (w.d)^2 with w = X - C) so no (J, H, n, 3) array is formed.
@@ -311,7 +311,7 @@ def _consensus_joints(
     tol = float(config.tolerance_m)
     usable = _usable(x, c, config.min_confidence)
     weight = np.where(usable, c, 0.0).T  # (J, n)
-    centres, dirs = _rays(p, x)
+    centres, dirs = pixel_rays(p, x)
     first, second = np.triu_indices(n, 1)
     if first.size > config.max_pairs:
         pick = np.sort(rng.choice(first.size, config.max_pairs, replace=False))
@@ -320,7 +320,7 @@ def _consensus_joints(
         return [_no_point(n, int(usable[:, j].sum())) for j in range(joints)]
     hyp, ok = _pair_midpoints(centres, dirs, first, second, np.sin(np.radians(config.min_pair_angle_deg)))
     ok &= usable[first].T & usable[second].T
-    dist = np.where(usable.T[:, None, :], _ray_distances(hyp, centres, dirs), np.inf)  # (J, P, n)
+    dist = np.where(usable.T[:, None, :], ray_distances(hyp, centres, dirs), np.inf)  # (J, P, n)
     score = np.where(ok, np.einsum("jpn,jn->jp", np.clip(1.0 - (dist / tol) ** 2, 0.0, None), weight), -1.0)
     best = np.argmax(score, axis=1)
     starts = hyp[np.arange(joints), best]
@@ -335,7 +335,7 @@ def _consensus_joints(
     points, used, swapped, pixels = refined
     spent = used.copy()  # views that cannot back a rival: used here, or a detection on the mirror joint
     if mirror is not None:
-        on_mirror = _ray_distances(np.nan_to_num(points[mirror], nan=1e9)[:, None], centres, dirs)[:, 0] < tol
+        on_mirror = ray_distances(np.nan_to_num(points[mirror], nan=1e9)[:, None], centres, dirs)[:, 0] < tol
         spent |= on_mirror & (mirror != np.arange(joints))[:, None]
     rivals, rival_points = _rivals(hyp, ok, dist, spent, points, mirror, tol)
 
@@ -375,10 +375,10 @@ def _refine(
     points = np.where(has[:, None], start, np.nan)
     for _ in range(max(1, rounds)):
         probe = np.nan_to_num(points)[:, None]
-        own = (_ray_distances(probe, centres, dirs)[:, 0] < tol) & usable.T & has[:, None]
+        own = (ray_distances(probe, centres, dirs)[:, 0] < tol) & usable.T & has[:, None]
         swapped = np.zeros_like(own)
         if lend is not None:
-            lent = (_ray_distances(probe, centres, dirs[:, lend])[:, 0] < tol) & usable.T[lend] & has[:, None]
+            lent = (ray_distances(probe, centres, dirs[:, lend])[:, 0] < tol) & usable.T[lend] & has[:, None]
             swapped = ~own & lent & ~own[lend] & (lend != rows)[:, None]
         used = own | swapped
         w = np.where(used, np.where(swapped, weight[lend], weight) if lend is not None else weight, 0.0)
@@ -416,7 +416,7 @@ def _assign_pair(
     cands = _pair_candidates(hyp, score, centres, pair_dirs, weight, j, m, tol, top)
     if len(cands) < 2:
         return None
-    near = _ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)  # (2, C, n)
+    near = ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)  # (2, C, n)
     agree = ((near < tol) + 0.1 * np.clip(1.0 - (near / tol) ** 2, 0.0, None)) * weight[[j, m]][:, None, :]
     straight = agree[0][:, None] + agree[1][None]  # point a as j, point b as m, per view
     crossed = agree[0][None] + agree[1][:, None]
@@ -460,13 +460,13 @@ def _pair_candidates(
     if len(cands) < 2:
         return cands
     n = len(centres)
-    near = _ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)  # (2, C, n)
+    near = ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)  # (2, C, n)
     w = np.where(near < tol, weight[[j, m]][:, None, :], 0.0)
     w = np.concatenate([w[0], w[1]], axis=1)  # (C, 2n): both labels' rays
     label_dirs = np.concatenate([np.broadcast_to(pair_dirs[:, [k]], (n, len(cands), 3)) for k in (0, 1)])
     moved = _ray_intersection(np.concatenate([centres, centres]), label_dirs, w)
     cands = np.where((np.all(np.isfinite(moved), axis=1) & ((w > 0).sum(axis=1) >= 2))[:, None], moved, cands)
-    near = _ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)
+    near = ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)
     return cands[_distinct(cands, ((near < tol) * weight[[j, m]][:, None, :]).sum(axis=(0, 2)), 0.25 * tol)]
 
 
