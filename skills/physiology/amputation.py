@@ -600,9 +600,8 @@ def check_limbs(
         _length(pts, *TORSO_JOINTS[:2]) / TYPICAL_SHOULDER_WIDTH)
     lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
     strict = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
-    loose = {name: tuple(q.trusted or joint_quality(q.joint, skeleton, cameras, config, lenient=True).trusted
-                         for q in qs) for name, qs in quality.items()}
-    lenient = {name: all(ok) for name, ok in loose.items()}
+    lenient = {name: strict[name] or all(joint_quality(j, skeleton, cameras, config, lenient=True).trusted for j in joints)
+               for name, joints in LIMBS.items()}
     alone = {name: _judge(name, *lengths[name], torso, None, config) for name in LIMBS}
     out = {}
     for name in LIMBS:
