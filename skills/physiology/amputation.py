@@ -593,9 +593,10 @@ def check_limbs(
     """
     pts = skeleton.points
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
-    torso_ok = all(joint_quality(j, skeleton, cameras, config).trusted for j in TORSO_JOINTS)
-    torso = torso_length(pts) if torso_ok and torso_plausible(_face_checked(skeleton, cameras, config), config) else math.nan
-    shoulders_ok = all(joint_quality(j, skeleton, cameras, config).trusted for j in TORSO_JOINTS[:2])
+    root_ok = {name: quality[name][0].trusted for name in LIMBS}  # the roots are the torso's four joints
+    torso_ok = all(root_ok.values()) and torso_plausible(_face_checked(skeleton, cameras, config), config)
+    torso = torso_length(pts) if torso_ok else math.nan
+    shoulders_ok = root_ok["left_arm"] and root_ok["right_arm"]
     span_scale = torso if math.isfinite(torso) or not shoulders_ok else (
         _length(pts, *TORSO_JOINTS[:2]) / TYPICAL_SHOULDER_WIDTH)
     lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
@@ -632,8 +633,7 @@ def check_limbs(
         else:
             support = "" if strict[name] else f" (lenient guard, normal only: {untrusted})"
             status, reason = "normal", f"{verdict.findings}{support}"
-        roots_trusted = quality[name][0].trusted and quality[OTHER_SIDE[name]][0].trusted
-        if status != "not_testable" and roots_trusted and crossed(pts, name):
+        if status != "not_testable" and root_ok[name] and root_ok[other] and crossed(pts, name):
             status, reason = "not_testable", (f"the {LIMBS[name][1]} lies much nearer the {LIMBS[OTHER_SIDE[name]][0]} "
                                               f"than its own: left and right labels crossed ({reason})")
         span = _span_intact(name, skeleton, quality[name], span_scale, config) if status == "not_testable" else ""
