@@ -396,26 +396,26 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
                     share if math.isfinite(scale_reach) else math.nan)
 
 
+def joint_places(skeleton: SkeletonFit, joint: str, config: AmputationConfig, share: float) -> list[np.ndarray]:
+    """Where the joint may be: its point, then its rival point when that is a second cluster of at least
+    ``min_views`` agreeing views and at least ``share`` of the joint's own support."""
+    fit = skeleton.joints[KP[joint]]
+    rival = fit.rival_point is not None and fit.rival >= config.min_views and fit.rival >= share * fit.inlier_count
+    return [skeleton.points[KP[joint]]] + ([fit.rival_point] if rival else [])
+
+
 def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig, share: float | None = None
                   ) -> list[tuple[float, float]]:
     """The limb's (upper, lower) lengths with each combination of its joints' rival points substituted.
 
-    A rival is a second cluster of at least ``min_views`` agreeing views, and at least ``share`` (default
-    ``max_rival_share``) of the joint's own support: the joint may be there instead. The measured limb
-    itself is not in the list; an empty list means no joint is ambiguous.
+    Rivals count from ``share`` (default ``max_rival_share``) of the joint's own support
+    (:func:`joint_places`). The measured limb itself is not in the list; an empty list means no joint is
+    ambiguous.
     """
     share = config.max_rival_share if share is None else share
-    idx = [KP[j] for j in LIMBS[limb]]
-    options = [[(False, skeleton.points[i])] + (
-        [(True, f.rival_point)] if f.rival_point is not None and f.rival >= config.min_views
-        and f.rival >= share * f.inlier_count else [])
-        for i, f in ((i, skeleton.joints[i]) for i in idx)]
-    out = []
-    for combo in itertools.product(*options):
-        if any(is_rival for is_rival, _ in combo):
-            root, middle, end = (point for _, point in combo)
-            out.append((float(np.linalg.norm(middle - root)), float(np.linalg.norm(end - middle))))
-    return out
+    combos = itertools.product(*(joint_places(skeleton, j, config, share) for j in LIMBS[limb]))
+    next(combos)  # every joint at its own point: the measured limb
+    return [(float(np.linalg.norm(middle - root)), float(np.linalg.norm(end - middle))) for root, middle, end in combos]
 
 
 def _end_rays(limb: str, cameras: Sequence[Camera], keypoints: np.ndarray, config: AmputationConfig
@@ -551,8 +551,7 @@ def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, 
     for a, b, typical, what, (low, high) in spans:
         if not all(quality[k].trusted and quality[k].inliers >= config.min_views_amputation for k in (a, b)):
             continue
-        ends = [[skeleton.points[KP[names[k]]]] + ([f.rival_point] if f.rival_point is not None and f.rival >= config.min_views else [])
-                for k, f in ((k, skeleton.joints[KP[names[k]]]) for k in (a, b))]
+        ends = (joint_places(skeleton, names[k], config, 0.0) for k in (a, b))
         shares = [float(np.linalg.norm(q - p)) / typical for p, q in itertools.product(*ends)]
         if low <= min(shares) and max(shares) <= high:
             unsure = ", ".join(n for k, n in enumerate(names) if k not in (a, b))
