@@ -367,13 +367,77 @@ def test_intact_alternative_tells_a_stump_from_a_wrist_misplaced_along_the_forea
 def test_end_joint_views_explained_by_other_joints_do_not_count() -> None:
     """A wrist whose every detection sits on the hip is the hip's evidence, not the wrist's. (A supine arm
     lies by the hip, so even the true wrist shares a few of its 12 views with the hip.)"""
-    from skills.physiology.amputation import AmputationConfig, end_views_of_its_own
+    from skills.physiology.amputation import AmputationConfig, views_of_its_own
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("supine")
     cams, kps = projected_views(c, n=12)
     fit = triangulate_skeleton(cams, kps)
-    assert end_views_of_its_own("right_arm", fit, cams, kps, AmputationConfig()) >= 8
+    assert views_of_its_own("right_arm", fit, cams, kps, AmputationConfig()) >= 8
+    assert views_of_its_own("right_arm", fit, cams, kps, AmputationConfig(), 1) >= 8  # the elbow
     kps[:, KP["right_wrist"]] = kps[:, KP["right_hip"]]
+    kps[:, KP["right_elbow"]] = kps[:, KP["right_knee"]]
     fit = triangulate_skeleton(cams, kps)
-    assert end_views_of_its_own("right_arm", fit, cams, kps, AmputationConfig()) == 0
+    assert views_of_its_own("right_arm", fit, cams, kps, AmputationConfig()) == 0
+    assert views_of_its_own("right_arm", fit, cams, kps, AmputationConfig(), 1) == 0
+
+
+def test_a_wrist_won_by_labels_on_a_far_limb_is_triangulated_again_within_reach() -> None:
+    """Seven of 16 views put the left wrist label on the right knee, outvoting the five that see the wrist:
+    the wrist lands 0.8 m from its elbow, where no forearm reaches. Triangulated again from the views
+    within an adult's forearm of the elbow, it is back on the wrist and the arm is normal."""
+    from skills.physiology.amputation import AmputationConfig, reseat_out_of_reach
+    from skills.physiology.keypoints import COCO_LIMB_MIRROR
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    c = casualty("supine")
+    body = skeleton(c)
+    wrist, knee = body.points[KP["left_wrist"]], body.points[KP["right_knee"]]
+    cams, kps = _wrist_views(c, {**{v: wrist for v in (0, 3, 6, 9, 12)}, **{v: knee for v in (1, 2, 4, 5, 7, 8, 10)}})
+    fit = triangulate_skeleton(cams, kps, mirror=COCO_LIMB_MIRROR)
+    elbow = fit.points[KP["left_elbow"]]
+    assert np.linalg.norm(fit.points[KP["left_wrist"]] - knee) < 0.05
+    assert np.linalg.norm(fit.points[KP["left_wrist"]] - elbow) > 0.399  # 130 % of a 2.1 m adult's forearm
+    reseated, moved = reseat_out_of_reach(fit, cams, kps, AmputationConfig())
+    assert moved == ["left_wrist"]
+    assert np.linalg.norm(reseated.points[KP["left_wrist"]] - wrist) < 0.02
+    assert reseated.joints[KP["left_wrist"]].inlier_count == 5
+    result = assess_amputations(cams, kps)
+    assert result.reseated == ("left_wrist",)
+    assert result.limbs["left_arm"].status == "normal", result.limbs["left_arm"].reason
+    assert result.limbs["left_arm"].lower_m == pytest.approx(np.linalg.norm(wrist - body.points[KP["left_elbow"]]), abs=0.02)
+
+
+def test_above_the_joint_two_stubs_are_an_amputation_whatever_their_ratio() -> None:
+    """Above the elbow both segments are stubs a few centimetres long: a 9 cm forearm on a 5 cm upper arm is
+    180 % of it, no intact proportion, but the 0.14 m reach (25 % of a typical one) is an amputation. A whole
+    forearm on the same stub is still a triangulation failure."""
+    from skills.physiology.amputation import AmputationConfig, _judge
+
+    config = AmputationConfig()
+    stubs = _judge("left_arm", 0.05, 0.09, 0.5, None, config)
+    assert stubs.kind == "amputation" and stubs.share == pytest.approx(0.14 / (0.5 * 0.332 / 0.288), abs=1e-3)
+    assert _judge("left_arm", 0.05, 0.25, 0.5, None, config).kind == "implausible"
+    assert _judge("left_arm", 0.05, 0.09, float("nan"), None, config).kind == "amputation"  # under any adult's reach
+
+
+def test_a_nose_below_the_shoulders_does_not_mirror_the_torso() -> None:
+    """The mirror test reads the nose: one behind the chest marks a mirrored torso, but one below the
+    shoulders (a nose triangulated onto an elbow or the chest) is misplaced and must not turn a sound torso
+    round."""
+    from skills.physiology.amputation import AmputationConfig, torso_plausible
+
+    c = casualty("standing")
+    points = skeleton(c).points.copy()
+    config = AmputationConfig()
+    assert torso_plausible(points, config)
+    shoulders = (points[KP["left_shoulder"]] + points[KP["right_shoulder"]]) / 2
+    hips = (points[KP["left_hip"]] + points[KP["right_hip"]]) / 2
+    across = points[KP["left_shoulder"]] - points[KP["right_shoulder"]] + points[KP["left_hip"]] - points[KP["right_hip"]]
+    chest = np.cross(across, shoulders - hips)
+    chest /= np.linalg.norm(chest)
+    nose = points[KP["nose"]]
+    points[KP["nose"]] = nose - 2 * float((nose - shoulders) @ chest) * chest  # behind the chest: the mirror image
+    assert not torso_plausible(points, config)
+    points[KP["nose"]] = shoulders - 0.15 * (shoulders - hips) / np.linalg.norm(shoulders - hips) - 0.1 * chest
+    assert torso_plausible(points, config)  # 10 cm behind the chest but 15 cm below the shoulders: misplaced

@@ -15,7 +15,9 @@ rival) is treated as two hypotheses, and left/right labels the detector crossed 
 torso, two impossible limbs, elbows on the far side of the body) are exchanged back before the checks. A
 limb whose end joint lies too far from its root, or whose lower segment is too long, for any stump is
 intact whatever its other joint says; an amputation needs the views themselves to tell the stump end from
-where an intact limb's end joint would be.
+where an intact limb's end joint would be. A middle or end joint placed further from its parent than any
+adult's segment reaches was won by detections on another limb, and is triangulated again from the views
+that pass within reach.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
 from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_LIMB_MIRROR, KeypointDetector, central_person
 from skills.physiology.triangulation import (
-    Camera, RansacConfig, SkeletonFit, pixel_rays, ray_distances, reproject, triangulate_skeleton,
+    Camera, RansacConfig, SkeletonFit, pixel_rays, ray_distances, reproject, triangulate_skeleton, triangulate_within,
 )
 
 LimbStatus = Literal["normal", "amputation", "not_testable"]
@@ -206,6 +208,7 @@ class AmputationAssessment:
     torso_m: float
     views: int
     exchanged: tuple[str, ...] = ()  # left/right joints exchanged back by :func:`untangle_sides`
+    reseated: tuple[str, ...] = ()  # joints triangulated again within their parent's reach (:func:`reseat_out_of_reach`)
 
     def extremity(self, field_name: str) -> ExtremityCall:
         """Combine two limbs into one DTC field.
@@ -231,6 +234,7 @@ class AmputationAssessment:
             "torso_m": _num(self.torso_m),
             "views": self.views,
             "exchanged": list(self.exchanged),
+            "reseated": list(self.reseated),
             "details": {name: a.to_dict() for name, a in self.limbs.items()},
             "fields": {f: self.extremity(f).code for f in EXTREMITY_LIMBS},
         }
@@ -305,7 +309,7 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     around: no spine twists that far. Shoulders and hips both crossed make a mirror image of the torso,
     which only the face tells from the real one: the nose lies some 10 cm in front of the chest, so one
     more than ``facing_margin_m`` behind it is the mirror image (a nose further than 0.6 torso lengths
-    from the shoulders is itself misplaced and tells nothing).
+    from the shoulders, or below them, is itself misplaced and tells nothing).
     """
     sides = [_length(points, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
     shoulder_line = points[KP["left_shoulder"]] - points[KP["right_shoulder"]]
@@ -321,7 +325,9 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     chest = np.cross(shoulder_line + hip_line, shoulders - hip_centre)
     nose = points[KP["nose"]] - shoulders
     norm = float(np.linalg.norm(chest))
-    located = np.all(np.isfinite(nose)) and norm > 1e-9 and float(np.linalg.norm(nose)) <= 0.6 * float(np.mean(sides))
+    spine = shoulders - hip_centre
+    located = (np.all(np.isfinite(nose)) and norm > 1e-9 and float(np.linalg.norm(nose)) <= 0.6 * float(np.mean(sides))
+               and float(nose @ spine) >= 0.0)
     facing = not located or float(nose @ chest) / norm >= -config.facing_margin_m
     return bool(agree and shape and facing and turn >= math.cos(math.radians(config.max_torso_twist_deg)))
 
@@ -352,10 +358,15 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
     if not (math.isfinite(upper) and math.isfinite(lower) and upper > 1e-9):
         return _Verdict("implausible", f"{seg_up} has no length")
     intra, reach = lower / upper, upper + lower
-    longest = {seg: config.max_segment_margin * SEGMENT_OF_STATURE[seg] * MAX_STATURE_M for seg in (seg_up, seg_low)}
+    longest = dict(zip((seg_up, seg_low), longest_segments(limb, config)))
     too_long = [f"{seg} {length:.3f} m is over {longest[seg]:.3f} m, {_percent(config.max_segment_margin)} of a "
                 f"{MAX_STATURE_M:.1f} m adult's" for seg, length in ((seg_up, upper), (seg_low, lower)) if length > longest[seg]]
-    if intra > config.max_intra_ratio:
+    scale_reach = TYPICAL_REACH[kind] * torso if math.isfinite(torso) else (math.nan if other is None else sum(other))
+    shortest = config.min_adult_reach_m[0 if kind == "arm" else 1]
+    # Above the joint both segments are stubs of a few centimetres, whose ratio means nothing.
+    stub = config.stump_reach * (scale_reach if math.isfinite(scale_reach) else shortest)
+    stubs = reach < stub and lower < stub * SEGMENT_OF_STATURE[seg_low] / (SEGMENT_OF_STATURE[seg_up] + SEGMENT_OF_STATURE[seg_low])
+    if intra > config.max_intra_ratio and not stubs:
         too_long.append(f"{seg_low} is {_percent(intra)} of the {seg_up} (> {_percent(config.max_intra_ratio)})")
     if too_long:
         return _Verdict("implausible", "; ".join(too_long))
@@ -366,7 +377,6 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
     side_short = [f"{seg} is {_percent(r)} of the other side's (< {_percent(config.left_right_ratio)})"
                   for seg, r in side if r < config.left_right_ratio]
     clear = config.intra_ratio - config.doubt_margin
-    scale_reach = TYPICAL_REACH[kind] * torso if math.isfinite(torso) else (math.nan if other is None else sum(other))
     if math.isfinite(scale_reach):
         share = reach / scale_reach
         scale = f"reach {reach:.3f} m is {_percent(share)} of " + (
@@ -384,7 +394,6 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         if intra >= config.intra_ratio and config.short_reach <= share <= longest:
             return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}", share)
     else:
-        shortest = config.min_adult_reach_m[0 if kind == "arm" else 1]
         scale = f"reach {reach:.3f} m (no torso or other side to compare)"
         if reach < config.stump_reach * shortest:
             return _Verdict("amputation", f"{scale} is under {_percent(config.stump_reach)} of any adult's ({shortest:.2f} m)")
@@ -418,11 +427,12 @@ def rival_lengths(limb: str, skeleton: SkeletonFit, config: AmputationConfig, sh
     return [(float(np.linalg.norm(middle - root)), float(np.linalg.norm(end - middle))) for root, middle, end in combos]
 
 
-def _end_rays(limb: str, cameras: Sequence[Camera], keypoints: np.ndarray, config: AmputationConfig
-              ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Camera centres and rays (n, 1, 3) of the limb's confident end-joint detections, None without any."""
-    end = KP[LIMBS[limb][2]]
-    pixels, conf = keypoints[:, end, :2], keypoints[:, end, 2]
+def _joint_rays(limb: str, cameras: Sequence[Camera], keypoints: np.ndarray, config: AmputationConfig, k: int = 2
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Camera centres and rays (n, 1, 3) of the confident detections of the limb's joint ``k`` (0 root,
+    1 middle, 2 end), None without any."""
+    joint = KP[LIMBS[limb][k]]
+    pixels, conf = keypoints[:, joint, :2], keypoints[:, joint, 2]
     usable = np.isfinite(conf) & np.all(np.isfinite(pixels), axis=1) & (conf >= config.ransac.min_confidence)
     if not usable.any():
         return None
@@ -439,14 +449,15 @@ def intact_alternative(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camer
     detection backs a stump and a whole limb alike; only the views that back one of the two and not the
     other decide. The intact candidates are where each confident end-joint ray meets spheres around the
     middle joint of 0.8, 1 and 1.2 times the typical lower segment for this upper segment, at least a
-    tolerance from the end joint.
+    tolerance from the end joint. A ray through the mirror joint (the other wrist or ankle, where the
+    detector's crossed labels gather) backs no candidate.
     """
     _, middle, end = (KP[j] for j in LIMBS[limb])
     seg_up, seg_low = SEGMENT_NAMES[limb.split("_")[1]]
     points = skeleton.points
     tol = config.ransac.tolerance_m
     expected = _length(points, *LIMBS[limb][:2]) * SEGMENT_OF_STATURE[seg_low] / SEGMENT_OF_STATURE[seg_up]
-    rays = _end_rays(limb, cameras, keypoints, config)
+    rays = _joint_rays(limb, cameras, keypoints, config)
     if rays is None or not (0.8 * expected >= 2.0 * tol and np.all(np.isfinite(points[[middle, end]]))):
         return None
     centres, dirs = rays
@@ -463,47 +474,54 @@ def intact_alternative(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camer
     here = ray_distances(points[end][None, None], centres, dirs)[0, 0] < tol
     if not len(stacked):
         return int(here.sum()), 0
-    there = ray_distances(stacked[None], centres, dirs)[0] < tol  # (candidates, views)
+    mirror = points[COCO_LIMB_MIRROR[end]]
+    on_mirror = np.all(np.isfinite(mirror)) & (ray_distances(mirror[None, None], centres, dirs)[0, 0] < tol)
+    on_mirror &= on_mirror.sum() >= 3  # a cluster of crossed labels, not a ray or two passing by
+    there = (ray_distances(stacked[None], centres, dirs)[0] < tol) & ~on_mirror  # (candidates, views)
     only_here, only_there = (here & ~there).sum(axis=1), (there & ~here).sum(axis=1)
     best = int(np.argmax(only_there - only_here))
     return int(only_here[best]), int(only_there[best])
 
 
-def end_views_of_its_own(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera], keypoints: np.ndarray,
-                         config: AmputationConfig) -> int:
-    """How many views back the limb's end joint with a detection of its own label whose ray passes no other
-    joint's point (the limb's middle joint aside: a stump end lies next to it).
+def views_of_its_own(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera], keypoints: np.ndarray,
+                     config: AmputationConfig, k: int = 2) -> int:
+    """How many views back the limb's joint ``k`` (default the end joint) with a detection of its own
+    label whose ray passes no other joint's point (the limb's own joints below the root aside, and for the
+    middle joint the root too: a stump ends next to the joint above it).
 
     A wrist lying by the hip (a prone body's arms) gathers the hip's and the elbow's mislabelled
     detections; those rays are already explained by the joints they pass, so only the others are evidence
-    of the end joint itself.
+    of the joint itself.
     """
-    _, middle, end = (KP[j] for j in LIMBS[limb])
+    limb_joints = [KP[j] for j in LIMBS[limb]]
+    joint = limb_joints[k]
     points = skeleton.points
-    rays = _end_rays(limb, cameras, keypoints, config)
-    if rays is None or not np.all(np.isfinite(points[end])):
+    rays = _joint_rays(limb, cameras, keypoints, config, k)
+    if rays is None or not np.all(np.isfinite(points[joint])):
         return 0
     centres, dirs = rays
     tol = config.ransac.tolerance_m
-    others = [j for j in range(len(points)) if j not in (middle, end) and np.all(np.isfinite(points[j]))]
-    near_end = ray_distances(points[end][None, None], centres, dirs)[0, 0] < tol
+    beside = limb_joints[1:] if k == 2 else limb_joints  # a stump puts its end next to the joint above
+    others = [j for j in range(len(points)) if j not in beside and np.all(np.isfinite(points[j]))]
+    near_joint = ray_distances(points[joint][None, None], centres, dirs)[0, 0] < tol
     near_other = (ray_distances(points[others][None], centres, dirs)[0] < tol).any(axis=0)
-    return int((near_end & ~near_other).sum())
+    return int((near_joint & ~near_other).sum())
 
 
 def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQuality, ...], strict: bool,
-                        torso: float, rivals: list[str], intact: tuple[int, int] | None, own_end: int | None,
+                        torso: float, rivals: list[str], intact: tuple[int, int] | None, own: tuple[int, int] | None,
                         config: AmputationConfig) -> str:
     """Why a limb that looks amputated may not be called so (the asymmetric guard), or '' when it may.
 
     ``intact`` is (views that back the stump end only, views that back an intact end joint only), from
-    :func:`intact_alternative`, or None when that test does not apply: more views for the intact limb, or
-    as many and at least two, leave the limb not testable (one view each way is noise). ``own_end`` is
-    :func:`end_views_of_its_own`: a marginal verdict, where the end joint's place alone decides, needs
-    two such views.
+    :func:`intact_alternative`, or None when that test does not apply: no view for the stump alone, more
+    views for the intact limb, or as many and at least two leave the limb not testable (one view each way
+    is noise, except for a marginal verdict). ``own`` is :func:`views_of_its_own` for the end and the
+    middle joint: the end joint needs two such views when its place alone decides (a marginal verdict),
+    and the middle joint, whose place sets both segments, needs two when no trusted torso checks them.
     """
     looks = f"it looks amputated: {verdict.findings}"
-    root, _, end = LIMBS[limb]
+    root, middle, end = LIMBS[limb]
     if not strict:
         return "; ".join(q.reason for q in quality if not q.trusted) + f" ({looks})"
     few = [q.joint for q in quality if q.inliers < config.min_views_amputation]
@@ -515,19 +533,23 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
     if not math.isfinite(torso) and quality[0].swapped * 2 >= quality[0].inliers:
         return (f"{root} rests on the other side's detections in {quality[0].swapped} of its {quality[0].inliers} views "
                 f"and no trusted torso vouches for it ({looks})")
-    if intact is not None and (intact[0] < intact[1] or intact[0] == intact[1] >= 2):
+    if intact is not None and intact[0] == 0:
+        return f"no view tells the {end} at the stump from where an intact limb would have it ({looks})"
+    if intact is not None and (intact[0] < intact[1] or intact[0] == intact[1] >= (1 if verdict.marginal else 2)):
         return (f"ambiguous along the views: {intact[1]} views back the {end} where an intact limb would have it and "
                 f"only {intact[0]} back it at the stump alone ({looks})")
-    if verdict.marginal and own_end is not None and own_end < 2:
-        return (f"only {own_end} view(s) see the {end} apart from other joints, and its place alone decides this "
+    if own is not None and verdict.marginal and own[0] < 2:
+        return (f"only {own[0]} view(s) see the {end} apart from other joints, and its place alone decides this "
                 f"limb ({looks})")
+    if own is not None and own[1] < 2 and not math.isfinite(torso):
+        return f"only {own[1]} view(s) see the {middle} apart from other joints ({looks})"
     if "normal" in rivals:
         return f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be intact"
     return ""
 
 
 def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, ...], torso: float,
-                 config: AmputationConfig) -> str:
+                 reseated: Sequence[str], config: AmputationConfig) -> str:
     """Why the limb is intact whatever one of its joints says, or '' when no span of it shows that.
 
     Two spans of a limb survive no amputation at full length: the chord from the root to the end joint (at
@@ -539,7 +561,8 @@ def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, 
     joints trusted in ``min_views_amputation`` views and a scale: the trusted torso, else (a hip inside
     the body is the torso joint most often misplaced) the torso length a trusted pair of shoulders implies.
     An upper bound catches a misplaced end joint, and a rival cluster of either joint that would move the
-    span out of its range leaves the question open.
+    span out of its range leaves the question open, as does a joint of the span that had to be
+    triangulated again within reach (``reseated``: the views first put it elsewhere).
     """
     if not math.isfinite(torso):
         return ""
@@ -549,7 +572,8 @@ def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, 
     spans = ((0, 2, TYPICAL_REACH[kind] * torso, "reach", config.intact_chord),
              (1, 2, lower * torso, SEGMENT_NAMES[kind][1], config.intact_lower))
     for a, b, typical, what, (low, high) in spans:
-        if not all(quality[k].trusted and quality[k].inliers >= config.min_views_amputation for k in (a, b)):
+        if not all(quality[k].trusted and quality[k].inliers >= config.min_views_amputation
+                   and names[k] not in reseated for k in (a, b)):
             continue
         ends = (joint_places(skeleton, names[k], config, 0.0) for k in (a, b))
         shares = [float(np.linalg.norm(q - p)) / typical for p, q in itertools.product(*ends)]
@@ -578,7 +602,7 @@ def crossed(points: np.ndarray, limb: str, ratio: float = 0.7) -> bool:
 
 def check_limbs(
     skeleton: SkeletonFit, cameras: Sequence[Camera], *, keypoints: np.ndarray | None = None,
-    config: AmputationConfig = AmputationConfig(),
+    reseated: Sequence[str] = (), config: AmputationConfig = AmputationConfig(),
 ) -> dict[str, LimbAssessment]:
     """Apply the guard, then the proportion checks of :class:`AmputationConfig`, to each of the four limbs.
 
@@ -607,7 +631,8 @@ def check_limbs(
     for name in LIMBS:
         upper, lower = lengths[name]
         other = OTHER_SIDE[name]
-        reference = lengths[other] if lenient[other] and alone[other].kind == "normal" else None
+        reference = lengths[other] if (lenient[other] and alone[other].kind == "normal"
+                                       and not set(LIMBS[other]) & set(reseated)) else None
         verdict = _judge(name, upper, lower, torso, reference, config)
         rivals = [_judge(name, *alt, torso, reference, config).kind for alt in rival_lengths(name, skeleton, config)]
         strong = [_judge(name, *alt, torso, reference, config).kind
@@ -620,10 +645,11 @@ def check_limbs(
         elif verdict.kind == "doubt":
             status, reason = "not_testable", f"too close to call: {verdict.findings}"
         elif verdict.kind == "amputation":
-            intact, own_end = (None, None) if keypoints is None else (
+            intact, own = (None, None) if keypoints is None else (
                 intact_alternative(name, skeleton, cameras, keypoints, config),
-                end_views_of_its_own(name, skeleton, cameras, keypoints, config))
-            blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, intact, own_end,
+                (views_of_its_own(name, skeleton, cameras, keypoints, config),
+                 views_of_its_own(name, skeleton, cameras, keypoints, config, 1)))
+            blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, intact, own,
                                           config)
             status, reason = ("not_testable", blocked) if blocked else ("amputation", verdict.findings)
         elif verdict.kind == "normal" and ("amputation" in strong or (not strict[name] and set(rivals) - {"normal"})):
@@ -635,7 +661,7 @@ def check_limbs(
         if status != "not_testable" and root_ok[name] and root_ok[other] and crossed(pts, name):
             status, reason = "not_testable", (f"the {LIMBS[name][1]} lies much nearer the {LIMBS[OTHER_SIDE[name]][0]} "
                                               f"than its own: left and right labels crossed ({reason})")
-        span = _span_intact(name, skeleton, quality[name], span_scale, config) if status == "not_testable" else ""
+        span = _span_intact(name, skeleton, quality[name], span_scale, reseated, config) if status == "not_testable" else ""
         if span:
             status, reason = "normal", f"{span} ({reason})"
         lr_upper, lr_lower = ((upper / reference[0], lower / reference[1]) if reference is not None
@@ -701,6 +727,58 @@ def untangle_sides(skeleton: SkeletonFit, cameras: Sequence[Camera], config: Amp
     return SkeletonFit(points, tuple(joints)), exchanged
 
 
+def longest_segments(limb: str, config: AmputationConfig) -> tuple[float, float]:
+    """The longest upper and lower segment any adult has: ``max_segment_margin`` times a 2.1 m adult's."""
+    return tuple(config.max_segment_margin * SEGMENT_OF_STATURE[seg] * MAX_STATURE_M  # type: ignore[return-value]
+                 for seg in SEGMENT_NAMES[limb.split("_")[1]])
+
+
+def reseat_out_of_reach(skeleton: SkeletonFit, cameras: Sequence[Camera], keypoints: np.ndarray,
+                        config: AmputationConfig, seed: int = 0) -> tuple[SkeletonFit, list[str]]:
+    """Triangulate again each middle or end joint that lies further from its parent than any adult's
+    segment reaches, from the views whose rays pass within that reach (:func:`triangulate_within`);
+    returns the skeleton and the joints moved.
+
+    Such a joint was won by a cluster of detections on another limb (a wrist label on the knees, both
+    wrist labels on one wrist), which outnumbered the views of the joint itself; the limb would be not
+    testable as measured. A middle joint must also stay within reach of an end joint its root can reach,
+    and an end joint is reseated only from a middle joint within reach of its root. A new point needs
+    ``min_views`` views and must not sit on another limb's joint, else the joint keeps its own (and the
+    limb stays not testable). Mirror detections already explained by the mirror joint's point are not
+    lent.
+    """
+    points, joints = skeleton.points.copy(), list(skeleton.joints)
+    if not cameras:
+        return skeleton, []
+    tol = config.ransac.tolerance_m
+    centres, dirs = pixel_rays(np.stack([cam.projection for cam in cameras]), keypoints[:, :, :2])
+    moved = []
+
+    def reach(a: int, b: int) -> float:
+        return float(np.linalg.norm(points[b] - points[a])) if np.all(np.isfinite(points[[a, b]])) else math.nan
+
+    for limb, names in LIMBS.items():
+        root, middle, end = (KP[j] for j in names)
+        up, low = longest_segments(limb, config)
+        for child, balls in ((middle, [(root, up)] + ([(end, low)] if reach(root, end) <= up + low else [])),
+                             (end, [(middle, low)])):
+            if not reach(balls[0][0], child) > balls[0][1] or (child == end and not reach(root, middle) <= up):
+                continue  # within reach, or nothing sound to reach from (a missing joint stays missing)
+            mirror = COCO_LIMB_MIRROR[child]
+            lend = keypoints[:, mirror].copy()
+            if np.all(np.isfinite(points[mirror])):
+                lend[ray_distances(points[mirror][None, None], centres, dirs[:, [mirror]])[0, 0] < tol, 2] = 0.0
+            fit = triangulate_within(cameras, keypoints[:, child], lend, points[[k for k, _ in balls]],
+                                     [r for _, r in balls], config=config.ransac, seed=seed)
+            others = points[[j for j in range(len(points)) if j not in (root, middle, end)]]
+            if fit.point is None or fit.inlier_count < config.min_views or np.any(
+                    np.linalg.norm(others - fit.point, axis=1) < tol):
+                continue  # too few views, or another joint's point (its detections under this label)
+            points[child], joints[child] = fit.point, fit
+            moved.append(COCO_KEYPOINTS[child])
+    return SkeletonFit(points, tuple(joints)), moved
+
+
 def assess_amputations(
     cameras: Sequence[Camera],
     keypoints: np.ndarray,
@@ -717,7 +795,8 @@ def assess_amputations(
         raise ValueError(f"keypoints must be {len(cameras)} views x 17 x 3, got {kp.shape}")
     skeleton, exchanged = untangle_sides(
         triangulate_skeleton(list(cameras), kp, config=config.ransac, mirror=COCO_LIMB_MIRROR, seed=seed), cameras, config)
-    limbs = check_limbs(skeleton, cameras, keypoints=kp, config=config)
+    skeleton, reseated = reseat_out_of_reach(skeleton, cameras, kp, config, seed)
+    limbs = check_limbs(skeleton, cameras, keypoints=kp, reseated=reseated, config=config)
     torso = torso_length(skeleton.points)
     segments: dict[str, dict[str, float | None]] = {}
     for name, a in limbs.items():
@@ -725,7 +804,7 @@ def assess_amputations(
         for seg, length in zip(SEGMENT_NAMES[kind], (a.upper_m, a.lower_m)):
             segments[f"{side}_{seg}"] = {"length_m": _num(length), "normalised": _num(length / torso)}
     return AmputationAssessment(limbs=limbs, skeleton=skeleton, segments=segments, torso_m=torso, views=len(cameras),
-                                exchanged=tuple(exchanged))
+                                exchanged=tuple(exchanged), reseated=tuple(reseated))
 
 
 def frames_to_views(

@@ -518,6 +518,15 @@ class SkeletonFit:
     joints: tuple[JointFit, ...]
 
 
+def _centred(cameras: Sequence[Camera]) -> tuple[np.ndarray, np.ndarray]:
+    """The mean camera centre and the projections (n, 3, 4) of a world shifted to it, which keeps the DLT
+    well conditioned when the site frame is far from its origin."""
+    origin = np.mean([cam.centre for cam in cameras], axis=0)
+    shift = np.eye(4)
+    shift[:3, 3] = origin
+    return origin, np.stack([cam.projection @ shift for cam in cameras])
+
+
 def triangulate_skeleton(
     cameras: Sequence[Camera],
     keypoints: np.ndarray,
@@ -544,10 +553,7 @@ def triangulate_skeleton(
     if not cameras:
         empty = JointFit(None, np.zeros(0, dtype=bool), np.zeros(0), 0, "0 confident view(s), need 2")
         return SkeletonFit(np.full((joints, 3), np.nan), (empty,) * joints)
-    origin = np.mean([cam.centre for cam in cameras], axis=0)
-    shift = np.eye(4)
-    shift[:3, 3] = origin
-    projections = np.stack([cam.projection @ shift for cam in cameras])
+    origin, projections = _centred(cameras)
     rng = np.random.default_rng(seed)
     if config.method == "thesis":
         fits = [_thesis_joint(projections, kp[:, j, :2], kp[:, j, 2], config, rng) for j in range(joints)]
@@ -561,3 +567,46 @@ def triangulate_skeleton(
         moved.append(fit)
     points = np.array([np.full(3, np.nan) if f.point is None else f.point for f in moved])
     return SkeletonFit(points, tuple(moved))
+
+
+def triangulate_within(
+    cameras: Sequence[Camera], own: np.ndarray, lend: np.ndarray, centres: np.ndarray, radii: Sequence[float], *,
+    config: RansacConfig = RansacConfig(), seed: int = 0,
+) -> JointFit:
+    """One joint again, knowing it lies within ``radii[k]`` of each ``centres[k]`` (the reach of the joints
+    next to it).
+
+    ``own`` and ``lend`` are views x (u, v, confidence): the joint's detections and its mirror joint's
+    (all-zero confidence where a mirror detection is the mirror joint's own evidence). Each view offers its
+    own detection when that ray passes through every ball, else its mirror detection when that one does
+    (``swapped``); the consensus estimator then picks among those rays alone, so a cluster the body cannot
+    reach (the detector's labels on a far limb) no longer outvotes the joint. No point, with the reason,
+    when the winner lies outside a ball; no rival when the rival does.
+    """
+    own, lend = np.asarray(own, dtype=float), np.asarray(lend, dtype=float)
+    if not cameras:
+        return _no_point(0, 0)
+    origin, p = _centred(cameras)
+    balls, radii = np.asarray(centres, dtype=float).reshape(-1, 3) - origin, np.asarray(radii, dtype=float)
+
+    def within(points: np.ndarray) -> bool:
+        return bool(np.all(np.linalg.norm(points - balls, axis=1) <= radii))
+
+    inside = []
+    for dets in (own, lend):
+        ok = _usable(dets[:, :2], dets[:, 2], config.min_confidence)
+        ray_centres, dirs = pixel_rays(p, dets[:, None, :2])
+        distances = ray_distances(np.broadcast_to(balls[None], (1,) + balls.shape), ray_centres, np.repeat(dirs, len(balls), axis=1))
+        inside.append(ok & np.all(distances[0] < radii[:, None], axis=0))
+    swapped = ~inside[0] & inside[1]
+    chosen = np.where(swapped[:, None], lend, own)
+    conf = np.where(inside[0] | swapped, chosen[:, 2], 0.0)
+    fit = _consensus_joints(p, chosen[:, None, :2], conf[:, None], None, config, np.random.default_rng(seed))[0]
+    if fit.point is None:
+        return fit
+    if not within(fit.point):
+        return JointFit(None, np.zeros(len(cameras), dtype=bool), np.full(len(cameras), np.nan), fit.candidates,
+                        "the views agree on no point within reach of the joints next to it")
+    rival = fit.rival_point if fit.rival_point is not None and within(fit.rival_point) else None
+    return JointFit(fit.point + origin, fit.inliers, fit.errors, fit.candidates, "", swapped & fit.inliers,
+                    0 if rival is None else fit.rival, None if rival is None else rival + origin)
