@@ -421,6 +421,16 @@ def test_above_the_joint_two_stubs_are_an_amputation_whatever_their_ratio() -> N
     assert _judge("left_arm", 0.05, 0.09, float("nan"), None, config).kind == "amputation"  # under any adult's reach
 
 
+def test_without_a_scale_a_short_shank_on_a_full_length_leg_is_no_amputation() -> None:
+    """With no torso or other side, the intra-limb check speaks only for a leg shorter than any stump of a
+    2.1 m adult leaves (0.82 m): a 0.64 m thigh with a 0.22 m shank is a knee misplaced down the shank."""
+    from skills.physiology.amputation import AmputationConfig, _judge
+
+    config = AmputationConfig()
+    assert _judge("left_leg", 0.643, 0.217, float("nan"), None, config).kind == "doubt"
+    assert _judge("left_leg", 0.45, 0.13, float("nan"), None, config).kind == "amputation"  # a below-knee stump
+
+
 def test_a_nose_below_the_shoulders_does_not_mirror_the_torso() -> None:
     """The mirror test reads the nose: one behind the chest marks a mirrored torso, but one below the
     shoulders (a nose triangulated onto an elbow or the chest) is misplaced and must not turn a sound torso

@@ -81,8 +81,8 @@ class AmputationConfig:
     - ``normal`` when the lower segment is at least ``intra_ratio`` of the upper and ``share`` is at least
       ``short_reach`` (and, against the other side, at most its inverse: two intact sides differ little);
     - otherwise too close to call. Without a scale, the intra-limb check alone calls an amputation (or a
-      reach under ``stump_reach`` of any adult's), and ``normal`` needs ``normal_intra`` and an adult's
-      reach.
+      reach under ``stump_reach`` of any adult's) on a limb shorter than ``short_reach`` of a 2.1 m
+      adult's reach (no stump is longer), and ``normal`` needs ``normal_intra`` and an adult's reach.
 
     Two spans survive no amputation at full length (:func:`_span_intact`): a root-to-end chord within
     ``intact_chord`` of the typical reach, or a lower segment within ``intact_lower`` of the typical one,
@@ -397,7 +397,9 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         scale = f"reach {reach:.3f} m (no torso or other side to compare)"
         if reach < config.stump_reach * shortest:
             return _Verdict("amputation", f"{scale} is under {_percent(config.stump_reach)} of any adult's ({shortest:.2f} m)")
-        if intra < clear:
+        # Without a scale, "full reach" is the reach no stump of even a 2.1 m adult attains.
+        full = config.short_reach * MAX_STATURE_M * sum(SEGMENT_OF_STATURE[s] for s in (seg_up, seg_low))
+        if intra < clear and reach < full:
             return _Verdict("amputation", f"{intra_text}, {scale}")
         if intra >= config.normal_intra and reach >= shortest:
             return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}")
