@@ -363,10 +363,11 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
                 f"{MAX_STATURE_M:.1f} m adult's" for seg, length in ((seg_up, upper), (seg_low, lower)) if length > longest[seg]]
     scale_reach = TYPICAL_REACH[kind] * torso if math.isfinite(torso) else (math.nan if other is None else sum(other))
     shortest = config.min_adult_reach_m[0 if kind == "arm" else 1]
-    # Above the joint both segments are stubs of a few centimetres, whose ratio means nothing.
-    stub = config.stump_reach * (scale_reach if math.isfinite(scale_reach) else shortest)
-    stubs = reach < stub and lower < stub * SEGMENT_OF_STATURE[seg_low] / (SEGMENT_OF_STATURE[seg_up] + SEGMENT_OF_STATURE[seg_low])
-    if intra > config.max_intra_ratio and not stubs:
+    # Cut above the joint, both segments are a few centimetres long and their ratio means nothing.
+    stump_limit = config.stump_reach * (scale_reach if math.isfinite(scale_reach) else shortest)
+    lower_share = SEGMENT_OF_STATURE[seg_low] / (SEGMENT_OF_STATURE[seg_up] + SEGMENT_OF_STATURE[seg_low])
+    both_short = reach < stump_limit and lower < stump_limit * lower_share
+    if intra > config.max_intra_ratio and not both_short:
         too_long.append(f"{seg_low} is {_percent(intra)} of the {seg_up} (> {_percent(config.max_intra_ratio)})")
     if too_long:
         return _Verdict("implausible", "; ".join(too_long))
