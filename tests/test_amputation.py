@@ -431,10 +431,10 @@ def test_without_a_scale_a_short_shank_on_a_full_length_leg_is_no_amputation() -
     assert _judge("left_leg", 0.45, 0.13, float("nan"), None, config).kind == "amputation"  # a below-knee stump
 
 
-def test_a_nose_below_the_shoulders_does_not_mirror_the_torso() -> None:
+def test_a_nose_below_or_level_with_the_shoulders_does_not_mirror_the_torso() -> None:
     """The mirror test reads the nose: one behind the chest marks a mirrored torso, but one below the
-    shoulders (a nose triangulated onto an elbow or the chest) is misplaced and must not turn a sound torso
-    round."""
+    shoulders (a nose triangulated onto an elbow or the chest) or level with them (on a shoulder) is
+    misplaced and must not turn a sound torso round."""
     from skills.physiology.amputation import AmputationConfig, torso_plausible
 
     c = casualty("standing")
@@ -451,3 +451,61 @@ def test_a_nose_below_the_shoulders_does_not_mirror_the_torso() -> None:
     assert not torso_plausible(points, config)
     points[KP["nose"]] = shoulders - 0.15 * (shoulders - hips) / np.linalg.norm(shoulders - hips) - 0.1 * chest
     assert torso_plausible(points, config)  # 10 cm behind the chest but 15 cm below the shoulders: misplaced
+    points[KP["nose"]] = points[KP["right_shoulder"]] - 0.06 * chest
+    assert torso_plausible(points, config)  # behind the chest, but on a shoulder rather than above the line
+
+
+def test_crossed_hips_are_exchanged_rather_than_the_shoulders_and_both_arms() -> None:
+    """Without a nose to tell a torso from its mirror image, exchanging either the shoulders or the hips
+    makes crossed hips plausible again; the shoulders would leave both arms crossed (two more exchanges),
+    so the hips are the exchange taken."""
+    from dataclasses import replace as dc_replace
+
+    from skills.physiology.amputation import AmputationConfig, torso_plausible, untangle_sides
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    config = AmputationConfig()
+    cams, kps = projected_views(casualty("supine", ("left_arm", "below")), n=16)
+    fit = triangulate_skeleton(cams, kps)
+    tangled = _swap(fit.points, ("left_hip", "right_hip"))
+    tangled[KP["nose"]] = np.nan
+    assert torso_plausible(_swap(tangled, ("left_shoulder", "right_shoulder")), config)
+    assert torso_plausible(_swap(tangled, ("left_hip", "right_hip")), config)
+    untangled, exchanged = untangle_sides(dc_replace(fit, points=tangled), cams, config)
+    assert exchanged == ["left_hip <-> right_hip"]
+    body = [KP[j] for j in ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "left_wrist", "right_wrist")]
+    assert np.allclose(untangled.points[body], fit.points[body])
+
+
+def test_one_discriminating_view_cannot_call_a_stump_whose_end_three_views_see() -> None:
+    """When the end joint's place alone decides (the reach not under 60 %), an amputation needs more than one
+    view telling the stump from an intact limb unless four or more views see the end joint; a reach under
+    60 % (both segments short) still speaks."""
+    from skills.physiology.amputation import AmputationConfig, JointQuality, _amputation_blocked, _Verdict
+
+    config = AmputationConfig()
+
+    def quality(end_views: int) -> tuple[JointQuality, ...]:
+        return tuple(JointQuality(j, n, 0, 0, 12, 120.0, 2.0, 0.01, True, "")
+                     for j, n in zip(("right_shoulder", "right_elbow", "right_wrist"), (9, 8, end_views)))
+
+    forearm_short = _Verdict("amputation", "forearm 24 % of the upper_arm, reach 70 %", share=0.70)
+    assert "only one view" in _amputation_blocked("right_arm", forearm_short, quality(3), True, 0.5, [], (1, 0), (3, 3),
+                                                  config)
+    assert _amputation_blocked("right_arm", forearm_short, quality(4), True, 0.5, [], (1, 0), (3, 3), config) == ""
+    assert _amputation_blocked("right_arm", forearm_short, quality(3), True, 0.5, [], (2, 0), (3, 3), config) == ""
+    stubs = _Verdict("amputation", "reach 25 %", share=0.25)
+    assert _amputation_blocked("right_arm", stubs, quality(3), True, 0.5, [], (1, 0), (3, 3), config) == ""
+
+
+def test_a_long_upper_arm_says_the_elbow_is_misplaced_not_that_the_forearm_is_a_stump() -> None:
+    """Below the elbow a stump leaves the upper arm whole: a 0.46 m upper arm (130 % of the typical for a
+    0.55 m torso) with an 11 cm forearm is an elbow misplaced towards the wrist, too close to call; the same
+    forearm on a 0.35 m upper arm is a stump. Thighs are exempt: a long one is a hip inside the body."""
+    from skills.physiology.amputation import AmputationConfig, _judge
+
+    config = AmputationConfig()
+    long_upper = _judge("left_arm", 0.46, 0.11, 0.55, None, config)
+    assert long_upper.kind == "doubt" and "left_elbow is misplaced" in long_upper.findings
+    assert _judge("left_arm", 0.35, 0.11, 0.55, None, config).kind == "amputation"
+    assert _judge("left_leg", 0.61, 0.12, 0.55, None, config).kind == "amputation"

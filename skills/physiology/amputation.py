@@ -46,6 +46,7 @@ LIMBS: dict[str, tuple[str, str, str]] = {
     "right_leg": ("right_hip", "right_knee", "right_ankle"),
 }
 OTHER_SIDE = {"left_arm": "right_arm", "right_arm": "left_arm", "left_leg": "right_leg", "right_leg": "left_leg"}
+LIMB_PAIRS = (("left_arm", "right_arm"), ("left_leg", "right_leg"))
 SEGMENT_NAMES = {"arm": ("upper_arm", "forearm"), "leg": ("thigh", "shank")}
 #: Segment lengths as shares of stature (Drillis and Contini), the torso (shoulder to hip) being 0.288.
 SEGMENT_OF_STATURE = {"upper_arm": 0.186, "forearm": 0.146, "thigh": 0.245, "shank": 0.246}
@@ -77,7 +78,8 @@ class AmputationConfig:
       segment is under ``left_right_ratio`` of the other side's (the thesis' left-right check); or when
       the lower segment is under ``intra_ratio`` less ``doubt_margin`` of the upper (the thesis' intra-limb
       check) and ``share`` < ``full_reach`` (a short lower segment on a limb of full reach is a misplaced
-      joint, not a stump);
+      joint, not a stump); an upper arm over ``long_upper`` of the typical says its elbow is misplaced
+      towards the wrist, not that the forearm is a stump;
     - ``normal`` when the lower segment is at least ``intra_ratio`` of the upper and ``share`` is at least
       ``short_reach`` (and, against the other side, at most its inverse: two intact sides differ little);
     - otherwise too close to call. Without a scale, the intra-limb check alone calls an amputation (or a
@@ -87,8 +89,8 @@ class AmputationConfig:
     Two spans survive no amputation at full length (:func:`_span_intact`): a root-to-end chord within
     ``intact_chord`` of the typical reach, or a lower segment within ``intact_lower`` of the typical one,
     calls a limb ``normal`` that would otherwise not be testable. The torso also needs its shoulder line
-    within ``max_torso_twist_deg`` of the hip line and, when a trusted nose is near, the nose no more than
-    ``facing_margin_m`` behind the chest.
+    within ``max_torso_twist_deg`` of the hip line and, when a trusted nose is near and ``nose_rise``
+    torso lengths above the shoulders, the nose no more than ``facing_margin_m`` behind the chest.
 
     A segment over ``max_segment_margin`` times a 2.1 m adult's, a lower segment over ``max_intra_ratio`` of
     the upper or a ``share`` over ``max_reach`` is a triangulation failure: not testable.
@@ -120,12 +122,14 @@ class AmputationConfig:
     full_reach: float = 0.90
     min_adult_reach_m: tuple[float, float] = (0.42, 0.62)  # arm, leg: a 1.45 m adult's
     max_intra_ratio: float = 1.6
+    long_upper: float = 1.25
     max_reach: float = 1.4
     max_segment_margin: float = 1.3
     torso_side_tolerance: float = 0.25
     torso_width_tolerance: float = 0.30
     max_torso_twist_deg: float = 60.0
     facing_margin_m: float = 0.05
+    nose_rise: float = 0.1
     min_views: int = 3
     min_views_amputation: int = 4
     min_view_fraction: float = 0.15
@@ -309,7 +313,8 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     around: no spine twists that far. Shoulders and hips both crossed make a mirror image of the torso,
     which only the face tells from the real one: the nose lies some 10 cm in front of the chest, so one
     more than ``facing_margin_m`` behind it is the mirror image (a nose further than 0.6 torso lengths
-    from the shoulders, or below them, is itself misplaced and tells nothing).
+    from the shoulders, or less than ``nose_rise`` torso lengths above them, is itself misplaced, as on a
+    shoulder, and tells nothing).
     """
     sides = [_length(points, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
     shoulder_line = points[KP["left_shoulder"]] - points[KP["right_shoulder"]]
@@ -326,8 +331,9 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     nose = points[KP["nose"]] - shoulders
     norm = float(np.linalg.norm(chest))
     spine = shoulders - hip_centre
+    rise = float(nose @ spine) / max(float(np.linalg.norm(spine)), 1e-9)
     located = (np.all(np.isfinite(nose)) and norm > 1e-9 and float(np.linalg.norm(nose)) <= 0.6 * float(np.mean(sides))
-               and float(nose @ spine) >= 0.0)
+               and rise >= config.nose_rise * float(np.mean(sides)))
     facing = not located or float(nose @ chest) / norm >= -config.facing_margin_m
     return bool(agree and shape and facing and turn >= math.cos(math.radians(config.max_torso_twist_deg)))
 
@@ -378,6 +384,7 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
     side_short = [f"{seg} is {_percent(r)} of the other side's (< {_percent(config.left_right_ratio)})"
                   for seg, r in side if r < config.left_right_ratio]
     clear = config.intra_ratio - config.doubt_margin
+    misplaced = ""
     if math.isfinite(scale_reach):
         share = reach / scale_reach
         scale = f"reach {reach:.3f} m is {_percent(share)} of " + (
@@ -386,10 +393,17 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
             return _Verdict("implausible", f"{scale} (> {_percent(config.max_reach)})", share)
         if share < config.stump_reach:
             return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})", share)
-        if share < config.short_reach and (intra < config.normal_intra or side_short):
+        # A stump below the elbow leaves the upper arm whole: a much longer one has its elbow misplaced
+        # towards the wrist, which also shortens the forearm. (A long thigh is mostly a hip triangulated
+        # inside the body, which leaves the shank as it is.)
+        upper_share = upper / (scale_reach * (1.0 - lower_share))
+        stump_below = kind == "leg" or upper_share <= config.long_upper
+        if not stump_below:
+            misplaced = f"; the {seg_up} is {_percent(upper_share)} of the typical: the {LIMBS[limb][1]} is misplaced"
+        if share < config.short_reach and (intra < config.normal_intra or side_short) and stump_below:
             return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"] + side_short),
                             share, marginal=intra >= clear)
-        if intra < clear and share < config.full_reach:
+        if intra < clear and share < config.full_reach and stump_below:
             return _Verdict("amputation", f"{intra_text}, {scale}", share)
         longest = config.max_reach if math.isfinite(torso) else 1.0 / config.short_reach  # two sides differ little
         if intra >= config.intra_ratio and config.short_reach <= share <= longest:
@@ -404,8 +418,8 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
             return _Verdict("amputation", f"{intra_text}, {scale}")
         if intra >= config.normal_intra and reach >= shortest:
             return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}")
-    return _Verdict("doubt", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}: between a stump and an intact limb",
-                    share if math.isfinite(scale_reach) else math.nan)
+    return _Verdict("doubt", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}: between a stump and an intact limb"
+                    f"{misplaced}", share if math.isfinite(scale_reach) else math.nan)
 
 
 def joint_places(skeleton: SkeletonFit, joint: str, config: AmputationConfig, share: float) -> list[np.ndarray]:
@@ -519,9 +533,12 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
     ``intact`` is (views that back the stump end only, views that back an intact end joint only), from
     :func:`intact_alternative`, or None when that test does not apply: no view for the stump alone, more
     views for the intact limb, or as many and at least two leave the limb not testable (one view each way
-    is noise, except for a marginal verdict). ``own`` is :func:`views_of_its_own` for the end and the
-    middle joint: the end joint needs two such views when its place alone decides (a marginal verdict),
-    and the middle joint, whose place sets both segments, needs two when no trusted torso checks them.
+    is noise, except for a marginal verdict); so does a single view for the stump when fewer than
+    ``min_views_amputation`` views see its end joint and the reach is not under ``stump_reach`` (the end
+    joint's place alone then decides: only stubs of both segments survive a misplaced end joint).
+    ``own`` is :func:`views_of_its_own` for the end and the middle joint: the end joint needs two such
+    views when its place alone decides (a marginal verdict), and the middle joint, whose place sets both
+    segments, needs two when no trusted torso checks them.
     """
     looks = f"it looks amputated: {verdict.findings}"
     root, middle, end = LIMBS[limb]
@@ -538,6 +555,10 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
                 f"and no trusted torso vouches for it ({looks})")
     if intact is not None and intact[0] == 0:
         return f"no view tells the {end} at the stump from where an intact limb would have it ({looks})"
+    if (intact is not None and intact[0] == 1 and quality[2].inliers < config.min_views_amputation
+            and not verdict.share < config.stump_reach):
+        return (f"only one view tells the {end} at the stump from where an intact limb would have it, only "
+                f"{quality[2].inliers} views see the {end}, and its place alone decides this limb ({looks})")
     if intact is not None and (intact[0] < intact[1] or intact[0] == intact[1] >= (1 if verdict.marginal else 2)):
         return (f"ambiguous along the views: {intact[1]} views back the {end} where an intact limb would have it and "
                 f"only {intact[0]} back it at the stump alone ({looks})")
@@ -680,12 +701,14 @@ def untangle_sides(skeleton: SkeletonFit, cameras: Sequence[Camera], config: Amp
     exchanged.
 
     First the torso: shoulders (or hips) crossed turn the shoulder line against the hip line, and both
-    crossed make a mirror image that faces backwards; the first exchange of the shoulders, the hips or both
-    that makes the torso plausible (:func:`torso_plausible`) is taken. Then each pair of limbs: a left and
-    a right joint (and the joints below it) are exchanged when that makes two impossible limbs possible
-    (both wrists labelled the other way gives two forearms of half a metre), and both middle and end
-    joints when each middle joint lies on the other side (:func:`crossed`) and the exchange puts both back.
-    Only limbs that are both wrong as measured are touched.
+    crossed make a mirror image that faces backwards. Of the exchanges of the shoulders, the hips or both
+    that make the torso plausible (:func:`torso_plausible`), the one that leaves the fewest labels to
+    exchange is taken, the shoulders first on a tie: exchanged shoulders that leave both arms crossed
+    take two more pairs (elbows and wrists) to explain what exchanged hips explain alone. Then each pair
+    of limbs: a left and a right joint (and the joints below it) are exchanged when that makes two
+    impossible limbs possible (both wrists labelled the other way gives two forearms of half a metre),
+    and both middle and end joints when each middle joint lies on the other side (:func:`crossed`) and
+    the exchange puts both back. Only limbs that are both wrong as measured are touched.
     """
     points, joints = _face_checked(skeleton, cameras, config), list(skeleton.joints)
     nose = skeleton.points[KP["nose"]]
@@ -704,14 +727,19 @@ def untangle_sides(skeleton: SkeletonFit, cameras: Sequence[Camera], config: Amp
             joints[KP[a]], joints[KP[b]] = joints[KP[b]], joints[KP[a]]
         exchanged.extend(f"{a} <-> {b}" for a, b in names)
 
+    def exchanges_needed(names: Sequence[tuple[str, str]]) -> int:
+        trial = exchange(points, names)
+        both_crossed = sum(crossed(trial, left) and crossed(trial, right) for left, right in LIMB_PAIRS)
+        return len(names) + 2 * both_crossed  # a crossed pair of limbs takes its middle and end joints
+
     shoulders, hips = ("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")
     if not torso_plausible(points, config):
-        for names in ((shoulders,), (hips,), (shoulders, hips)):
-            if torso_plausible(exchange(points, names), config):
-                keep(names)
-                break
+        plausible = [names for names in ((shoulders,), (hips,), (shoulders, hips))
+                     if torso_plausible(exchange(points, names), config)]
+        if plausible:
+            keep(min(plausible, key=exchanges_needed))
     torso = torso_length(points) if torso_plausible(points, config) else math.nan
-    for left, right in (("left_arm", "right_arm"), ("left_leg", "right_leg")):
+    for left, right in LIMB_PAIRS:
         def kinds(p: np.ndarray) -> list[str]:
             return [_judge(limb, *(_length(p, r, m), _length(p, m, e)), torso, None, config).kind
                     for limb, (r, m, e) in ((limb, LIMBS[limb]) for limb in (left, right))]
