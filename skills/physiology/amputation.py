@@ -534,8 +534,8 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
     :func:`intact_alternative`, or None when that test does not apply: no view for the stump alone, more
     views for the intact limb, or as many and at least two leave the limb not testable (one view each way
     is noise, except for a marginal verdict); so does a single view for the stump when fewer than
-    ``min_views_amputation`` views see its end joint and the reach is not under ``stump_reach`` (the end
-    joint's place alone then decides: only stubs of both segments survive a misplaced end joint).
+    ``min_views_amputation`` views see its end joint and the reach is not under ``stump_reach`` (then the
+    end joint's place alone decides; a reach that short rests on both segments).
     ``own`` is :func:`views_of_its_own` for the end and the middle joint: the end joint needs two such
     views when its place alone decides (a marginal verdict), and the middle joint, whose place sets both
     segments, needs two when no trusted torso checks them.
