@@ -555,8 +555,7 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
                 f"and no trusted torso vouches for it ({looks})")
     if intact is not None and intact[0] == 0:
         return f"no view tells the {end} at the stump from where an intact limb would have it ({looks})"
-    if (intact is not None and intact[0] == 1 and quality[2].inliers < config.min_views_amputation
-            and not verdict.share < config.stump_reach):
+    if intact is not None and intact[0] == 1 and end in few and not verdict.share < config.stump_reach:
         return (f"only one view tells the {end} at the stump from where an intact limb would have it, only "
                 f"{quality[2].inliers} views see the {end}, and its place alone decides this limb ({looks})")
     if intact is not None and (intact[0] < intact[1] or intact[0] == intact[1] >= (1 if verdict.marginal else 2)):
