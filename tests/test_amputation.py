@@ -509,3 +509,143 @@ def test_a_long_upper_arm_says_the_elbow_is_misplaced_not_that_the_forearm_is_a_
     assert long_upper.kind == "doubt" and "left_elbow is misplaced" in long_upper.findings
     assert _judge("left_arm", 0.35, 0.11, 0.55, None, config).kind == "amputation"
     assert _judge("left_leg", 0.61, 0.12, 0.55, None, config).kind == "amputation"
+
+
+def test_two_well_spread_views_may_call_a_wrist_normal_but_never_a_stump() -> None:
+    """A stump's end is detected, near the joint above it, in most views; a wrist the body hides is seen in
+    few. Two views 120 deg apart agreeing on an intact wrist call the arm normal (lenient guard), unless
+    its elbow too rests on two views; two on a stump leave it untested, and two 15 deg apart call nothing."""
+    c = casualty("supine")
+    body = skeleton(c)
+    elbow, wrist = body.points[KP["left_elbow"]], body.points[KP["left_wrist"]]
+    stump = elbow + 0.2 * (wrist - elbow)
+    intact = assess_amputations(*_wrist_views(c, {0: wrist, 8: wrist}, n=24)).limbs["left_arm"]
+    assert intact.status == "normal" and "lenient guard" in intact.reason and "2 of 24 views agree" in intact.reason
+    assert intact.lower_m == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.02)
+    cams, kps = _wrist_views(c, {0: wrist, 8: wrist}, n=24)
+    kps[:, KP["left_elbow"], 2] = 0.1
+    kps[[4, 12], KP["left_elbow"], 2] = 0.9
+    flimsy = assess_amputations(cams, kps).limbs["left_arm"]
+    assert flimsy.status == "not_testable" and "left_elbow: 2 of 24 views agree" in flimsy.reason
+    short = assess_amputations(*_wrist_views(c, {0: stump, 8: stump}, n=24)).limbs["left_arm"]
+    assert short.status == "not_testable" and short.intra_ratio < 0.35
+    close = assess_amputations(*_wrist_views(c, {0: wrist, 1: wrist}, n=24)).limbs["left_arm"]
+    assert close.status == "not_testable" and "views span" in close.reason
+
+
+def test_a_shank_three_quarters_of_the_typical_proves_a_leg_whole_whatever_its_hip() -> None:
+    """A hip triangulated a fifth of the way down the thigh (which lengthens the torso too) and an ankle
+    pulled 15 % towards the knee leave a leg at 75 % of the typical reach: too close to call by its reach,
+    but no stump leaves 78 % of a shank."""
+    from dataclasses import replace as dc_replace
+
+    from skills.physiology.amputation import SEGMENT_OF_STATURE, TORSO_OF_STATURE, check_limbs, torso_length
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    c = casualty("supine")
+    cams, kps = projected_views(c, n=16)
+    fit = triangulate_skeleton(cams, kps)
+    points = fit.points.copy()
+    hip, knee, ankle = (points[KP[f"left_{j}"]] for j in ("hip", "knee", "ankle"))
+    points[KP["left_hip"]] = hip + 0.2 * (knee - hip)
+    points[KP["left_ankle"]] = knee + 0.85 * (ankle - knee)
+    leg = check_limbs(dc_replace(fit, points=points), cams)["left_leg"]
+    typical = SEGMENT_OF_STATURE["shank"] / TORSO_OF_STATURE * torso_length(points)
+    assert leg.lower_m / typical == pytest.approx(0.78, abs=0.02)
+    assert leg.status == "normal" and "typical shank from the left_knee" in leg.reason
+    assert "too close to call" in leg.reason
+
+
+def test_shoulders_no_adult_has_give_no_scale() -> None:
+    """Without a trusted torso the shoulder width sets the spans' scale, unless it implies a torso no adult
+    of 1.45-2.1 m has (30 % either way): a shoulder triangulated onto the head."""
+    from skills.physiology.amputation import AmputationConfig, shoulder_scale
+
+    config = AmputationConfig()
+    points = skeleton(casualty("standing")).points.copy()
+    width = np.linalg.norm(points[KP["left_shoulder"]] - points[KP["right_shoulder"]])
+    assert shoulder_scale(points, config) == pytest.approx(width / 0.83)
+    right = points[KP["right_shoulder"]]
+    points[KP["left_shoulder"]] = right + 0.18 * (points[KP["left_shoulder"]] - right) / width
+    assert np.isnan(shoulder_scale(points, config))
+
+
+def test_the_left_right_check_speaks_on_the_lower_segment_only() -> None:
+    """Every amputation shortens the lower segment; a thigh at 49 % of the other side's above a whole shank is
+    a hip triangulated inside the body (too close to call), while a shank at 49 % of the other side's is
+    a stump."""
+    from skills.physiology.amputation import AmputationConfig, _judge
+
+    config = AmputationConfig()
+    other = (0.43, 0.43)
+    short_thigh = _judge("left_leg", 0.21, 0.33, float("nan"), other, config)
+    assert short_thigh.kind == "doubt" and "other side's (<" not in short_thigh.findings
+    short_shank = _judge("left_leg", 0.40, 0.21, float("nan"), other, config)
+    assert short_shank.kind == "amputation" and "shank is 49 % of the other side's (< 50 %)" in short_shank.findings
+
+
+def test_a_thinly_told_forearm_stump_yields_to_views_agreeing_on_an_intact_wrist() -> None:
+    """Two views for the stump against one for the intact wrist decide nothing when other views agree on a
+    point where an intact forearm would end (the wrist's rival at 65-135 % of its length from the elbow) and
+    fewer than four views see the wrist on its own; a rival elsewhere, or on a leg, or four such views leave
+    the amputation standing."""
+    from dataclasses import replace as dc_replace
+
+    from skills.physiology.amputation import AmputationConfig, _amputation_blocked, _Verdict, end_rival_intact
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    c = casualty("supine")
+    cams, kps = projected_views(c, n=12)
+    fit = triangulate_skeleton(cams, kps)
+    config = AmputationConfig()
+    elbow, wrist, knee = (fit.points[KP[j]] for j in ("left_elbow", "left_wrist", "left_knee"))
+
+    def with_rival(joint: str, point: np.ndarray):
+        joints = list(fit.joints)
+        joints[KP[joint]] = dc_replace(joints[KP[joint]], rival=1, rival_point=point)
+        return dc_replace(fit, joints=tuple(joints))
+
+    assert end_rival_intact("left_arm", with_rival("left_wrist", wrist), config)
+    assert not end_rival_intact("left_arm", with_rival("left_wrist", elbow + 0.3 * (wrist - elbow)), config)
+    assert not end_rival_intact("left_arm", fit, config)  # no rival at all
+    assert not end_rival_intact("left_leg", with_rival("left_ankle", knee + (fit.points[KP["left_ankle"]] - knee)),
+                                config)
+    stump = _Verdict("amputation", "forearm 20 % of the upper_arm, reach 70 %", share=0.70)
+    quality = assess_amputations(cams, kps).limbs["left_arm"].joints
+    told = dict(strict=True, torso=0.5, rivals=[], own=(3, 3), config=config)
+    reason = _amputation_blocked("left_arm", stump, quality, intact=(2, 1), intact_rival=True, **told)
+    assert "2 views tell the left_wrist at the stump" in reason and "only 3 see the left_wrist apart" in reason
+    seen_alone = dict(told, own=(4, 3))  # four views see the wrist at the stump with no other joint on their rays
+    assert _amputation_blocked("left_arm", stump, quality, intact=(2, 1), intact_rival=True, **seen_alone) == ""
+    assert _amputation_blocked("left_arm", stump, quality, intact=(2, 1), intact_rival=False, **told) == ""
+    assert _amputation_blocked("left_arm", stump, quality, intact=(3, 1), intact_rival=True, **told) == ""
+    assert _amputation_blocked("left_arm", stump, quality, intact=(2, 0), intact_rival=True, **told) == ""
+
+
+def test_a_short_forearm_on_an_arm_of_nearly_full_reach_is_a_misplaced_joint() -> None:
+    """A stump below the elbow keeps at most the upper arm and half the forearm, under 80 % of the typical
+    reach: a 12 cm forearm on a 0.37 m upper arm (33 %) with the reach at 87 % of the typical is an elbow
+    and a wrist each a few centimetres off, too close to call; at 80 % it is a stump."""
+    from skills.physiology.amputation import TYPICAL_REACH, AmputationConfig, _judge
+
+    config = AmputationConfig()
+    for share, kind in ((0.87, "doubt"), (0.80, "amputation")):
+        torso = (0.369 + 0.123) / (share * TYPICAL_REACH["arm"])
+        verdict = _judge("right_arm", 0.369, 0.123, torso, None, config)
+        assert verdict.kind == kind and verdict.share == pytest.approx(share)
+
+
+def test_a_wrist_seen_whole_in_two_views_is_reseated_for_a_normal_verdict_only() -> None:
+    """Seven views put the left wrist label on the right knee and only two (120 deg apart) see the wrist:
+    triangulated again within reach from those two, the arm may be called normal; the same two views on a
+    stump's place would never make it an amputation (two views are too few for one)."""
+    c = casualty("supine")
+    body = skeleton(c)
+    elbow, wrist, knee = (body.points[KP[j]] for j in ("left_elbow", "left_wrist", "right_knee"))
+    far = {v: knee for v in (1, 2, 4, 5, 7, 10, 11)}
+    intact = assess_amputations(*_wrist_views(c, {0: wrist, 8: wrist, **far})).limbs["left_arm"]
+    assert intact.status == "normal" and "lenient guard" in intact.reason
+    assert intact.lower_m == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.03)
+    stump = elbow + 0.2 * (wrist - elbow)
+    short = assess_amputations(*_wrist_views(c, {0: stump, 8: stump, **far}))
+    assert short.limbs["left_arm"].status == "not_testable"

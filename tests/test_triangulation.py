@@ -212,6 +212,22 @@ def test_mirror_predictions_are_taken_back_and_left_right_never_merge() -> None:
     assert np.linalg.norm(plain.points[0] - truth[0]) < 0.01 and plain.joints[0].swapped.sum() == 0
 
 
+def test_a_pair_neither_of_whose_joints_two_views_agree_on_has_no_points() -> None:
+    """Both joints of a left/right pair confident in one view each (say both ankles out of frame elsewhere):
+    no points and the reason, not an exception, while the other joints of the skeleton still triangulate."""
+    rng = np.random.default_rng(2)
+    cams, truth, kps = _two_joint_views(8, rng)
+    kps[1:, 0, 2] = 0.1
+    kps[:, 1, 2] = 0.1
+    kps[3, 1, 2] = 0.9
+    fit = triangulate_skeleton(cams, kps, mirror=[1, 0])
+    assert np.all(np.isnan(fit.points))
+    assert [j.reason for j in fit.joints] == ["1 confident view(s), need 2"] * 2
+    both = np.concatenate([kps, _two_joint_views(8, rng)[2]], axis=1)  # a second, well-seen pair
+    fit = triangulate_skeleton(cams, both, mirror=[1, 0, 3, 2])
+    assert np.all(np.isnan(fit.points[:2])) and np.max(np.linalg.norm(fit.points[2:] - truth, axis=1)) < 0.01
+
+
 def test_a_view_whose_labels_are_flipped_lends_both_detections() -> None:
     rng = np.random.default_rng(8)
     cams, truth, kps = _two_joint_views(12, rng)

@@ -3,11 +3,12 @@
 A keypoint detector still predicts a missing wrist or ankle, confidently and close to its parent joint;
 triangulated, that gives a short lower segment. Two checks from the thesis flag it: the lower segment
 shorter than 40 % of the upper one on the same limb, or a segment shorter than 50 % of the same segment on
-the other side. Both are noisy when the stump is a few centimetres long, so the limb's reach (both
-segments) is also measured against the torso, which tells an amputation above the joint (reach under
-60 % of typical) from one below it (a short lower segment) from an intact limb. Before any check may
-speak, the limb's three joints must each be well triangulated: enough inlier views, spread over a wide
-enough angle, with a small reprojection error in metres. The thesis' own false amputation (Fig. 2.16)
+the other side (here the lower segment, which every amputation shortens). Both are noisy when the stump is
+a few centimetres long, so the limb's reach (both segments) is also measured against the torso, which
+tells an amputation above the joint (reach under 60 % of typical) from one below it (a short lower
+segment) from an intact limb. Before any check may speak, the limb's three joints must each be well
+triangulated: enough inlier views, spread over a wide enough angle, with a small reprojection error in
+metres. The thesis' own false amputation (Fig. 2.16)
 came from a side seen only in a few noisy views; such a limb is ``not_testable`` here, never an
 amputation. The guard is asymmetric, since a detector's errors shorten limbs: a limb may be confirmed
 intact on weaker evidence than an amputation needs. A joint with a second cluster of agreeing views (a
@@ -55,6 +56,8 @@ TORSO_OF_STATURE = 0.288
 TYPICAL_REACH = {kind: sum(SEGMENT_OF_STATURE[s] for s in segs) / TORSO_OF_STATURE for kind, segs in SEGMENT_NAMES.items()}
 #: No adult segment is longer than a person this tall would have.
 MAX_STATURE_M = 2.1
+#: Nor shorter than a person this tall would have (the shortest adult the checks expect).
+MIN_STATURE_M = 1.45
 TORSO_JOINTS = ("left_shoulder", "right_shoulder", "left_hip", "right_hip")
 #: Typical shoulder width over torso length (Drillis and Contini: 0.24 / 0.288 of stature).
 TYPICAL_SHOULDER_WIDTH = 0.83
@@ -74,8 +77,9 @@ class AmputationConfig:
     is
 
     - ``amputation`` when ``share`` < ``stump_reach`` (above the joint both segments go); or when
-      ``share`` < ``short_reach`` and the lower segment is under ``normal_intra`` of the upper, or a
-      segment is under ``left_right_ratio`` of the other side's (the thesis' left-right check); or when
+      ``share`` < ``short_reach`` and the lower segment is under ``normal_intra`` of the upper, or under
+      ``left_right_ratio`` of the other side's (the thesis' left-right check, on the segment every
+      amputation shortens); or when
       the lower segment is under ``intra_ratio`` less ``doubt_margin`` of the upper (the thesis' intra-limb
       check) and ``share`` < ``full_reach`` (a short lower segment on a limb of full reach is a misplaced
       joint, not a stump); an upper arm over ``long_upper`` of the typical says its elbow is misplaced
@@ -102,15 +106,19 @@ class AmputationConfig:
     least ``max_rival_share`` of the winner's support (two clusters of agreeing views: which one is the
     joint is a guess).
 
-    The guard is asymmetric: a limb whose joints fall short only of ``min_view_fraction`` or of the rival
-    test may still be called ``normal``, never ``amputation``; and an amputation from a joint seen in
-    fewer than ``min_views_amputation`` views also needs ``share`` under ``short_reach`` less
-    ``doubt_margin``. A detector's errors pull a joint towards its parent (short limbs), so a few views
-    agreeing on an intact length are evidence for it; a short limb from a few views is exactly the thesis'
-    Fig. 2.16 failure. Without a trusted torso to check the limb's root joint against, a root with a
-    rival of ``min_views`` views cannot anchor an amputation. Rival points are hypotheses too: an
-    amputation stands only when no rival substitution looks intact, and a normal limb only when no rival
-    backed by ``normal_rival_share`` of the winner's support looks amputated.
+    The guard is asymmetric: a limb whose joints fall short only of ``min_view_fraction``, of the rival test
+    or, for one joint of the three, of ``min_views`` (with ``min_views_normal`` views still agreeing) may
+    still be called ``normal``, never ``amputation`` (nor, short of ``min_views``, serve as the other side's
+    scale); and an amputation from a joint seen in fewer than ``min_views_amputation`` views also needs
+    ``share`` under ``short_reach`` less ``doubt_margin``. A detector's errors pull a joint towards its parent
+    (short limbs), and it finds a stump's end near that joint in most views, so a few views agreeing on an
+    intact length are evidence for it; a short limb from a few views is exactly the thesis' Fig. 2.16 failure.
+    Without a trusted torso to check the limb's root joint against, a root with a rival of ``min_views`` views
+    cannot anchor an amputation. Rival points are hypotheses too: an amputation stands only when no rival
+    substitution looks intact, and a normal limb only when no rival backed by ``normal_rival_share`` of the
+    winner's support looks amputated; an arm's stump that two views or fewer tell from an intact arm, and
+    fewer than ``min_views_amputation`` see on its own, also yields to a rival wrist of any support within
+    ``intact_rival`` of an intact forearm's length from the elbow.
     """
 
     intra_ratio: float = 0.40
@@ -119,7 +127,7 @@ class AmputationConfig:
     normal_intra: float = 0.50
     stump_reach: float = 0.60
     short_reach: float = 0.80
-    full_reach: float = 0.90
+    full_reach: float = 0.85
     min_adult_reach_m: tuple[float, float] = (0.42, 0.62)  # arm, leg: a 1.45 m adult's
     max_intra_ratio: float = 1.6
     long_upper: float = 1.25
@@ -132,6 +140,7 @@ class AmputationConfig:
     nose_rise: float = 0.1
     min_views: int = 3
     min_views_amputation: int = 4
+    min_views_normal: int = 2
     min_view_fraction: float = 0.15
     min_spread_deg: float = 60.0
     max_rms_error_m: float = 0.07
@@ -139,7 +148,8 @@ class AmputationConfig:
     max_rival_share: float = 0.5
     normal_rival_share: float = 1.0
     intact_chord: tuple[float, float] = (0.85, 1.1)
-    intact_lower: tuple[float, float] = (0.85, 1.25)
+    intact_lower: tuple[float, float] = (0.75, 1.25)
+    intact_rival: tuple[float, float] = (0.65, 1.35)
     ransac: RansacConfig = field(default_factory=RansacConfig)
 
 
@@ -264,8 +274,8 @@ def joint_quality(
 ) -> JointQuality:
     """Measure one joint's triangulation and decide whether the guard trusts it.
 
-    ``lenient`` is the guard a ``normal`` verdict may use: no ``min_view_fraction`` and no ambiguity test
-    (the caller checks every rival point instead).
+    ``lenient`` is the guard a ``normal`` verdict may use: ``min_views_normal`` views, no
+    ``min_view_fraction`` and no ambiguity test (the caller checks every rival point instead).
     """
     fit = skeleton.joints[KP[name]]
     if fit.point is None:
@@ -278,7 +288,8 @@ def joint_quality(
     err_px = fit.errors[used]
     rms_px = float(np.sqrt(np.mean(err_px**2)))
     rms_m = float(np.sqrt(np.mean((err_px * depths / focal) ** 2)))
-    need = config.min_views if lenient else max(config.min_views, int(math.ceil(config.min_view_fraction * len(cameras))))
+    by_fraction = int(math.ceil(config.min_view_fraction * len(cameras)))
+    need = config.min_views_normal if lenient else max(config.min_views, by_fraction)
     problems = []
     if used.size < need:
         problems.append(f"{used.size} of {len(cameras)} views agree, need {need}")
@@ -379,10 +390,10 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         return _Verdict("implausible", "; ".join(too_long))
     intra_text = f"{seg_low} {lower:.3f} m is {_percent(intra)} of the {seg_up} {upper:.3f} m" + (
         f" (< {_percent(config.intra_ratio)})" if intra < config.intra_ratio else "")
-    side = [] if other is None else [(seg, length / ref) for seg, length, ref in
-                                     ((seg_up, upper, other[0]), (seg_low, lower, other[1])) if ref > 1e-9]
-    side_short = [f"{seg} is {_percent(r)} of the other side's (< {_percent(config.left_right_ratio)})"
-                  for seg, r in side if r < config.left_right_ratio]
+    # Every amputation shortens the lower segment (above the joint it is gone): an upper segment short
+    # on its own is its root triangulated off the body, a shoulder on the head or a hip inside the torso.
+    side_short = [f"{seg_low} is {_percent(lower / other[1])} of the other side's (< {_percent(config.left_right_ratio)})"
+                  ] if other is not None and lower < config.left_right_ratio * other[1] else []
     clear = config.intra_ratio - config.doubt_margin
     misplaced = ""
     if math.isfinite(scale_reach):
@@ -456,6 +467,27 @@ def _joint_rays(limb: str, cameras: Sequence[Camera], keypoints: np.ndarray, con
     return pixel_rays(np.stack([cam.projection for cam in cameras])[usable], pixels[usable][:, None])
 
 
+def expected_lower(limb: str, points: np.ndarray) -> float:
+    """The lower segment an intact limb with this upper segment would have (typical proportions)."""
+    seg_up, seg_low = SEGMENT_NAMES[limb.split("_")[1]]
+    return _length(points, *LIMBS[limb][:2]) * SEGMENT_OF_STATURE[seg_low] / SEGMENT_OF_STATURE[seg_up]
+
+
+def end_rival_intact(limb: str, skeleton: SkeletonFit, config: AmputationConfig) -> bool:
+    """Whether other views agree on a point for an arm's wrist where an intact arm would have it: the wrist's
+    rival, however few views back it, within ``intact_rival`` of :func:`expected_lower` from the elbow.
+
+    Arms only: a forearm is short against the rays' tolerance, and a wrist the body hides is detected near
+    the elbow, so the few views that saw it whole make a weak rival rather than a cluster of their own.
+    """
+    fit = skeleton.joints[KP[LIMBS[limb][2]]]
+    if not limb.endswith("arm") or fit.rival_point is None:
+        return False
+    low, high = config.intact_rival
+    reach = float(np.linalg.norm(fit.rival_point - skeleton.points[KP[LIMBS[limb][1]]]))
+    return low <= reach / expected_lower(limb, skeleton.points) <= high
+
+
 def intact_alternative(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera], keypoints: np.ndarray,
                        config: AmputationConfig) -> tuple[int, int] | None:
     """Whether the views tell a stump from an intact limb: (views whose end-joint ray passes the stump end
@@ -470,10 +502,9 @@ def intact_alternative(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camer
     detector's crossed labels gather) backs no candidate.
     """
     _, middle, end = (KP[j] for j in LIMBS[limb])
-    seg_up, seg_low = SEGMENT_NAMES[limb.split("_")[1]]
     points = skeleton.points
     tol = config.ransac.tolerance_m
-    expected = _length(points, *LIMBS[limb][:2]) * SEGMENT_OF_STATURE[seg_low] / SEGMENT_OF_STATURE[seg_up]
+    expected = expected_lower(limb, points)
     rays = _joint_rays(limb, cameras, keypoints, config)
     if rays is None or not (0.8 * expected >= 2.0 * tol and np.all(np.isfinite(points[[middle, end]]))):
         return None
@@ -527,7 +558,7 @@ def views_of_its_own(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera]
 
 def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQuality, ...], strict: bool,
                         torso: float, rivals: list[str], intact: tuple[int, int] | None, own: tuple[int, int] | None,
-                        config: AmputationConfig) -> str:
+                        config: AmputationConfig, *, intact_rival: bool = False) -> str:
     """Why a limb that looks amputated may not be called so (the asymmetric guard), or '' when it may.
 
     ``intact`` is (views that back the stump end only, views that back an intact end joint only), from
@@ -535,7 +566,10 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
     views for the intact limb, or as many and at least two leave the limb not testable (one view each way
     is noise, except for a marginal verdict); so does a single view for the stump when fewer than
     ``min_views_amputation`` views see its end joint and the reach is not under ``stump_reach`` (then the
-    end joint's place alone decides; a reach that short rests on both segments).
+    end joint's place alone decides; a reach that short rests on both segments); and so do two views or
+    fewer for the stump against one or more for the intact limb when other views agree on an intact place
+    (``intact_rival``, :func:`end_rival_intact`) and fewer than ``min_views_amputation`` views see the end
+    joint apart from other joints.
     ``own`` is :func:`views_of_its_own` for the end and the middle joint: the end joint needs two such
     views when its place alone decides (a marginal verdict), and the middle joint, whose place sets both
     segments, needs two when no trusted torso checks them.
@@ -558,6 +592,11 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
     if intact is not None and intact[0] == 1 and end in few and not verdict.share < config.stump_reach:
         return (f"only one view tells the {end} at the stump from where an intact limb would have it, only "
                 f"{quality[2].inliers} views see the {end}, and its place alone decides this limb ({looks})")
+    if (intact is not None and intact_rival and intact[0] <= 2 and intact[1] >= 1 and own is not None
+            and own[0] < config.min_views_amputation):
+        return (f"only {intact[0]} views tell the {end} at the stump from where an intact limb would have it, "
+                f"{intact[1]} back that place, other views agree on a point there and only {own[0]} see the "
+                f"{end} apart from other joints ({looks})")
     if intact is not None and (intact[0] < intact[1] or intact[0] == intact[1] >= (1 if verdict.marginal else 2)):
         return (f"ambiguous along the views: {intact[1]} views back the {end} where an intact limb would have it and "
                 f"only {intact[0]} back it at the stump alone ({looks})")
@@ -615,6 +654,15 @@ def _face_checked(skeleton: SkeletonFit, cameras: Sequence[Camera], config: Ampu
     return points
 
 
+def shoulder_scale(points: np.ndarray, config: AmputationConfig) -> float:
+    """The torso length the shoulder width implies, NaN when no adult's torso is that long (within
+    ``torso_width_tolerance``): a shoulder triangulated onto the head would shrink every span's typical."""
+    implied = _length(points, *TORSO_JOINTS[:2]) / TYPICAL_SHOULDER_WIDTH
+    low, high = (TORSO_OF_STATURE * stature for stature in (MIN_STATURE_M, MAX_STATURE_M))
+    tol = config.torso_width_tolerance
+    return implied if (1.0 - tol) * low <= implied <= (1.0 + tol) * high else math.nan
+
+
 def crossed(points: np.ndarray, limb: str, ratio: float = 0.7) -> bool:
     """Whether the limb's middle joint lies much nearer the other side's root than its own (under ``ratio``
     of the distance): an elbow or knee there is the detector's labels crossing, not a pose a casualty
@@ -643,11 +691,13 @@ def check_limbs(
     torso_ok = all(root_ok.values()) and torso_plausible(_face_checked(skeleton, cameras, config), config)
     torso = torso_length(pts) if torso_ok else math.nan
     shoulders_ok = root_ok["left_arm"] and root_ok["right_arm"]
-    span_scale = torso if math.isfinite(torso) or not shoulders_ok else (
-        _length(pts, *TORSO_JOINTS[:2]) / TYPICAL_SHOULDER_WIDTH)
+    span_scale = torso if math.isfinite(torso) or not shoulders_ok else shoulder_scale(pts, config)
     lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
     strict = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
-    lenient = {name: strict[name] or all(joint_quality(j, skeleton, cameras, config, lenient=True).trusted for j in joints)
+    # Joints seen in fewer than min_views views: one may still leave a limb normal, two leave it untested.
+    seldom = {name: sum(q.inliers < config.min_views for q in qs) for name, qs in quality.items()}
+    lenient = {name: strict[name] or (seldom[name] <= 1 and all(joint_quality(j, skeleton, cameras, config,
+                                                                              lenient=True).trusted for j in joints))
                for name, joints in LIMBS.items()}
     alone = {name: _judge(name, *lengths[name], torso, None, config) for name in LIMBS}
     out = {}
@@ -655,6 +705,7 @@ def check_limbs(
         upper, lower = lengths[name]
         other = OTHER_SIDE[name]
         reference = lengths[other] if (lenient[other] and alone[other].kind == "normal"
+                                       and not seldom[other]
                                        and not set(LIMBS[other]) & set(reseated)) else None
         verdict = _judge(name, upper, lower, torso, reference, config)
         rivals = [_judge(name, *alt, torso, reference, config).kind for alt in rival_lengths(name, skeleton, config)]
@@ -673,7 +724,7 @@ def check_limbs(
                 (views_of_its_own(name, skeleton, cameras, keypoints, config),
                  views_of_its_own(name, skeleton, cameras, keypoints, config, 1)))
             blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, intact, own,
-                                          config)
+                                          config, intact_rival=end_rival_intact(name, skeleton, config))
             status, reason = ("not_testable", blocked) if blocked else ("amputation", verdict.findings)
         elif verdict.kind == "normal" and ("amputation" in strong or (not strict[name] and set(rivals) - {"normal"})):
             status, reason = "not_testable", (
@@ -773,9 +824,9 @@ def reseat_out_of_reach(skeleton: SkeletonFit, cameras: Sequence[Camera], keypoi
     wrist labels on one wrist), which outnumbered the views of the joint itself; the limb would be not
     testable as measured. A middle joint must also stay within reach of an end joint its root can reach,
     and an end joint is reseated only from a middle joint within reach of its root. A new point needs
-    ``min_views`` views and must not sit on another limb's joint, else the joint keeps its own (and the
-    limb stays not testable). Mirror detections already explained by the mirror joint's point are not
-    lent.
+    ``min_views_normal`` views (with fewer than ``min_views`` it can only speak for an intact limb) and must
+    not sit on another limb's joint, else the joint keeps its own (and the limb stays not testable). Mirror
+    detections already explained by the mirror joint's point are not lent.
     """
     points, joints = skeleton.points.copy(), list(skeleton.joints)
     if not cameras:
@@ -801,7 +852,7 @@ def reseat_out_of_reach(skeleton: SkeletonFit, cameras: Sequence[Camera], keypoi
             fit = triangulate_within(cameras, keypoints[:, child], lend, points[[k for k, _ in balls]],
                                      [r for _, r in balls], config=config.ransac, seed=seed)
             others = points[[j for j in range(len(points)) if j not in (root, middle, end)]]
-            if fit.point is None or fit.inlier_count < config.min_views or np.any(
+            if fit.point is None or fit.inlier_count < config.min_views_normal or np.any(
                     np.linalg.norm(others - fit.point, axis=1) < tol):
                 continue  # too few views, or another joint's point (its detections under this label)
             points[child], joints[child] = fit.point, fit

@@ -454,7 +454,10 @@ def _pair_candidates(
 ) -> np.ndarray:
     """Distinct candidate points (C, 3) for a left/right pair: both labels' ``top`` proposals, each moved to
     the middle of the rays of either label near it (a two-view midpoint is noisy)."""
-    cands = np.concatenate([hyp[k][np.argsort(-score[k])[:top]] for k in (j, m) if np.any(score[k] > 0.0)])
+    proposed = [hyp[k][np.argsort(-score[k])[:top]] for k in (j, m) if np.any(score[k] > 0.0)]
+    if not proposed:  # neither label has two confident views agreeing anywhere
+        return np.zeros((0, 3))
+    cands = np.concatenate(proposed)
     cands = cands[np.all(np.isfinite(cands), axis=1)]
     cands = cands[_distinct(cands, np.zeros(len(cands)), 0.25 * tol)]
     if len(cands) < 2:
