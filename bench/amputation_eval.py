@@ -16,6 +16,7 @@ whose ray passes within 8 cm of it) in fewer than three views: no estimator can 
 views could not show; the gap to 100 % in the second is the estimator's own.
 
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 1
+    /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 201-220   # 8000 cases, about 6 min
 """
 
 from __future__ import annotations
@@ -170,12 +171,18 @@ def main() -> None:
     """Generate, run and tabulate."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=400)
-    parser.add_argument("--seed", type=int, default=1, help="base seed; case i uses seed * 100000 + i")
+    parser.add_argument("--seed", default="1", help="base seed, or a range A-B of them; case i of seed s "
+                        "uses s * 100000 + i")
     args = parser.parse_args()
+    first, _, last = args.seed.partition("-")
+    try:
+        seeds = range(int(first), int(last or first) + 1)
+    except ValueError:
+        parser.error(f"--seed takes a number or a range A-B, got {args.seed!r}")
     rows: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     start = time.perf_counter()
-    for i in range(args.cases):
-        case = generate_case(args.seed * 100_000 + i)
+    for seed, i in ((s, i) for s in seeds for i in range(args.cases)):
+        case = generate_case(seed * 100_000 + i)
         verdict = run_case(case)
         truth = {limb: "amputation" if case.casualty.injuries.amputated(limb) else "normal" for limb in LIMBS}
         wrong = [l for l in LIMBS if verdict[l] not in (truth[l], "not_testable")]
@@ -197,7 +204,8 @@ def main() -> None:
             row["amp_found"] += sum(truth[l] == "amputation" and verdict[l] == "amputation" for l in LIMBS)
             row["not_testable"] += len(untested)
     elapsed = time.perf_counter() - start
-    print(f"amputation_eval: {args.cases} cases, seed {args.seed}, {1000 * elapsed / args.cases:.1f} ms per case")
+    total = args.cases * len(seeds)
+    print(f"amputation_eval: {total} cases, seed {args.seed}, {1000 * elapsed / total:.1f} ms per case")
     print(f"{'set':<19}{'cases':>6}{'exact %':>9}{'false amp':>10}{'missed':>8}{'amp found':>11}{'not testable':>14}"
           f"{'unseen':>8}{'exact if seen %':>17}")
     for key in sorted(rows, key=lambda k: (k == "all", k.startswith("all"), k)):
