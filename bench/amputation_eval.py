@@ -22,6 +22,7 @@ views could not show; the gap to 100 % in the second is the estimator's own.
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import time
 from collections import defaultdict
@@ -181,7 +182,7 @@ def main() -> None:
         parser.error(f"--seed takes a number or a range A-B, got {args.seed!r}")
     rows: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     start = time.perf_counter()
-    for seed, i in ((s, i) for s in seeds for i in range(args.cases)):
+    for seed, i in itertools.product(seeds, range(args.cases)):
         case = generate_case(seed * 100_000 + i)
         verdict = run_case(case)
         truth = {limb: "amputation" if case.casualty.injuries.amputated(limb) else "normal" for limb in LIMBS}

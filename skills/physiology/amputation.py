@@ -392,8 +392,10 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         f" (< {_percent(config.intra_ratio)})" if intra < config.intra_ratio else "")
     # Every amputation shortens the lower segment (above the joint it is gone): an upper segment short
     # on its own is its root triangulated off the body, a shoulder on the head or a hip inside the torso.
-    side_short = [f"{seg_low} is {_percent(lower / other[1])} of the other side's (< {_percent(config.left_right_ratio)})"
-                  ] if other is not None and lower < config.left_right_ratio * other[1] else []
+    side_short = []
+    if other is not None and lower < config.left_right_ratio * other[1]:
+        side_short.append(f"{seg_low} is {_percent(lower / other[1])} of the other side's "
+                          f"(< {_percent(config.left_right_ratio)})")
     clear = config.intra_ratio - config.doubt_margin
     misplaced = ""
     if math.isfinite(scale_reach):
