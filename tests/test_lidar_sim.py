@@ -82,11 +82,15 @@ def test_saved_frame_round_trip(tmp_path) -> None:
 @given(yaw=st.floats(-math.pi, math.pi), bx=st.floats(3.0, 12.0), by=st.floats(-6.0, 6.0), box_yaw=st.floats(0, math.pi),
        z=st.floats(0.4, 1.2))
 def test_points_hitting_a_box_lie_on_its_surface(yaw: float, bx: float, by: float, box_yaw: float, z: float) -> None:
+    """Without range noise the geometry is exact: every return above the ground lies on the box (within
+    1 cm). With noise a grazing ray past a corner puts its point outside by as much as the noise, which is
+    no fixed margin (hypothesis found one 6.1 cm out)."""
     box = Box(x=bx, y=by, size_x=1.2, size_y=0.8, height=1.0, yaw=box_yaw)
     p = pose(z=z, yaw=yaw)
-    frame = SimLidar(world(obstacles=(box,)), seed=0).scan(p, 0.0)
+    exact = LidarModel(range_noise_m=0.0, range_noise_per_m=0.0)
+    frame = SimLidar(world(obstacles=(box,)), seed=0, model=exact).scan(p, 0.0)
     hit = frame.range_m > 0
     pts = frame.xyz[hit] @ p[:3, :3].T + p[:3, 3]
     above = pts[pts[:, 2] > 0.1]
     assert above.shape[0] > 20
-    assert all(box.contains(float(q[0]), float(q[1]), margin=0.06) and q[2] < 1.06 for q in above)
+    assert all(box.contains(float(q[0]), float(q[1]), margin=0.01) and q[2] < 1.01 for q in above)
