@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace as dc_replace
 
 import numpy as np
 import pytest
@@ -193,8 +194,6 @@ def test_a_rival_cluster_makes_the_joint_untrusted_not_an_amputation() -> None:
 
 def test_a_proportionate_short_limb_is_too_close_to_call() -> None:
     """Both arms rescaled with their proportions kept: 70 % of typical reach is neither a stump nor intact."""
-    from dataclasses import replace as dc_replace
-
     from skills.physiology.amputation import TYPICAL_REACH, check_limbs, torso_length
     from skills.physiology.triangulation import triangulate_skeleton
 
@@ -273,8 +272,6 @@ def test_an_intact_rival_cluster_blocks_an_amputation() -> None:
 
 def test_wrists_labelled_the_other_way_round_are_exchanged_back() -> None:
     """Both wrists triangulated on the other arm make two half-metre forearms; exchanging them is the fix."""
-    from dataclasses import replace as dc_replace
-
     from skills.physiology.amputation import AmputationConfig, untangle_sides
     from skills.physiology.triangulation import triangulate_skeleton
 
@@ -307,8 +304,6 @@ def _swap(points: np.ndarray, *pairs: tuple[str, str]) -> np.ndarray:
 def test_crossed_left_right_labels_are_exchanged_back(pairs) -> None:
     """Crossed shoulders or hips twist the torso, both crossed mirror it (the nose ends up behind the chest),
     crossed elbows lie on the far side of the body: each is put back, and the verdicts are right again."""
-    from dataclasses import replace as dc_replace
-
     from skills.physiology.amputation import AmputationConfig, check_limbs, torso_plausible, untangle_sides
     from skills.physiology.triangulation import triangulate_skeleton
 
@@ -342,8 +337,6 @@ def test_intact_alternative_tells_a_stump_from_a_wrist_misplaced_along_the_forea
     """Rays that run along the forearm back a wrist anywhere on it. For an intact arm whose wrist was put at
     a stump's place, the views that tell the two apart all back the intact wrist; for a real stump, they
     back the stump."""
-    from dataclasses import replace as dc_replace
-
     from skills.physiology.amputation import AmputationConfig, intact_alternative
     from skills.physiology.triangulation import triangulate_skeleton
 
@@ -459,8 +452,6 @@ def test_crossed_hips_are_exchanged_rather_than_the_shoulders_and_both_arms() ->
     """Without a nose to tell a torso from its mirror image, exchanging either the shoulders or the hips
     makes crossed hips plausible again; the shoulders would leave both arms crossed (two more exchanges),
     so the hips are the exchange taken."""
-    from dataclasses import replace as dc_replace
-
     from skills.physiology.amputation import AmputationConfig, torso_plausible, untangle_sides
     from skills.physiology.triangulation import triangulate_skeleton
 
@@ -537,8 +528,6 @@ def test_a_shank_three_quarters_of_the_typical_proves_a_leg_whole_whatever_its_h
     """A hip triangulated a fifth of the way down the thigh (which lengthens the torso too) and an ankle
     pulled 15 % towards the knee leave a leg at 75 % of the typical reach: too close to call by its reach,
     but no stump leaves 78 % of a shank."""
-    from dataclasses import replace as dc_replace
-
     from skills.physiology.amputation import SEGMENT_OF_STATURE, TORSO_OF_STATURE, check_limbs, torso_length
     from skills.physiology.triangulation import triangulate_skeleton
 
@@ -589,8 +578,6 @@ def test_a_thinly_told_forearm_stump_yields_to_views_agreeing_on_an_intact_wrist
     point where an intact forearm would end (the wrist's rival at 65-135 % of its length from the elbow) and
     fewer than four views see the wrist on its own; a rival elsewhere, or on a leg, or four such views leave
     the amputation standing."""
-    from dataclasses import replace as dc_replace
-
     from skills.physiology.amputation import AmputationConfig, _amputation_blocked, _Verdict, end_rival_intact
     from skills.physiology.triangulation import triangulate_skeleton
 

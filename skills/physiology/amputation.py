@@ -3,22 +3,21 @@
 A keypoint detector still predicts a missing wrist or ankle, confidently and close to its parent joint;
 triangulated, that gives a short lower segment. Two checks from the thesis flag it: the lower segment
 shorter than 40 % of the upper one on the same limb, or a segment shorter than 50 % of the same segment on
-the other side (here the lower segment, which every amputation shortens). Both are noisy when the stump is
-a few centimetres long, so the limb's reach (both segments) is also measured against the torso, which
-tells an amputation above the joint (reach under 60 % of typical) from one below it (a short lower
-segment) from an intact limb. Before any check may speak, the limb's three joints must each be well
-triangulated: enough inlier views, spread over a wide enough angle, with a small reprojection error in
-metres. The thesis' own false amputation (Fig. 2.16)
-came from a side seen only in a few noisy views; such a limb is ``not_testable`` here, never an
-amputation. The guard is asymmetric, since a detector's errors shorten limbs: a limb may be confirmed
-intact on weaker evidence than an amputation needs. A joint with a second cluster of agreeing views (a
-rival) is treated as two hypotheses, and left/right labels the detector crossed (a twisted or mirrored
-torso, two impossible limbs, elbows on the far side of the body) are exchanged back before the checks. A
-limb whose end joint lies too far from its root, or whose lower segment is too long, for any stump is
-intact whatever its other joint says; an amputation needs the views themselves to tell the stump end from
-where an intact limb's end joint would be. A middle or end joint placed further from its parent than any
-adult's segment reaches was won by detections on another limb, and is triangulated again from the views
-that pass within reach.
+the other side (here the lower segment, which every amputation shortens). Both are noisy when the stump is a
+few centimetres long, so the limb's reach (both segments) is also measured against the torso, which tells an
+amputation above the joint (reach under 60 % of typical) from one below it (a short lower segment) from an
+intact limb. Before any check may speak, the limb's three joints must each be well triangulated: enough
+inlier views, spread over a wide enough angle, with a small reprojection error in metres. The thesis' own
+false amputation (Fig. 2.16) came from a side seen only in a few noisy views; such a limb is
+``not_testable`` here, never an amputation. The guard is asymmetric, since a detector's errors shorten
+limbs: a limb may be confirmed intact on weaker evidence than an amputation needs. A joint with a second
+cluster of agreeing views (a rival) is treated as two hypotheses, and left/right labels the detector crossed
+(a twisted or mirrored torso, two impossible limbs, elbows on the far side of the body) are exchanged back
+before the checks. A limb whose end joint lies too far from its root, or whose lower segment is too long,
+for any stump is intact whatever its other joint says; an amputation needs the views themselves to tell the
+stump end from where an intact limb's end joint would be. A middle or end joint placed further from its
+parent than any adult's segment reaches was won by detections on another limb, and is triangulated again
+from the views that pass within reach.
 """
 
 from __future__ import annotations
