@@ -636,3 +636,43 @@ def test_a_wrist_seen_whole_in_two_views_is_reseated_for_a_normal_verdict_only()
     stump = elbow + 0.2 * (wrist - elbow)
     short = assess_amputations(*_wrist_views(c, {0: stump, 8: stump, **far}))
     assert short.limbs["left_arm"].status == "not_testable"
+
+
+@pytest.mark.parametrize("stature, plausible", [(1.45, True), (1.75, True), (2.1, True), (1.2, False), (2.5, False)])
+def test_a_torso_no_adult_has_cannot_scale_the_limbs(stature: float, plausible: bool) -> None:
+    """Both hips misplaced alike keep the torso's sides equal and can keep its shape, but make it longer
+    or shorter than any adult's between 1.45 and 2.1 m (within 10 %): such a torso scales nothing. (Found
+    as a 0.73 m torso whose short upper arm then looked like a stump.)"""
+    from skills.physiology.amputation import AmputationConfig, torso_plausible
+
+    c = casualty("supine")
+    points = skeleton(c).points
+    centre = points.mean(axis=0)
+    scaled = centre + (points - centre) * stature / c.height_m
+    assert torso_plausible(scaled, AmputationConfig()) is plausible
+
+
+def test_an_other_side_longer_than_any_adults_is_no_scale() -> None:
+    """Without a trusted torso the other side scales a limb, but not an arm reaching further than a 2.1 m
+    adult's (10 % over): that is a misplaced joint, and against it an arm at 55 % of typical looked like
+    a stump above the elbow. It is then too short to call, never an amputation."""
+    from skills.physiology.amputation import AmputationConfig, check_limbs, longest_reach
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    c = casualty("standing")
+    cams, kps = projected_views(c, n=16)
+    fit = triangulate_skeleton(cams, kps)
+    points = fit.points.copy()
+    shoulders = (points[KP["left_shoulder"]] + points[KP["right_shoulder"]]) / 2
+    for hip in ("left_hip", "right_hip"):  # a torso no adult has: the limbs must find another scale
+        points[KP[hip]] += 0.3 * (points[KP[hip]] - shoulders) / np.linalg.norm(points[KP[hip]] - shoulders)
+    for side, scale in (("left", 1.4), ("right", 0.55)):
+        shoulder = points[KP[f"{side}_shoulder"]]
+        for joint in (f"{side}_elbow", f"{side}_wrist"):
+            points[KP[joint]] = shoulder + scale * (points[KP[joint]] - shoulder)
+    verdicts = check_limbs(dc_replace(fit, points=points), cams)
+    left = verdicts["left_arm"]
+    assert left.status == "normal" and left.upper_m + left.lower_m > longest_reach("left_arm", AmputationConfig())
+    right = verdicts["right_arm"]
+    assert right.status == "not_testable" and "no torso or other side" in right.reason
+    assert np.isnan(right.left_right_lower_ratio)

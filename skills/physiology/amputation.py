@@ -70,8 +70,10 @@ class AmputationConfig:
     """Thresholds: the thesis' two ratios, the limb's reach on the torso's scale, and the view guard.
 
     The scale is the torso (same-side shoulder to hip) when its joints are trusted, its two sides agree
-    within ``torso_side_tolerance`` and its shoulder width is typical within ``torso_width_tolerance``; else the other
-    side when it is testable and intact; else only an adult's shortest reach (``min_adult_reach_m``).
+    within ``torso_side_tolerance``, its length is an adult's within ``adult_margin`` and its shoulder
+    width is typical within ``torso_width_tolerance``; else the other side when it is testable and intact
+    with a reach no longer than a 2.1 m adult's (within ``adult_margin``); else only an adult's shortest
+    reach (``min_adult_reach_m``).
     With a scale, ``share`` is the limb's reach (upper plus lower segment) over the scale's, and the limb
     is
 
@@ -134,6 +136,7 @@ class AmputationConfig:
     max_segment_margin: float = 1.3
     torso_side_tolerance: float = 0.25
     torso_width_tolerance: float = 0.30
+    adult_margin: float = 0.10
     max_torso_twist_deg: float = 60.0
     facing_margin_m: float = 0.05
     nose_rise: float = 0.1
@@ -314,11 +317,13 @@ def torso_length(points: np.ndarray) -> float:
 
 
 def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
-    """Whether the torso can scale the limbs: both sides about as long, shoulders about as wide as typical,
-    the shoulder line turned less than ``max_torso_twist_deg`` from the hip line, and the nose (when located)
-    on the chest's side.
+    """Whether the torso can scale the limbs: both sides about as long and as long as an adult's, shoulders
+    about as wide as typical, the shoulder line turned less than ``max_torso_twist_deg`` from the hip line,
+    and the nose (when located) on the chest's side.
 
-    A torso with a mis-triangulated hip or shoulder would make every segment look short or long. Two
+    A torso with a mis-triangulated hip or shoulder would make every segment look short or long; both hips
+    misplaced alike keep the sides equal, but make a torso no adult between ``MIN_STATURE_M`` and
+    ``MAX_STATURE_M`` has. Two
     shoulders whose labels crossed keep the sides equal and the width typical, but turn the shoulder line
     around: no spine twists that far. Shoulders and hips both crossed make a mirror image of the torso,
     which only the face tells from the real one: the nose lies some 10 cm in front of the chest, so one
@@ -333,6 +338,9 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     if not all(math.isfinite(v) and v > 1e-6 for v in (*sides, width, hips)):
         return False
     agree = min(sides) / max(sides) >= 1.0 - config.torso_side_tolerance
+    margin = config.adult_margin
+    adult = ((1.0 - margin) * TORSO_OF_STATURE * MIN_STATURE_M <= float(np.mean(sides))
+             <= (1.0 + margin) * TORSO_OF_STATURE * MAX_STATURE_M)
     shape = abs(width / np.mean(sides) / TYPICAL_SHOULDER_WIDTH - 1.0) <= config.torso_width_tolerance
     turn = float(shoulder_line @ hip_line) / (width * hips)
     shoulders = (points[KP["left_shoulder"]] + points[KP["right_shoulder"]]) / 2.0
@@ -345,7 +353,7 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     located = (np.all(np.isfinite(nose)) and norm > 1e-9 and float(np.linalg.norm(nose)) <= 0.6 * float(np.mean(sides))
                and rise >= config.nose_rise * float(np.mean(sides)))
     facing = not located or float(nose @ chest) / norm >= -config.facing_margin_m
-    return bool(agree and shape and facing and turn >= math.cos(math.radians(config.max_torso_twist_deg)))
+    return bool(agree and adult and shape and facing and turn >= math.cos(math.radians(config.max_torso_twist_deg)))
 
 
 def _percent(value: float) -> str:
@@ -678,13 +686,14 @@ def check_limbs(
 ) -> dict[str, LimbAssessment]:
     """Apply the guard, then the proportion checks of :class:`AmputationConfig`, to each of the four limbs.
 
-    The other side is a scale only when its joints pass the guard and its own proportions (against the
-    torso, or an adult's reach) look intact: a mis-triangulated or amputated limb there must not make this
-    one look long or short. A limb that only passes the lenient guard may be called
-    ``normal`` and is otherwise not testable with the strict guard's reason. Rival points are hypotheses
-    too: a verdict stands only when no rival substitution gives the opposite one. With the ``keypoints``
-    (views x 17 x 3) the triangulation came from, an amputation must also be told apart from an intact
-    limb by the views themselves (:func:`intact_alternative`).
+    The other side is a scale only when its joints pass the guard, its own proportions (against the
+    torso, or an adult's reach) look intact and its reach is one an adult can have (:func:`longest_reach`):
+    a mis-triangulated or amputated limb there must not make this one look long or short. A limb that
+    only passes the lenient guard may be called ``normal`` and is otherwise not testable with the strict
+    guard's reason. Rival points are hypotheses too: a verdict stands only when no rival substitution
+    gives the opposite one. With the ``keypoints`` (views x 17 x 3) the triangulation came from, an
+    amputation must also be told apart from an intact limb by the views themselves
+    (:func:`intact_alternative`).
     """
     pts = skeleton.points
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
@@ -706,7 +715,7 @@ def check_limbs(
         upper, lower = lengths[name]
         other = OTHER_SIDE[name]
         reference = lengths[other] if (lenient[other] and alone[other].kind == "normal"
-                                       and not seldom[other]
+                                       and not seldom[other] and sum(lengths[other]) <= longest_reach(other, config)
                                        and not set(LIMBS[other]) & set(reseated)) else None
         verdict = _judge(name, upper, lower, torso, reference, config)
         rivals = [_judge(name, *alt, torso, reference, config).kind for alt in rival_lengths(name, skeleton, config)]
@@ -813,6 +822,13 @@ def longest_segments(limb: str, config: AmputationConfig) -> tuple[float, float]
     """The longest upper and lower segment any adult has: ``max_segment_margin`` times a 2.1 m adult's."""
     return tuple(config.max_segment_margin * SEGMENT_OF_STATURE[seg] * MAX_STATURE_M  # type: ignore[return-value]
                  for seg in SEGMENT_NAMES[limb.split("_")[1]])
+
+
+def longest_reach(limb: str, config: AmputationConfig) -> float:
+    """The longest reach (upper plus lower segment) the other side may have to serve as a scale: a typical
+    2.1 m adult's, ``adult_margin`` more. A longer one has a joint misplaced and would make this limb look short."""
+    kind = limb.split("_")[1]
+    return (1.0 + config.adult_margin) * MAX_STATURE_M * sum(SEGMENT_OF_STATURE[s] for s in SEGMENT_NAMES[kind])
 
 
 def reseat_out_of_reach(skeleton: SkeletonFit, cameras: Sequence[Camera], keypoints: np.ndarray,
