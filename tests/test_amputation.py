@@ -611,12 +611,12 @@ def test_a_thinly_told_forearm_stump_yields_to_views_agreeing_on_an_intact_wrist
 
 def test_a_short_forearm_on_an_arm_of_nearly_full_reach_is_a_misplaced_joint() -> None:
     """A stump below the elbow keeps at most the upper arm and half the forearm, under 80 % of the typical
-    reach: a 12 cm forearm on a 0.37 m upper arm (33 %) with the reach at 87 % of the typical is an elbow
-    and a wrist each a few centimetres off, too close to call; at 80 % it is a stump."""
+    reach: a 12 cm forearm on a 0.37 m upper arm (33 %) with the reach at 87 % or 82 % of the typical is an
+    elbow and a wrist each a few centimetres off, too close to call; at 79 % it is a stump."""
     from skills.physiology.amputation import TYPICAL_REACH, AmputationConfig, _judge
 
     config = AmputationConfig()
-    for share, kind in ((0.87, "doubt"), (0.80, "amputation")):
+    for share, kind in ((0.87, "doubt"), (0.82, "doubt"), (0.79, "amputation")):
         torso = (0.369 + 0.123) / (share * TYPICAL_REACH["arm"])
         verdict = _judge("right_arm", 0.369, 0.123, torso, None, config)
         assert verdict.kind == kind and verdict.share == pytest.approx(share)

@@ -78,13 +78,13 @@ class AmputationConfig:
     is
 
     - ``amputation`` when ``share`` < ``stump_reach`` (above the joint both segments go); or when
-      ``share`` < ``short_reach`` and the lower segment is under ``normal_intra`` of the upper, or under
-      ``left_right_ratio`` of the other side's (the thesis' left-right check, on the segment every
-      amputation shortens); or when
-      the lower segment is under ``intra_ratio`` less ``doubt_margin`` of the upper (the thesis' intra-limb
-      check) and ``share`` < ``full_reach`` (a short lower segment on a limb of full reach is a misplaced
-      joint, not a stump); an upper arm over ``long_upper`` of the typical says its elbow is misplaced
-      towards the wrist, not that the forearm is a stump;
+      ``share`` < ``short_reach`` and the lower segment is under ``normal_intra`` of the upper (the thesis'
+      intra-limb check, which is sure under ``intra_ratio`` less ``doubt_margin`` and marginal above), or
+      under ``left_right_ratio`` of the other side's (the thesis' left-right check, on the segment every
+      amputation shortens). A stump below the joint keeps at most the upper segment and half the lower,
+      under 80 % of the reach, so a short lower segment on a longer limb is a misplaced joint, not a stump;
+      an upper arm over ``long_upper`` of the typical says its elbow is misplaced towards the wrist, not
+      that the forearm is a stump;
     - ``normal`` when the lower segment is at least ``intra_ratio`` of the upper and ``share`` is at least
       ``short_reach`` (and, against the other side, at most its inverse: two intact sides differ little);
     - otherwise too close to call. Without a scale, the intra-limb check alone calls an amputation (or a
@@ -128,7 +128,6 @@ class AmputationConfig:
     normal_intra: float = 0.50
     stump_reach: float = 0.60
     short_reach: float = 0.80
-    full_reach: float = 0.85
     min_adult_reach_m: tuple[float, float] = (0.42, 0.62)  # arm, leg: a 1.45 m adult's
     max_intra_ratio: float = 1.6
     long_upper: float = 1.25
@@ -423,8 +422,6 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         if share < config.short_reach and (intra < config.normal_intra or side_short) and stump_below:
             return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"] + side_short),
                             share, marginal=intra >= clear)
-        if intra < clear and share < config.full_reach and stump_below:
-            return _Verdict("amputation", f"{intra_text}, {scale}", share)
         longest = config.max_reach if math.isfinite(torso) else 1.0 / config.short_reach  # two sides differ little
         if intra >= config.intra_ratio and config.short_reach <= share <= longest:
             return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}", share)
