@@ -5,8 +5,11 @@ from __future__ import annotations
 import json
 from dataclasses import replace as dc_replace
 
+import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hardware.geometry import look_at
 from hardware.frames import CameraFrame, Intrinsics
@@ -676,3 +679,59 @@ def test_an_other_side_longer_than_any_adults_is_no_scale() -> None:
     right = verdicts["right_arm"]
     assert right.status == "not_testable" and "no torso or other side" in right.reason
     assert np.isnan(right.left_right_lower_ratio)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    arc_deg=st.floats(30.0, 170.0), views=st.integers(3, 24), radius=st.floats(1.5, 4.0),
+    start=st.floats(0.0, 2 * np.pi), tilt=st.floats(0.0, 0.3), seed=st.integers(0, 10_000),
+)
+def test_views_on_an_arc_under_a_half_turn_are_one_sided_and_a_ring_is_not(
+    arc_deg: float, views: int, radius: float, start: float, tilt: float, seed: int
+) -> None:
+    """The cameras' side coverage depends on where they stand around the body, not on the world frame: any
+    arc under 180 deg is one side, views all round are not, whatever the rotation, the radius or the
+    camera heights."""
+    from skills.physiology.amputation import one_sided_views
+
+    rng = np.random.default_rng(seed)
+    rotation = cv2.Rodrigues(rng.normal(size=3))[0]  # an arbitrary world frame
+    body = rng.normal(size=(17, 3)) * np.array([0.2, 0.2, 0.8]) + np.array([0.0, 0.0, 0.3])
+
+    def cameras(angles: np.ndarray) -> list[Camera]:
+        eyes = np.column_stack([radius * np.cos(angles), radius * np.sin(angles),
+                                1.2 + tilt * np.sin(angles) + rng.normal(0, 0.05, angles.size)])
+        return [Camera.from_pose(INTR.matrix(), pose) for pose in
+                (_rotated(look_at(eye, np.zeros(3)), rotation) for eye in eyes)]
+
+    arc = start + np.radians(arc_deg) * np.linspace(0.0, 1.0, views)
+    ring = start + 2 * np.pi * np.arange(max(views, 4)) / max(views, 4)
+    assert one_sided_views(cameras(arc), (rotation @ body.T).T)
+    assert not one_sided_views(cameras(ring), (rotation @ body.T).T)
+
+
+def _rotated(pose: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3], out[:3, 3] = rotation @ pose[:3, :3], rotation @ pose[:3, 3]
+    return out
+
+
+def test_from_one_side_an_amputation_needs_the_middle_joint_under_its_own_label() -> None:
+    """Seen from one side, an elbow that rests on two views of its own label and two lent from the other
+    elbow's cannot make a stump (the thesis' Fig. 2.16: the far arm seen through the near one); three of
+    its own can, so can a single lent view, and from all round the lent views count as before."""
+    from skills.physiology.amputation import AmputationConfig, _amputation_blocked, _Verdict
+
+    config = AmputationConfig()
+    stump = _Verdict("amputation", "forearm 13 % of the upper_arm, reach 72 %", share=0.72)
+    joints = assess_amputations(*projected_views(casualty("supine"), n=12)).limbs["left_arm"].joints
+    told = dict(strict=True, torso=0.5, rivals=[], intact=(3, 0), own=(3, 3), config=config)
+
+    def elbow(inliers: int, swapped: int):
+        return (joints[0], dc_replace(joints[1], inliers=inliers, swapped=swapped), joints[2])
+
+    reason = _amputation_blocked("left_arm", stump, elbow(4, 2), one_side=True, **told)
+    assert "one side" in reason and "2 lend the left_elbow the other side's label and 2 see it" in reason
+    assert _amputation_blocked("left_arm", stump, elbow(5, 2), one_side=True, **told) == ""  # three of its own
+    assert _amputation_blocked("left_arm", stump, elbow(3, 1), one_side=True, **told) == ""  # one lent: not lending
+    assert _amputation_blocked("left_arm", stump, elbow(4, 2), one_side=False, **told) == ""

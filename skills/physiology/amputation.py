@@ -1,23 +1,24 @@
 """Amputation detection from a triangulated skeleton's limb proportions (thesis section 2.4, stage 3).
 
 A keypoint detector still predicts a missing wrist or ankle, confidently and close to its parent joint;
-triangulated, that gives a short lower segment. Two checks from the thesis flag it: the lower segment
-shorter than 40 % of the upper one on the same limb, or a segment shorter than 50 % of the same segment on
-the other side (here the lower segment, which every amputation shortens). Both are noisy when the stump is a
-few centimetres long, so the limb's reach (both segments) is also measured against the torso, which tells an
+triangulated, that gives a short lower segment. Two checks from the thesis flag it: the lower segment shorter
+than 40 % of the upper one on the same limb, or a segment shorter than 50 % of the same segment on the other
+side (here the lower segment, which every amputation shortens). Both are noisy when the stump is a few
+centimetres long, so the limb's reach (both segments) is also measured against the torso, which tells an
 amputation above the joint (reach under 60 % of typical) from one below it (a short lower segment) from an
-intact limb. Before any check may speak, the limb's three joints must each be well triangulated: enough
-inlier views, spread over a wide enough angle, with a small reprojection error in metres. The thesis' own
-false amputation (Fig. 2.16) came from a side seen only in a few noisy views; such a limb is
-``not_testable`` here, never an amputation. The guard is asymmetric, since a detector's errors shorten
-limbs: a limb may be confirmed intact on weaker evidence than an amputation needs. A joint with a second
-cluster of agreeing views (a rival) is treated as two hypotheses, and left/right labels the detector crossed
-(a twisted or mirrored torso, two impossible limbs, elbows on the far side of the body) are exchanged back
-before the checks. A limb whose end joint lies too far from its root, or whose lower segment is too long,
-for any stump is intact whatever its other joint says; an amputation needs the views themselves to tell the
-stump end from where an intact limb's end joint would be. A middle or end joint placed further from its
-parent than any adult's segment reaches was won by detections on another limb, and is triangulated again
-from the views that pass within reach.
+intact limb. Before any check may speak, the limb's three joints must each be well triangulated: enough inlier
+views, spread over a wide enough angle, with a small reprojection error in metres. The thesis' own false
+amputation (Fig. 2.16) came from a side seen only in a few noisy views; such a limb is ``not_testable`` here,
+never an amputation, and from views on one side of the body only an amputation's elbow or knee must be
+detected under its own label rather than lent from the other side's. The guard is asymmetric, since a
+detector's errors shorten limbs: a limb may be confirmed intact on weaker evidence than an amputation needs. A
+joint with a second cluster of agreeing views (a rival) is treated as two hypotheses, and left/right labels
+the detector crossed (a twisted or mirrored torso, two impossible limbs, elbows on the far side of the body)
+are exchanged back before the checks. A limb whose end joint lies too far from its root, or whose lower
+segment is too long, for any stump is intact whatever its other joint says; an amputation needs the views
+themselves to tell the stump end from where an intact limb's end joint would be. A middle or end joint placed
+further from its parent than any adult's segment reaches was won by detections on another limb, and is
+triangulated again from the views that pass within reach.
 """
 
 from __future__ import annotations
@@ -322,13 +323,12 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
 
     A torso with a mis-triangulated hip or shoulder would make every segment look short or long; both hips
     misplaced alike keep the sides equal, but make a torso no adult between ``MIN_STATURE_M`` and
-    ``MAX_STATURE_M`` has. Two
-    shoulders whose labels crossed keep the sides equal and the width typical, but turn the shoulder line
-    around: no spine twists that far. Shoulders and hips both crossed make a mirror image of the torso,
-    which only the face tells from the real one: the nose lies some 10 cm in front of the chest, so one
-    more than ``facing_margin_m`` behind it is the mirror image (a nose further than 0.6 torso lengths
-    from the shoulders, or less than ``nose_rise`` torso lengths above them, is itself misplaced, as on a
-    shoulder, and tells nothing).
+    ``MAX_STATURE_M`` has (within ``adult_margin``). Two shoulders whose labels crossed keep the sides equal
+    and the width typical, but turn the shoulder line around: no spine twists that far. Shoulders and hips
+    both crossed make a mirror image of the torso, which only the face tells from the real one: the nose lies
+    some 10 cm in front of the chest, so one more than ``facing_margin_m`` behind it is the mirror image (a
+    nose further than 0.6 torso lengths from the shoulders, or less than ``nose_rise`` torso lengths above
+    them, is itself misplaced, as on a shoulder, and tells nothing).
     """
     sides = [_length(points, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
     shoulder_line = points[KP["left_shoulder"]] - points[KP["right_shoulder"]]
@@ -564,7 +564,7 @@ def views_of_its_own(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera]
 
 def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQuality, ...], strict: bool,
                         torso: float, rivals: list[str], intact: tuple[int, int] | None, own: tuple[int, int] | None,
-                        config: AmputationConfig, *, intact_rival: bool = False) -> str:
+                        config: AmputationConfig, *, intact_rival: bool = False, one_side: bool = False) -> str:
     """Why a limb that looks amputated may not be called so (the asymmetric guard), or '' when it may.
 
     ``intact`` is (views that back the stump end only, views that back an intact end joint only), from
@@ -578,7 +578,10 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
     joint apart from other joints.
     ``own`` is :func:`views_of_its_own` for the end and the middle joint: the end joint needs two such
     views when its place alone decides (a marginal verdict), and the middle joint, whose place sets both
-    segments, needs two when no trusted torso checks them.
+    segments, needs two when no trusted torso checks them. With the views on one side of the casualty only
+    (``one_side``, :func:`one_sided_views`), a middle joint resting on two or more views lent from its mirror
+    joint also needs ``min_views`` views of its own label: from one side the far limb's elbow or knee is
+    mostly the near one's detections under the mirror label.
     """
     looks = f"it looks amputated: {verdict.findings}"
     root, middle, end = LIMBS[limb]
@@ -588,6 +591,10 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
     if few and not verdict.share < config.short_reach - config.doubt_margin:
         return (f"{', '.join(few)} seen in fewer than {config.min_views_amputation} views: an amputation then needs "
                 f"the reach under {_percent(config.short_reach - config.doubt_margin)} too ({looks})")
+    lent, own_label = quality[1].swapped, quality[1].inliers - quality[1].swapped
+    if one_side and lent >= 2 and own_label < config.min_views:
+        return (f"the views cover one side of the casualty only, {lent} lend the {middle} the other side's label and "
+                f"{own_label} see it under its own, need {config.min_views} ({looks})")
     if not math.isfinite(torso) and quality[0].rival >= config.min_views:
         return f"{quality[0].rival} views put {root} elsewhere and no trusted torso says which is right ({looks})"
     if not math.isfinite(torso) and quality[0].swapped * 2 >= quality[0].inliers:
@@ -614,6 +621,22 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
     if "normal" in rivals:
         return f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be intact"
     return ""
+
+
+def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
+    """Whether the cameras see the casualty from one side only: around the body's centre, in the plane the
+    camera centres lie in, they leave a gap wider than a half turn (the thesis' Fig. 2.16 situation).
+
+    Fewer than three cameras, or no triangulated joint to stand for the body, count as one side."""
+    body = points[np.all(np.isfinite(points), axis=1)]
+    if len(cameras) < 3 or not len(body):
+        return True
+    centres = np.array([cam.centre for cam in cameras])
+    _, _, axes = np.linalg.svd(centres - centres.mean(axis=0))
+    offsets = centres - body.mean(axis=0)
+    angles = np.sort(np.arctan2(offsets @ axes[1], offsets @ axes[0]))
+    gaps = np.diff(np.append(angles, angles[0] + 2.0 * np.pi))
+    return bool(gaps.max() > np.pi)
 
 
 def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, ...], torso: float,
@@ -700,6 +723,7 @@ def check_limbs(
     shoulders_ok = root_ok["left_arm"] and root_ok["right_arm"]
     span_scale = torso if math.isfinite(torso) or not shoulders_ok else shoulder_scale(pts, config)
     lengths = {name: (_length(pts, r, m), _length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
+    one_side = one_sided_views(cameras, pts)
     strict = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
     # Joints seen in fewer than min_views views: one may still leave a limb normal, two leave it untested.
     seldom = {name: sum(q.inliers < config.min_views for q in qs) for name, qs in quality.items()}
@@ -731,7 +755,8 @@ def check_limbs(
                 (views_of_its_own(name, skeleton, cameras, keypoints, config),
                  views_of_its_own(name, skeleton, cameras, keypoints, config, 1)))
             blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, intact, own,
-                                          config, intact_rival=end_rival_intact(name, skeleton, config))
+                                          config, intact_rival=end_rival_intact(name, skeleton, config),
+                                          one_side=one_side)
             status, reason = ("not_testable", blocked) if blocked else ("amputation", verdict.findings)
         elif verdict.kind == "normal" and ("amputation" in strong or (not strict[name] and set(rivals) - {"normal"})):
             status, reason = "not_testable", (
@@ -823,7 +848,7 @@ def longest_segments(limb: str, config: AmputationConfig) -> tuple[float, float]
 
 def longest_reach(limb: str, config: AmputationConfig) -> float:
     """The longest reach (upper plus lower segment) the other side may have to serve as a scale: a typical
-    2.1 m adult's, ``adult_margin`` more. A longer one has a joint misplaced and would make this limb look short."""
+    2.1 m adult's, ``adult_margin`` more. A longer one has a joint misplaced and makes this limb look short."""
     kind = limb.split("_")[1]
     return (1.0 + config.adult_margin) * MAX_STATURE_M * sum(SEGMENT_OF_STATURE[s] for s in SEGMENT_NAMES[kind])
 
