@@ -733,5 +733,5 @@ def test_from_one_side_an_amputation_needs_the_middle_joint_under_its_own_label(
     reason = _amputation_blocked("left_arm", stump, elbow(4, 2), one_side=True, **told)
     assert "one side" in reason and "2 lend the left_elbow the other side's label and 2 see it" in reason
     assert _amputation_blocked("left_arm", stump, elbow(5, 2), one_side=True, **told) == ""  # three of its own
-    assert _amputation_blocked("left_arm", stump, elbow(3, 1), one_side=True, **told) == ""  # one lent: not lending
+    assert _amputation_blocked("left_arm", stump, elbow(3, 1), one_side=True, **told) == ""  # a single view lent
     assert _amputation_blocked("left_arm", stump, elbow(4, 2), one_side=False, **told) == ""
