@@ -681,7 +681,7 @@ def test_an_other_side_longer_than_any_adults_is_no_scale() -> None:
     assert np.isnan(right.left_right_lower_ratio)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(
     arc_deg=st.floats(30.0, 170.0), views=st.integers(3, 24), radius=st.floats(1.5, 4.0),
     start=st.floats(0.0, 2 * np.pi), tilt=st.floats(0.0, 0.3), seed=st.integers(0, 10_000),

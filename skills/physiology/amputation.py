@@ -627,14 +627,24 @@ def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
     """Whether the cameras see the casualty from one side only: around the body's centre, in the plane the
     camera centres lie in, they leave a gap wider than a half turn (the thesis' Fig. 2.16 situation).
 
-    Fewer than three cameras, or no triangulated joint to stand for the body, count as one side."""
+    Cameras nearly on a line (a short arc, whose plane their height noise would tilt at random) are taken
+    in the plane through that line and the body. Fewer than three cameras, or no triangulated joint to
+    stand for the body, count as one side."""
     body = points[np.all(np.isfinite(points), axis=1)]
     if len(cameras) < 3 or not len(body):
         return True
     centres = np.array([cam.centre for cam in cameras])
-    _, _, axes = np.linalg.svd(centres - centres.mean(axis=0))
-    offsets = centres - body.mean(axis=0)
-    angles = np.sort(np.arctan2(offsets @ axes[1], offsets @ axes[0]))
+    centre = body.mean(axis=0)
+    _, spread, axes = np.linalg.svd(centres - centres.mean(axis=0))
+    first, second = axes[0], axes[1]
+    if spread[1] < 0.3 * spread[0]:  # an arc under a half turn is at most this flat (0.44 for a half circle)
+        towards = centres.mean(axis=0) - centre
+        second = towards - (towards @ first) * first
+        if np.linalg.norm(second) < 1e-9:  # the body on the cameras' line: they see it from both ends
+            return False
+        second = second / np.linalg.norm(second)
+    offsets = centres - centre
+    angles = np.sort(np.arctan2(offsets @ second, offsets @ first))
     gaps = np.diff(np.append(angles, angles[0] + 2.0 * np.pi))
     return bool(gaps.max() > np.pi)
 
