@@ -337,9 +337,7 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     if not all(math.isfinite(v) and v > 1e-6 for v in (*sides, width, hips)):
         return False
     agree = min(sides) / max(sides) >= 1.0 - config.torso_side_tolerance
-    margin = config.adult_margin
-    adult = ((1.0 - margin) * TORSO_OF_STATURE * MIN_STATURE_M <= float(np.mean(sides))
-             <= (1.0 + margin) * TORSO_OF_STATURE * MAX_STATURE_M)
+    adult = adult_torso(float(np.mean(sides)), config.adult_margin)
     shape = abs(width / np.mean(sides) / TYPICAL_SHOULDER_WIDTH - 1.0) <= config.torso_width_tolerance
     turn = float(shoulder_line @ hip_line) / (width * hips)
     shoulders = (points[KP["left_shoulder"]] + points[KP["right_shoulder"]]) / 2.0
@@ -697,9 +695,14 @@ def shoulder_scale(points: np.ndarray, config: AmputationConfig) -> float:
     """The torso length the shoulder width implies, NaN when no adult's torso is that long (within
     ``torso_width_tolerance``): a shoulder triangulated onto the head would shrink every span's typical."""
     implied = _length(points, *TORSO_JOINTS[:2]) / TYPICAL_SHOULDER_WIDTH
+    return implied if adult_torso(implied, config.torso_width_tolerance) else math.nan
+
+
+def adult_torso(length: float, margin: float) -> bool:
+    """Whether an adult between ``MIN_STATURE_M`` and ``MAX_STATURE_M`` tall has a torso this long (metres),
+    within ``margin`` either way."""
     low, high = (TORSO_OF_STATURE * stature for stature in (MIN_STATURE_M, MAX_STATURE_M))
-    tol = config.torso_width_tolerance
-    return implied if (1.0 - tol) * low <= implied <= (1.0 + tol) * high else math.nan
+    return (1.0 - margin) * low <= length <= (1.0 + margin) * high
 
 
 def crossed(points: np.ndarray, limb: str, ratio: float = 0.7) -> bool:
