@@ -67,9 +67,12 @@ def test_text_output_lists_each_limb(tmp_path: Path, capsys) -> None:
 
 
 def test_nan_keypoints_are_missing_detections_not_errors(tmp_path: Path, capsys) -> None:
+    """NaN, and coordinates no image has (1e308 would overflow the DLT), are missing detections."""
     doc = views_document()
     for view in doc["views"][:3]:
         view["keypoints"][0] = [float("nan"), float("nan"), 0.9]
+        view.pop("image_size", None)
+        view["keypoints"][9] = [1e308, 240.0, 0.9]
     text = json.dumps(doc)
     assert "NaN" in text
     assert main(["amputation", str(write(tmp_path, text)), "--json"]) == 0
@@ -93,6 +96,8 @@ def _corrupt(doc: dict, how: str) -> dict | str:
         doc["views"][1]["camera_to_world"] = [[0.0] * 4 for _ in range(3)] + [[0.0, 0.0, 0.0, 1.0]]
     elif how == "focal":
         doc["views"][0]["intrinsics"]["fx"] = 0.0
+    elif how == "huge_focal":
+        doc["views"][6]["intrinsics"]["fy"] = 1e308
     elif how == "convention":
         doc["camera_convention"] = "unity"
     elif how == "nan_pose":
@@ -110,6 +115,7 @@ def _corrupt(doc: dict, how: str) -> dict | str:
         ("keypoints", r"views\[2\]\.keypoints: expected 17 COCO keypoints .* got 12"),
         ("singular", r"views\[1\]\.camera_to_world: .*not a proper rotation"),
         ("focal", r"views\[0\]\.intrinsics: fx and fy must be positive"),
+        ("huge_focal", r"views\[6\]\.intrinsics: fx, fy, cx and cy must be under 1e\+06 pixels"),
         ("convention", r"camera_convention must be one of"),
         ("nan_pose", r"views\[4\]\.camera_to_world\[0\]\[3\]: must be finite"),
         ("format", r"keypoint_format 'halpe26' is not supported"),

@@ -22,7 +22,7 @@ import numpy as np
 
 from skills.physiology.amputation import EXTREMITY_LIMBS, AmputationAssessment, assess_amputations
 from skills.physiology.keypoints import COCO17, OnnxPoseDetector, central_person
-from skills.physiology.triangulation import CONVENTIONS, Camera
+from skills.physiology.triangulation import CONVENTIONS, MAX_PIXEL, Camera
 
 
 class InputError(ValueError):
@@ -51,6 +51,8 @@ def _intrinsics(value: Any, where: str) -> np.ndarray:
     fx, fy, cx, cy = (_finite(value[k], f"{where}.{k}") for k in ("fx", "fy", "cx", "cy"))
     if fx <= 0 or fy <= 0:
         raise InputError(f"{where}: fx and fy must be positive (a zero focal length makes K singular)")
+    if max(fx, fy, abs(cx), abs(cy)) >= MAX_PIXEL:
+        raise InputError(f"{where}: fx, fy, cx and cy must be under {MAX_PIXEL:.0e} pixels")
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
 
 

@@ -23,6 +23,7 @@ Two robust estimators pick the views a joint's final DLT uses:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, Sequence
 
@@ -31,6 +32,8 @@ import numpy as np
 CameraConvention = Literal["opencv", "arkit"]
 CONVENTIONS: tuple[str, ...] = ("opencv", "arkit")
 
+#: No image is a million pixels across; a larger coordinate is garbage that would overflow the DLT.
+MAX_PIXEL = 1e6
 #: ARKit camera axes (x right, y up, z towards the viewer) -> OpenCV camera axes (x right, y down, z forward).
 _ARKIT_TO_OPENCV = np.diag([1.0, -1.0, -1.0, 1.0])
 
@@ -65,6 +68,8 @@ class Camera:
         pose = np.asarray(camera_to_world, dtype=float)
         if k.shape != (3, 3) or not np.all(np.isfinite(k)):
             raise ValueError(f"intrinsics must be a finite 3x3 matrix, got shape {k.shape}")
+        if np.abs(k).max() >= MAX_PIXEL:
+            raise ValueError(f"intrinsics must be under {MAX_PIXEL:.0e} pixels (no camera's focal length is that long)")
         if abs(np.linalg.det(k)) < 1e-9:
             raise ValueError("intrinsics matrix is singular (fx or fy is zero)")
         if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
@@ -77,7 +82,11 @@ class Camera:
         pose = to_opencv_pose(pose, convention)
         rotation, centre = pose[:3, :3], pose[:3, 3]
         world_to_camera = np.hstack([rotation.T, (-rotation.T @ centre)[:, None]])
-        return cls(projection=k @ world_to_camera, centre=centre.copy(), focal=float(np.sqrt(abs(k[0, 0] * k[1, 1]))))
+        with np.errstate(over="ignore", invalid="ignore"):
+            projection, focal = k @ world_to_camera, float(np.sqrt(abs(k[0, 0] * k[1, 1])))
+        if not (np.all(np.isfinite(projection)) and math.isfinite(focal)):
+            raise ValueError("intrinsics and pose overflow the projection matrix (values far too large)")
+        return cls(projection=projection, centre=centre.copy(), focal=focal)
 
 
 def _dlt_homogeneous(projections: np.ndarray, points: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
@@ -187,8 +196,9 @@ class RansacConfig:
 
 
 def _usable(pixels: np.ndarray, confidences: np.ndarray, min_confidence: float) -> np.ndarray:
-    """Detections with finite pixels and a confidence at or over the threshold."""
-    return np.isfinite(confidences) & np.all(np.isfinite(pixels), axis=-1) & (confidences >= min_confidence)
+    """Detections with finite pixels under ``MAX_PIXEL`` and a confidence at or over the threshold."""
+    inside = np.all(np.abs(np.nan_to_num(pixels, nan=np.inf)) < MAX_PIXEL, axis=-1)
+    return np.isfinite(confidences) & inside & (confidences >= min_confidence)
 
 
 def ransac_triangulate(
@@ -251,7 +261,9 @@ def pixel_rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = p[:, :, :3] * np.sign(np.linalg.det(p[:, :, :3]))[:, None, None]
     m_inv = np.linalg.inv(m)
     centres = -np.einsum("nij,nj->ni", np.linalg.inv(p[:, :, :3]), p[:, :, 3])
-    homog = np.concatenate([np.nan_to_num(x), np.ones(x.shape[:2] + (1,))], axis=-1)
+    finite = np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
+    sane = np.where(np.abs(finite) < MAX_PIXEL, finite, 0.0)  # garbage pixels get a ray nobody uses
+    homog = np.concatenate([sane, np.ones(x.shape[:2] + (1,))], axis=-1)
     d = np.einsum("nij,nkj->nki", m_inv, homog)
     return centres, d / np.linalg.norm(d, axis=-1, keepdims=True)
 
@@ -390,7 +402,8 @@ def _refine(
             break
     own_pixels = x.transpose(1, 0, 2)
     pixels = np.where(swapped[..., None], own_pixels[lend], own_pixels) if lend is not None else own_pixels
-    h = _dlt_homogeneous(np.broadcast_to(p, (joints,) + p.shape), np.nan_to_num(pixels), w)
+    weighed = np.where(w[..., None] > 0.0, pixels, 0.0)  # a view without weight must not bring its garbage along
+    h = _dlt_homogeneous(np.broadcast_to(p, (joints,) + p.shape), weighed, w)
     good = has & (used.sum(axis=1) >= 2) & (np.abs(h[:, 3]) > 1e-12)
     points = np.where(good[:, None], h[:, :3] / np.where(good, h[:, 3], 1.0)[:, None], np.nan)
     return points, used, swapped, pixels
