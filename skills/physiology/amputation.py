@@ -35,6 +35,7 @@ from skills.outcome import SkillOutcome
 from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_LIMB_MIRROR, KeypointDetector, central_person
 from skills.physiology.triangulation import (
     Camera, RansacConfig, SkeletonFit, pixel_rays, ray_distances, reproject, triangulate_skeleton, triangulate_within,
+    usable_detections,
 )
 
 LimbStatus = Literal["normal", "amputation", "not_testable"]
@@ -52,8 +53,9 @@ SEGMENT_NAMES = {"arm": ("upper_arm", "forearm"), "leg": ("thigh", "shank")}
 #: Segment lengths as shares of stature (Drillis and Contini), the torso (shoulder to hip) being 0.288.
 SEGMENT_OF_STATURE = {"upper_arm": 0.186, "forearm": 0.146, "thigh": 0.245, "shank": 0.246}
 TORSO_OF_STATURE = 0.288
-#: Typical reach (upper plus lower segment) over torso length.
-TYPICAL_REACH = {kind: sum(SEGMENT_OF_STATURE[s] for s in segs) / TORSO_OF_STATURE for kind, segs in SEGMENT_NAMES.items()}
+#: Reach (upper plus lower segment) as a share of stature, and over torso length (the typical reach).
+REACH_OF_STATURE = {kind: sum(SEGMENT_OF_STATURE[s] for s in segs) for kind, segs in SEGMENT_NAMES.items()}
+TYPICAL_REACH = {kind: reach / TORSO_OF_STATURE for kind, reach in REACH_OF_STATURE.items()}
 #: No adult segment is longer than a person this tall would have.
 MAX_STATURE_M = 2.1
 #: Nor shorter than a person this tall would have (the shortest adult the checks expect).
@@ -428,7 +430,7 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         if reach < config.stump_reach * shortest:
             return _Verdict("amputation", f"{scale} is under {_percent(config.stump_reach)} of any adult's ({shortest:.2f} m)")
         # Without a scale, "full reach" is the reach no stump of even a 2.1 m adult attains.
-        full = config.short_reach * MAX_STATURE_M * sum(SEGMENT_OF_STATURE[s] for s in (seg_up, seg_low))
+        full = config.short_reach * MAX_STATURE_M * REACH_OF_STATURE[kind]
         if intra < clear and reach < full:
             return _Verdict("amputation", f"{intra_text}, {scale}")
         if intra >= config.normal_intra and reach >= shortest:
@@ -465,7 +467,7 @@ def _joint_rays(limb: str, cameras: Sequence[Camera], keypoints: np.ndarray, con
     1 middle, 2 end), None without any."""
     joint = KP[LIMBS[limb][k]]
     pixels, conf = keypoints[:, joint, :2], keypoints[:, joint, 2]
-    usable = np.isfinite(conf) & np.all(np.isfinite(pixels), axis=1) & (conf >= config.ransac.min_confidence)
+    usable = usable_detections(pixels, conf, config.ransac.min_confidence)
     if not usable.any():
         return None
     return pixel_rays(np.stack([cam.projection for cam in cameras])[usable], pixels[usable][:, None])
@@ -862,8 +864,7 @@ def longest_segments(limb: str, config: AmputationConfig) -> tuple[float, float]
 def longest_reach(limb: str, config: AmputationConfig) -> float:
     """The longest reach (upper plus lower segment) the other side may have to serve as a scale: a typical
     2.1 m adult's, ``adult_margin`` more. A longer one has a joint misplaced and makes this limb look short."""
-    kind = limb.split("_")[1]
-    return (1.0 + config.adult_margin) * MAX_STATURE_M * sum(SEGMENT_OF_STATURE[s] for s in SEGMENT_NAMES[kind])
+    return (1.0 + config.adult_margin) * MAX_STATURE_M * REACH_OF_STATURE[limb.split("_")[1]]
 
 
 def reseat_out_of_reach(skeleton: SkeletonFit, cameras: Sequence[Camera], keypoints: np.ndarray,

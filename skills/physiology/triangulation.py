@@ -23,7 +23,6 @@ Two robust estimators pick the views a joint's final DLT uses:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal, Sequence
 
@@ -83,10 +82,10 @@ class Camera:
         rotation, centre = pose[:3, :3], pose[:3, 3]
         world_to_camera = np.hstack([rotation.T, (-rotation.T @ centre)[:, None]])
         with np.errstate(over="ignore", invalid="ignore"):
-            projection, focal = k @ world_to_camera, float(np.sqrt(abs(k[0, 0] * k[1, 1])))
-        if not (np.all(np.isfinite(projection)) and math.isfinite(focal)):
-            raise ValueError("intrinsics and pose overflow the projection matrix (values far too large)")
-        return cls(projection=projection, centre=centre.copy(), focal=focal)
+            projection = k @ world_to_camera
+        if not np.all(np.isfinite(projection)):
+            raise ValueError("the pose overflows the projection matrix (a camera centre far too far away)")
+        return cls(projection=projection, centre=centre.copy(), focal=float(np.sqrt(abs(k[0, 0] * k[1, 1]))))
 
 
 def _dlt_homogeneous(projections: np.ndarray, points: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
@@ -195,10 +194,14 @@ class RansacConfig:
     iterations: int = 48
 
 
-def _usable(pixels: np.ndarray, confidences: np.ndarray, min_confidence: float) -> np.ndarray:
+def usable_detections(pixels: np.ndarray, confidences: np.ndarray, min_confidence: float) -> np.ndarray:
     """Detections with finite pixels under ``MAX_PIXEL`` and a confidence at or over the threshold."""
-    inside = np.all(np.abs(np.nan_to_num(pixels, nan=np.inf)) < MAX_PIXEL, axis=-1)
-    return np.isfinite(confidences) & inside & (confidences >= min_confidence)
+    return np.isfinite(confidences) & np.all(_sane(pixels), axis=-1) & (confidences >= min_confidence)
+
+
+def _sane(pixels: np.ndarray) -> np.ndarray:
+    """Which pixel coordinates are finite and under ``MAX_PIXEL``."""
+    return np.abs(np.nan_to_num(pixels, nan=np.inf)) < MAX_PIXEL
 
 
 def ransac_triangulate(
@@ -227,7 +230,7 @@ def _thesis_joint(p: np.ndarray, x: np.ndarray, c: np.ndarray, config: RansacCon
     n = p.shape[0]
     inliers = np.zeros(n, dtype=bool)
     errors = np.full(n, np.nan)
-    usable = _usable(x, c, config.min_confidence)
+    usable = usable_detections(x, c, config.min_confidence)
     order = np.flatnonzero(usable)[np.argsort(-c[usable], kind="stable")]
     if order.size < 2:
         return JointFit(None, inliers, errors, int(order.size), f"{order.size} confident view(s), need 2")
@@ -261,8 +264,7 @@ def pixel_rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = p[:, :, :3] * np.sign(np.linalg.det(p[:, :, :3]))[:, None, None]
     m_inv = np.linalg.inv(m)
     centres = -np.einsum("nij,nj->ni", np.linalg.inv(p[:, :, :3]), p[:, :, 3])
-    finite = np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
-    sane = np.where(np.abs(finite) < MAX_PIXEL, finite, 0.0)  # garbage pixels get a ray nobody uses
+    sane = np.where(_sane(x), x, 0.0)  # garbage pixels get a ray nobody uses
     homog = np.concatenate([sane, np.ones(x.shape[:2] + (1,))], axis=-1)
     d = np.einsum("nij,nkj->nki", m_inv, homog)
     return centres, d / np.linalg.norm(d, axis=-1, keepdims=True)
@@ -321,7 +323,7 @@ def _consensus_joints(
     """The consensus estimator for all J joints at once: p (n, 3, 4), x (n, J, 2), c (n, J)."""
     n, joints = c.shape
     tol = float(config.tolerance_m)
-    usable = _usable(x, c, config.min_confidence)
+    usable = usable_detections(x, c, config.min_confidence)
     weight = np.where(usable, c, 0.0).T  # (J, n)
     centres, dirs = pixel_rays(p, x)
     first, second = np.triu_indices(n, 1)
@@ -610,7 +612,7 @@ def triangulate_within(
 
     inside = []
     for dets in (own, lend):
-        ok = _usable(dets[:, :2], dets[:, 2], config.min_confidence)
+        ok = usable_detections(dets[:, :2], dets[:, 2], config.min_confidence)
         ray_centres, dirs = pixel_rays(p, dets[:, None, :2])
         distances = ray_distances(np.broadcast_to(balls[None], (1,) + balls.shape), ray_centres, np.repeat(dirs, len(balls), axis=1))
         inside.append(ok & np.all(distances[0] < radii[:, None], axis=0))
