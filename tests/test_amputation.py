@@ -451,6 +451,45 @@ def test_a_nose_below_or_level_with_the_shoulders_does_not_mirror_the_torso() ->
     assert torso_plausible(points, config)  # behind the chest, but on a shoulder rather than above the line
 
 
+def test_one_shoulder_in_front_of_the_chest_does_not_mirror_the_torso() -> None:
+    """A shoulder triangulated 20 cm in front of the chest (and 10 cm in) turns the shoulder line, and the
+    chest it sets, until the nose looks behind it; the hip line still has the torso facing the nose. Read
+    as a mirror image, that torso had its hips exchanged and both arms with them, and a true stump was
+    reported on the other side (found in generated case 510:318). Both lines turned round is still the
+    mirror image. (With one shoulder misplaced, the mirror image also has one line facing the nose: the
+    labels as triangulated then stand, since only an implausible torso has its labels exchanged.)"""
+    from skills.physiology.amputation import AmputationConfig, torso_plausible
+
+    points = skeleton(casualty("standing")).points.copy()
+    config = AmputationConfig()
+    left, right = points[KP["left_shoulder"]], points[KP["right_shoulder"]]
+    across = (left - right) / np.linalg.norm(left - right)
+    hips = (points[KP["left_hip"]] + points[KP["right_hip"]]) / 2
+    spine = (left + right) / 2 - hips
+    chest = np.cross(across, spine / np.linalg.norm(spine))
+    assert float((points[KP["nose"]] - (left + right) / 2) @ chest) > 0.05  # the nose in front of the chest
+    mirrored = points.copy()
+    for a, b in (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")):
+        mirrored[[KP[a], KP[b]]] = mirrored[[KP[b], KP[a]]]
+    assert not torso_plausible(mirrored, config)
+    points[KP["right_shoulder"]] = right + 0.2 * chest + 0.1 * across
+    assert torso_plausible(points, config)
+
+
+def test_an_arm_without_a_scale_and_an_upper_arm_no_adult_has_is_no_stump() -> None:
+    """With no torso or other side to scale it, a forearm 31 % of the upper arm is an amputation only if the
+    upper arm is one a stump leaves whole: 0.42 m is longer than a 2.1 m adult's (0.39 m), an elbow
+    misplaced towards the wrist (found as a false amputation in generated case 489:239). A 0.36 m upper
+    arm, a 1.95 m adult's, keeps the call."""
+    from skills.physiology.amputation import AmputationConfig, _judge
+
+    config = AmputationConfig()
+    misplaced = _judge("right_arm", 0.421, 0.130, float("nan"), None, config)
+    assert misplaced.kind == "doubt" and "elbow is misplaced" in misplaced.findings
+    assert _judge("right_arm", 0.36, 0.11, float("nan"), None, config).kind == "amputation"
+    assert _judge("right_leg", 0.60, 0.18, float("nan"), None, config).kind == "amputation"  # legs: no such bound
+
+
 def test_crossed_hips_are_exchanged_rather_than_the_shoulders_and_both_arms() -> None:
     """Without a nose to tell a torso from its mirror image, exchanging either the shoulders or the hips
     makes crossed hips plausible again; the shoulders would leave both arms crossed (two more exchanges),

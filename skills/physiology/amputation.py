@@ -92,7 +92,8 @@ class AmputationConfig:
       ``short_reach`` (and, against the other side, at most its inverse: two intact sides differ little);
     - otherwise too close to call. Without a scale, the intra-limb check alone calls an amputation (or a
       reach under ``stump_reach`` of any adult's) on a limb shorter than ``short_reach`` of a 2.1 m
-      adult's reach (no stump is longer), and ``normal`` needs ``normal_intra`` and an adult's reach.
+      adult's reach (no stump is longer) and, on an arm, with an upper arm no longer than a 2.1 m adult's
+      (as ``long_upper``), and ``normal`` needs ``normal_intra`` and an adult's reach.
 
     Two spans survive no amputation at full length (:func:`_span_intact`): a root-to-end chord within
     ``intact_chord`` of the typical reach, or a lower segment within ``intact_lower`` of the typical one,
@@ -330,7 +331,9 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     both crossed make a mirror image of the torso, which only the face tells from the real one: the nose lies
     some 10 cm in front of the chest, so one more than ``facing_margin_m`` behind it is the mirror image (a
     nose further than 0.6 torso lengths from the shoulders, or less than ``nose_rise`` torso lengths above
-    them, is itself misplaced, as on a shoulder, and tells nothing).
+    them, is itself misplaced, as on a shoulder, and tells nothing). The chest faces where the spine and the
+    shoulder line say, or the spine and the hip line: in a mirror image both lines are turned, while one
+    misplaced shoulder (or hip) tilts only its own line's chest, and would make the real torso look mirrored.
     """
     sides = [_length(points, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
     shoulder_line = points[KP["left_shoulder"]] - points[KP["right_shoulder"]]
@@ -344,14 +347,14 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     turn = float(shoulder_line @ hip_line) / (width * hips)
     shoulders = (points[KP["left_shoulder"]] + points[KP["right_shoulder"]]) / 2.0
     hip_centre = (points[KP["left_hip"]] + points[KP["right_hip"]]) / 2.0
-    chest = np.cross(shoulder_line + hip_line, shoulders - hip_centre)
-    nose = points[KP["nose"]] - shoulders
-    norm = float(np.linalg.norm(chest))
     spine = shoulders - hip_centre
+    chests = [np.cross(line, spine) for line in (shoulder_line, hip_line)]
+    chests = [chest / norm for chest in chests if (norm := float(np.linalg.norm(chest))) > 1e-9]
+    nose = points[KP["nose"]] - shoulders
     rise = float(nose @ spine) / max(float(np.linalg.norm(spine)), 1e-9)
-    located = (np.all(np.isfinite(nose)) and norm > 1e-9 and float(np.linalg.norm(nose)) <= 0.6 * float(np.mean(sides))
+    located = (np.all(np.isfinite(nose)) and chests and float(np.linalg.norm(nose)) <= 0.6 * float(np.mean(sides))
                and rise >= config.nose_rise * float(np.mean(sides)))
-    facing = not located or float(nose @ chest) / norm >= -config.facing_margin_m
+    facing = not located or any(float(nose @ chest) >= -config.facing_margin_m for chest in chests)
     return bool(agree and adult and shape and facing and turn >= math.cos(math.radians(config.max_torso_twist_deg)))
 
 
@@ -431,7 +434,14 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
             return _Verdict("amputation", f"{scale} is under {_percent(config.stump_reach)} of any adult's ({shortest:.2f} m)")
         # Without a scale, "full reach" is the reach no stump of even a 2.1 m adult attains.
         full = config.short_reach * MAX_STATURE_M * REACH_OF_STATURE[kind]
-        if intra < clear and reach < full:
+        # As ``long_upper`` with a scale: a stump below the elbow leaves an upper arm whole, and no longer
+        # than the tallest adult's; a longer one has its elbow misplaced towards the wrist.
+        longest_upper = MAX_STATURE_M * SEGMENT_OF_STATURE[seg_up]
+        stump_below = kind == "leg" or upper <= longest_upper
+        if not stump_below:
+            misplaced = (f"; the {seg_up} {upper:.3f} m is longer than a {MAX_STATURE_M:.1f} m adult's "
+                         f"({longest_upper:.3f} m): the {LIMBS[limb][1]} is misplaced")
+        if intra < clear and reach < full and stump_below:
             return _Verdict("amputation", f"{intra_text}, {scale}")
         if intra >= config.normal_intra and reach >= shortest:
             return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}")
