@@ -323,6 +323,34 @@ def test_crossed_left_right_labels_are_exchanged_back(pairs) -> None:
     assert verdicts == {"left_arm": "amputation", "right_arm": "normal", "left_leg": "normal", "right_leg": "normal"}
 
 
+def test_a_nose_off_the_face_is_dropped_rather_than_the_torso_mirrored() -> None:
+    """A nose triangulated behind the chest makes a sound torso look like its mirror image, but exchanging
+    the shoulders and the hips would leave both arms crossed: the nose alone is the joint misplaced, and
+    it is dropped instead (a casualty on its side had its stump reported on the other arm, generated case
+    550:148). A torso truly mirrored is still exchanged back (the test above)."""
+    from skills.physiology.amputation import AmputationConfig, check_limbs, torso_plausible, untangle_sides
+    from skills.physiology.triangulation import triangulate_skeleton
+
+    c = casualty("side", ("left_arm", "above"))
+    cams, kps = projected_views(c, n=16)
+    fit = triangulate_skeleton(cams, kps)
+    points = fit.points.copy()
+    shoulders = (points[KP["left_shoulder"]] + points[KP["right_shoulder"]]) / 2
+    hips = (points[KP["left_hip"]] + points[KP["right_hip"]]) / 2
+    across = points[KP["left_shoulder"]] - points[KP["right_shoulder"]]
+    chest = np.cross(across, shoulders - hips)
+    chest /= np.linalg.norm(chest)
+    points[KP["nose"]] -= 2 * float((points[KP["nose"]] - shoulders) @ chest) * chest  # behind the chest
+    config = AmputationConfig()
+    assert not torso_plausible(points, config)
+    assert torso_plausible(_swap(points, ("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")), config)
+    untangled, exchanged = untangle_sides(dc_replace(fit, points=points), cams, config)
+    assert exchanged == [] and np.all(np.isnan(untangled.points[KP["nose"]]))
+    assert np.allclose(untangled.points[KP["left_shoulder"]:], fit.points[KP["left_shoulder"]:])
+    verdicts = {name: a.status for name, a in check_limbs(untangled, cams, keypoints=kps).items()}
+    assert verdicts == {"left_arm": "amputation", "right_arm": "normal", "left_leg": "normal", "right_leg": "normal"}
+
+
 def test_a_limb_with_its_middle_joint_unseen_is_intact_by_its_chord() -> None:
     """With no elbow at all, the wrist 98 % of a typical reach from the shoulder still proves the arm whole;
     an arm cut below the elbow with its elbow unseen keeps its wrist near the shoulder and stays untested."""
@@ -488,6 +516,38 @@ def test_an_arm_without_a_scale_and_an_upper_arm_no_adult_has_is_no_stump() -> N
     assert misplaced.kind == "doubt" and "elbow is misplaced" in misplaced.findings
     assert _judge("right_arm", 0.36, 0.11, float("nan"), None, config).kind == "amputation"
     assert _judge("right_leg", 0.60, 0.18, float("nan"), None, config).kind == "amputation"  # legs: no such bound
+
+
+def test_a_stump_end_on_its_elbow_told_apart_by_one_view_needs_three_views_of_its_own() -> None:
+    """An arm whose wrist is triangulated within the rays' tolerance (8 cm) of its elbow looks like a stump
+    below the elbow, but the wrist's detections there are the elbow's as much as a stump's. With one view
+    alone telling that place from an intact wrist's, it needs three views that see it apart from other
+    joints; two left a prone casualty's arm falsely amputated (generated cases 523:368 and 529:179). A
+    reach under 60 % on a whole upper arm (86 % of the typical, case 529:25) rests on the wrist's place
+    just as much, and so needs four views of the wrist; a reach that short on an upper arm cut to 45 % (a
+    stump above the elbow) rests on both segments."""
+    from skills.physiology.amputation import AmputationConfig, JointQuality, _amputation_blocked, _Verdict
+
+    config = AmputationConfig()
+
+    def seen(joint: str, views: int) -> JointQuality:
+        return JointQuality(joint, views, 0, 0, 10, 150.0, 2.0, 0.03, True, "")
+
+    joints = (seen("left_shoulder", 6), seen("left_elbow", 6), seen("left_wrist", 4))
+    below = _Verdict("amputation", "forearm 11 % of the upper arm", 0.64, upper_share=1.02)
+
+    def blocked(verdict: _Verdict, quality: tuple[JointQuality, ...], own: tuple[int, int], at_elbow: bool) -> str:
+        return _amputation_blocked("left_arm", verdict, quality, True, 0.54, [], (1, 1), own, config,
+                                   end_at_middle=at_elbow)
+
+    assert "within the views' tolerance of the left_elbow" in blocked(below, joints, (2, 5), True)
+    assert blocked(below, joints, (3, 5), True) == ""  # three views see the wrist on its own
+    assert blocked(below, joints, (2, 5), False) == ""  # a stump end clear of the elbow
+    few = joints[:2] + (seen("left_wrist", 3),)
+    whole_upper = _Verdict("amputation", "reach 55 % of the typical", 0.55, upper_share=0.86)
+    cut_upper = _Verdict("amputation", "reach 25 % of the typical", 0.25, upper_share=0.45)
+    assert "only one view tells the left_wrist" in blocked(whole_upper, few, (4, 5), False)
+    assert blocked(cut_upper, few, (4, 5), True) == ""
 
 
 def test_crossed_hips_are_exchanged_rather_than_the_shoulders_and_both_arms() -> None:

@@ -123,7 +123,11 @@ class AmputationConfig:
     substitution looks intact, and a normal limb only when no rival backed by ``normal_rival_share`` of the
     winner's support looks amputated; an arm's stump that two views or fewer tell from an intact arm, and
     fewer than ``min_views_amputation`` see on its own, also yields to a rival wrist of any support within
-    ``intact_rival`` of an intact forearm's length from the elbow.
+    ``intact_rival`` of an intact forearm's length from the elbow. A stump below the joint (by the
+    intra-limb check, or under ``stump_reach`` on an upper segment at least ``whole_upper`` of the typical)
+    rests on its end joint's place: when only one view tells that place from an intact limb's, the end
+    joint needs ``min_views_amputation`` views, and ``min_views`` apart from other joints if it lies within
+    the rays' tolerance of the middle joint.
     """
 
     intra_ratio: float = 0.40
@@ -131,6 +135,7 @@ class AmputationConfig:
     doubt_margin: float = 0.05
     normal_intra: float = 0.50
     stump_reach: float = 0.60
+    whole_upper: float = 0.80
     short_reach: float = 0.80
     min_adult_reach_m: tuple[float, float] = (0.42, 0.62)  # arm, leg: a 1.45 m adult's
     max_intra_ratio: float = 1.6
@@ -370,6 +375,7 @@ class _Verdict:
     findings: str
     share: float = math.nan  # reach over the scale's, NaN without a scale
     marginal: bool = False  # an amputation by the short-reach rule alone, the intra-limb check silent
+    upper_share: float = math.nan  # upper segment over the scale's typical one, NaN without a scale
 
 
 def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[float, float] | None,
@@ -413,12 +419,12 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
             f"the typical for a {torso:.2f} m torso" if math.isfinite(torso) else "the other side's")
         if share > config.max_reach:
             return _Verdict("implausible", f"{scale} (> {_percent(config.max_reach)})", share)
+        upper_share = upper / (scale_reach * (1.0 - lower_share))
         if share < config.stump_reach:
-            return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})", share)
+            return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})", share, upper_share=upper_share)
         # A stump below the elbow leaves the upper arm whole: a much longer one has its elbow misplaced
         # towards the wrist, which also shortens the forearm. (A long thigh is mostly a hip triangulated
         # inside the body, which leaves the shank as it is.)
-        upper_share = upper / (scale_reach * (1.0 - lower_share))
         stump_below = kind == "leg" or upper_share <= config.long_upper
         if not stump_below:
             misplaced = f"; the {seg_up} is {_percent(upper_share)} of the typical: the {LIMBS[limb][1]} is misplaced"
@@ -574,18 +580,23 @@ def views_of_its_own(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera]
 
 def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQuality, ...], strict: bool,
                         torso: float, rivals: list[str], intact: tuple[int, int] | None, own: tuple[int, int] | None,
-                        config: AmputationConfig, *, intact_rival: bool = False, one_side: bool = False) -> str:
+                        config: AmputationConfig, *, intact_rival: bool = False, one_side: bool = False,
+                        end_at_middle: bool = False) -> str:
     """Why a limb that looks amputated may not be called so (the asymmetric guard), or '' when it may.
 
     ``intact`` is (views that back the stump end only, views that back an intact end joint only), from
     :func:`intact_alternative`, or None when that test does not apply: no view for the stump alone, more
     views for the intact limb, or as many and at least two leave the limb not testable (one view each way
-    is noise, except for a marginal verdict); so does a single view for the stump when fewer than
-    ``min_views_amputation`` views see its end joint and the reach is not under ``stump_reach`` (then the
-    end joint's place alone decides; a reach that short rests on both segments); and so do two views or
-    fewer for the stump against one or more for the intact limb when other views agree on an intact place
-    (``intact_rival``, :func:`end_rival_intact`) and fewer than ``min_views_amputation`` views see the end
-    joint apart from other joints.
+    is noise, except for a marginal verdict); so does a single view for the stump when the end joint's
+    place alone decides the limb and fewer than ``min_views_amputation`` views see it, or it lies within
+    the views' tolerance of the middle joint (``end_at_middle``: there its detections are the middle
+    joint's as much as a stump's) and fewer than ``min_views`` views see it apart from other joints. Its
+    place decides a stump below the joint: one the intra-limb check calls, or a reach under ``stump_reach``
+    whose upper segment is at least ``whole_upper`` of the typical (above the joint the upper segment is
+    cut short too, and the reach rests on both segments). And so do two views or fewer for the stump
+    against one or more for the intact limb when other views agree on an intact place (``intact_rival``,
+    :func:`end_rival_intact`) and fewer than ``min_views_amputation`` views see the end joint apart from
+    other joints.
     ``own`` is :func:`views_of_its_own` for the end and the middle joint: the end joint needs two such
     views when its place alone decides (a marginal verdict), and the middle joint, whose place sets both
     segments, needs two when no trusted torso checks them. With the views on one side of the casualty only
@@ -612,9 +623,16 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
                 f"and no trusted torso vouches for it ({looks})")
     if intact is not None and intact[0] == 0:
         return f"no view tells the {end} at the stump from where an intact limb would have it ({looks})"
-    if intact is not None and intact[0] == 1 and end in few and not verdict.share < config.stump_reach:
+    # The end joint's place alone decides a stump below the joint: one by the intra-limb check, or a reach
+    # under stump_reach on an upper segment left whole (above the joint the upper segment is cut short too).
+    end_decides = not verdict.share < config.stump_reach or verdict.upper_share >= config.whole_upper
+    if intact is not None and intact[0] == 1 and end in few and end_decides:
         return (f"only one view tells the {end} at the stump from where an intact limb would have it, only "
                 f"{quality[2].inliers} views see the {end}, and its place alone decides this limb ({looks})")
+    if (intact is not None and intact[0] == 1 and end_at_middle and own is not None and own[0] < config.min_views
+            and end_decides):
+        return (f"the {end} lies within the views' tolerance of the {middle}, only one view tells it at the stump "
+                f"from where an intact limb would have it and only {own[0]} see it apart from other joints ({looks})")
     if (intact is not None and intact_rival and intact[0] <= 2 and intact[1] >= 1 and own is not None
             and own[0] < config.min_views_amputation):
         return (f"only {intact[0]} views tell the {end} at the stump from where an intact limb would have it, "
@@ -781,7 +799,7 @@ def check_limbs(
                  views_of_its_own(name, skeleton, cameras, keypoints, config, 1)))
             blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, intact, own,
                                           config, intact_rival=end_rival_intact(name, skeleton, config),
-                                          one_side=one_side)
+                                          one_side=one_side, end_at_middle=lower < config.ransac.tolerance_m)
             status, reason = ("not_testable", blocked) if blocked else ("amputation", verdict.findings)
         elif verdict.kind == "normal" and ("amputation" in strong or (not strict[name] and set(rivals) - {"normal"})):
             status, reason = "not_testable", (
@@ -811,11 +829,14 @@ def untangle_sides(skeleton: SkeletonFit, cameras: Sequence[Camera], config: Amp
     crossed make a mirror image that faces backwards. Of the exchanges of the shoulders, the hips or both
     that make the torso plausible (:func:`torso_plausible`), the one that leaves the fewest labels to
     exchange is taken, the shoulders first on a tie: exchanged shoulders that leave both arms crossed
-    take two more pairs (elbows and wrists) to explain what exchanged hips explain alone. Then each pair
-    of limbs: a left and a right joint (and the joints below it) are exchanged when that makes two
-    impossible limbs possible (both wrists labelled the other way gives two forearms of half a metre),
-    and both middle and end joints when each middle joint lies on the other side (:func:`crossed`) and
-    the exchange puts both back. Only limbs that are both wrong as measured are touched.
+    take two more pairs (elbows and wrists) to explain what exchanged hips explain alone. A torso that
+    only its nose turns round may instead have the nose misplaced (off the face), which counts as one
+    label: the mirror exchange of a sound torso would leave both arms crossed, and the nose is then dropped
+    (NaN in the skeleton) rather than the torso exchanged. Then each pair of limbs: a left and a right
+    joint (and the joints below it) are exchanged when that makes two impossible limbs possible (both
+    wrists labelled the other way gives two forearms of half a metre), and both middle and end joints
+    when each middle joint lies on the other side (:func:`crossed`) and the exchange puts both back. Only
+    limbs that are both wrong as measured are touched.
     """
     points, joints = _face_checked(skeleton, cameras, config), list(skeleton.joints)
     nose = skeleton.points[KP["nose"]]
@@ -843,8 +864,16 @@ def untangle_sides(skeleton: SkeletonFit, cameras: Sequence[Camera], config: Amp
     if not torso_plausible(points, config):
         plausible = [names for names in ((shoulders,), (hips,), (shoulders, hips))
                      if torso_plausible(exchange(points, names), config)]
+        noseless = points.copy()
+        noseless[KP["nose"]] = np.nan
+        if torso_plausible(noseless, config):
+            plausible.append(())  # the nose alone turns the torso round: it may be the joint misplaced
         if plausible:
-            keep(min(plausible, key=exchanges_needed))
+            best = min(plausible, key=lambda names: exchanges_needed(names) + (0 if names else 1))
+            if best:
+                keep(best)
+            else:
+                points, nose = noseless, noseless[KP["nose"]]
     torso = torso_length(points) if torso_plausible(points, config) else math.nan
     for left, right in LIMB_PAIRS:
         def kinds(p: np.ndarray) -> list[str]:
