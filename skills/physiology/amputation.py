@@ -357,7 +357,7 @@ def torso_plausible(points: np.ndarray, config: AmputationConfig) -> bool:
     chests = [chest / norm for chest in chests if (norm := float(np.linalg.norm(chest))) > 1e-9]
     nose = points[KP["nose"]] - shoulders
     rise = float(nose @ spine) / max(float(np.linalg.norm(spine)), 1e-9)
-    located = (np.all(np.isfinite(nose)) and chests and float(np.linalg.norm(nose)) <= 0.6 * float(np.mean(sides))
+    located = (np.all(np.isfinite(nose)) and bool(chests) and float(np.linalg.norm(nose)) <= 0.6 * float(np.mean(sides))
                and rise >= config.nose_rise * float(np.mean(sides)))
     facing = not located or any(float(nose @ chest) >= -config.facing_margin_m for chest in chests)
     return bool(agree and adult and shape and facing and turn >= math.cos(math.radians(config.max_torso_twist_deg)))
@@ -375,7 +375,7 @@ class _Verdict:
     findings: str
     share: float = math.nan  # reach over the scale's, NaN without a scale
     marginal: bool = False  # an amputation by the short-reach rule alone, the intra-limb check silent
-    upper_share: float = math.nan  # upper segment over the scale's typical one, NaN without a scale
+    upper_share: float = math.nan  # upper segment over the scale's typical one, on a reach under stump_reach
 
 
 def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[float, float] | None,
