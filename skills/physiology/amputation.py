@@ -626,11 +626,11 @@ def _amputation_blocked(limb: str, verdict: _Verdict, quality: tuple[JointQualit
     # The end joint's place alone decides a stump below the joint: one by the intra-limb check, or a reach
     # under stump_reach on an upper segment left whole (above the joint the upper segment is cut short too).
     end_decides = not verdict.share < config.stump_reach or verdict.upper_share >= config.whole_upper
-    if intact is not None and intact[0] == 1 and end in few and end_decides:
+    one_view_tells = intact is not None and intact[0] == 1 and end_decides
+    if one_view_tells and end in few:
         return (f"only one view tells the {end} at the stump from where an intact limb would have it, only "
                 f"{quality[2].inliers} views see the {end}, and its place alone decides this limb ({looks})")
-    if (intact is not None and intact[0] == 1 and end_at_middle and own is not None and own[0] < config.min_views
-            and end_decides):
+    if one_view_tells and end_at_middle and own is not None and own[0] < config.min_views:
         return (f"the {end} lies within the views' tolerance of the {middle}, only one view tells it at the stump "
                 f"from where an intact limb would have it and only {own[0]} see it apart from other joints ({looks})")
     if (intact is not None and intact_rival and intact[0] <= 2 and intact[1] >= 1 and own is not None
