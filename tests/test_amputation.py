@@ -675,6 +675,38 @@ def test_the_left_right_check_speaks_on_the_lower_segment_only() -> None:
     assert short_shank.kind == "amputation" and "shank is 49 % of the other side's (< 50 %)" in short_shank.findings
 
 
+def test_a_whole_lower_segment_says_the_root_is_misplaced_not_that_the_limb_is_a_stump() -> None:
+    """Every amputation shortens the lower segment: an arm at 56 % of the other side's reach whose forearm is
+    79 % of the other's (a shoulder triangulated 32 cm towards the elbow, case 585:399) is too close to call,
+    as is one at 57 % of the torso's typical reach with a forearm at 79 % of the typical; the same reach
+    with the forearm nearly gone is an amputation above the elbow."""
+    from skills.physiology.amputation import AmputationConfig, _judge
+
+    config = AmputationConfig()
+    other = (0.352, 0.265)
+    short_upper = _judge("right_arm", 0.134, 0.210, float("nan"), other, config)
+    assert short_upper.kind == "doubt" and "forearm is 79 % of the other side's: the right_shoulder is misplaced" in (
+        short_upper.findings)
+    on_torso = _judge("left_arm", 0.13, 0.20, 0.5, None, config)
+    assert on_torso.kind == "doubt" and "forearm is 79 % of the typical" in on_torso.findings
+    assert _judge("right_arm", 0.29, 0.054, float("nan"), other, config).kind == "amputation"
+    assert _judge("left_arm", 0.27, 0.05, 0.5, None, config).kind == "amputation"
+
+
+def test_a_reach_as_short_as_a_stumps_is_one_though_its_end_joint_lies_past_the_stump() -> None:
+    """A stump below the elbow keeps some 70 % of the reach. On a 0.5 m torso's scale an arm at 73 % with its
+    forearm at 56 % of the upper arm (the wrist predicted past the stump's end) is a (marginal) amputation;
+    at 78 %, or on the other side's scale alone, it stays too close to call."""
+    from skills.physiology.amputation import AmputationConfig, _judge
+
+    config = AmputationConfig()
+    stump = _judge("left_arm", 0.27, 0.15, 0.5, None, config)
+    assert stump.kind == "amputation" and stump.marginal and "a stump's below the left_elbow" in stump.findings
+    assert abs(stump.share - 0.729) < 0.001
+    assert _judge("left_arm", 0.29, 0.16, 0.5, None, config).kind == "doubt"
+    assert _judge("left_arm", 0.27, 0.15, float("nan"), (0.32, 0.256), config).kind == "doubt"
+
+
 def test_a_thinly_told_forearm_stump_yields_to_views_agreeing_on_an_intact_wrist() -> None:
     """Two views for the stump against one for the intact wrist decide nothing when other views agree on a
     point where an intact forearm would end (the wrist's rival at 65-135 % of its length from the elbow) and

@@ -84,10 +84,14 @@ class AmputationConfig:
       ``share`` < ``short_reach`` and the lower segment is under ``normal_intra`` of the upper (the thesis'
       intra-limb check, which is sure under ``intra_ratio`` less ``doubt_margin`` and marginal above), or
       under ``left_right_ratio`` of the other side's (the thesis' left-right check, on the segment every
-      amputation shortens). A stump below the joint keeps at most the upper segment and half the lower,
-      under 80 % of the reach, so a short lower segment on a longer limb is a misplaced joint, not a stump;
-      an upper arm over ``long_upper`` of the typical says its elbow is misplaced towards the wrist, not
-      that the forearm is a stump;
+      amputation shortens), or, on the torso's scale, ``share`` under ``stump_like_reach[0]`` with the lower
+      segment under ``stump_like_reach[1]`` of the upper (a stump below the joint keeps some 70 % of the
+      reach, and its end joint is often predicted past the stump's end). A stump below the joint keeps at
+      most the upper segment and half the lower, under 80 % of the reach, so a short lower segment on a
+      longer limb is a misplaced joint, not a stump; an upper arm over ``long_upper`` of the typical says
+      its elbow is misplaced towards the wrist, not that the forearm is a stump; and a lower segment at
+      least ``intact_lower[0]`` of the typical (or of the other side's) is whole, so a limb short with one
+      is short by its upper segment alone: its root is misplaced, not its end a stump;
     - ``normal`` when the lower segment is at least ``intra_ratio`` of the upper and ``share`` is at least
       ``short_reach`` (and, against the other side, at most its inverse: two intact sides differ little);
     - otherwise too close to call. Without a scale, the intra-limb check alone calls an amputation (or a
@@ -137,6 +141,7 @@ class AmputationConfig:
     stump_reach: float = 0.60
     whole_upper: float = 0.80
     short_reach: float = 0.80
+    stump_like_reach: tuple[float, float] = (0.75, 0.60)
     min_adult_reach_m: tuple[float, float] = (0.42, 0.62)  # arm, leg: a 1.45 m adult's
     max_intra_ratio: float = 1.6
     long_upper: float = 1.25
@@ -420,17 +425,31 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         if share > config.max_reach:
             return _Verdict("implausible", f"{scale} (> {_percent(config.max_reach)})", share)
         upper_share = upper / (scale_reach * (1.0 - lower_share))
-        if share < config.stump_reach:
-            return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})", share, upper_share=upper_share)
+        # Every amputation shortens the lower segment: one as long as the span check calls whole
+        # (``intact_lower``) leaves the reach short by the upper segment alone, its root misplaced.
+        typical_lower = (other[1] if other is not None and not math.isfinite(torso)
+                         else SEGMENT_OF_STATURE[seg_low] / TORSO_OF_STATURE * torso)
+        lower_whole = lower >= config.intact_lower[0] * typical_lower
         # A stump below the elbow leaves the upper arm whole: a much longer one has its elbow misplaced
         # towards the wrist, which also shortens the forearm. (A long thigh is mostly a hip triangulated
         # inside the body, which leaves the shank as it is.)
         stump_below = kind == "leg" or upper_share <= config.long_upper
-        if not stump_below:
+        if lower_whole:
+            whose = "the typical" if math.isfinite(torso) else "the other side's"
+            misplaced = f"; the {seg_low} is {_percent(lower / typical_lower)} of {whose}: the {LIMBS[limb][0]} is misplaced"
+        elif not stump_below:
             misplaced = f"; the {seg_up} is {_percent(upper_share)} of the typical: the {LIMBS[limb][1]} is misplaced"
-        if share < config.short_reach and (intra < config.normal_intra or side_short) and stump_below:
-            return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"] + side_short),
-                            share, marginal=intra >= clear)
+        if share < config.stump_reach and not lower_whole:
+            return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})", share, upper_share=upper_share)
+        # On the torso's scale, a reach as short as a stump's below the joint (the upper segment and a third
+        # of the lower) is one even when its end joint is predicted some way past the stump's end.
+        stump_like = math.isfinite(torso) and share < config.stump_like_reach[0] and intra < config.stump_like_reach[1]
+        if (share < config.short_reach and (intra < config.normal_intra or side_short or stump_like)
+                and stump_below and not lower_whole):
+            stump_text = [] if intra < config.normal_intra or side_short else [
+                f"reach under {_percent(config.stump_like_reach[0])}: a stump's below the {LIMBS[limb][1]}"]
+            return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"]
+                                                    + side_short + stump_text), share, marginal=intra >= clear)
         longest = config.max_reach if math.isfinite(torso) else 1.0 / config.short_reach  # two sides differ little
         if intra >= config.intra_ratio and config.short_reach <= share <= longest:
             return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}", share)
