@@ -697,7 +697,7 @@ def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
 
 
 def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, ...], torso: float,
-                 reseated: Sequence[str], config: AmputationConfig) -> str:
+                 reseated: Sequence[str], config: AmputationConfig, *, chord: bool = True) -> str:
     """Why the limb is intact whatever one of its joints says, or '' when no span of it shows that.
 
     Two spans of a limb survive no amputation at full length: the chord from the root to the end joint (at
@@ -707,10 +707,12 @@ def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, 
     (a hidden elbow or knee) is misplaced or seen too seldom, and a lower segment over ``intact_lower`` of
     the typical one does the same for a misplaced root (a hip inside the body). Each span needs its two
     joints trusted in ``min_views_amputation`` views and a scale: the trusted torso, else (a hip inside
-    the body is the torso joint most often misplaced) the torso length a trusted pair of shoulders implies.
+    the body is the torso joint most often misplaced) the torso length a trusted pair of shoulders implies,
+    else, for an arm's lower segment, the legs' (:func:`legs_scale`).
     An upper bound catches a misplaced end joint, and a rival cluster of either joint that would move the
     span out of its range leaves the question open, as does a joint of the span that had to be
-    triangulated again within reach (``reseated``: the views first put it elsewhere).
+    triangulated again within reach (``reseated``: the views first put it elsewhere). Without ``chord``
+    only the lower segment speaks (for a scale that says nothing of the root).
     """
     if not math.isfinite(torso):
         return ""
@@ -719,7 +721,7 @@ def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, 
     lower = SEGMENT_OF_STATURE[SEGMENT_NAMES[kind][1]] / TORSO_OF_STATURE
     spans = ((0, 2, TYPICAL_REACH[kind] * torso, "reach", config.intact_chord),
              (1, 2, lower * torso, SEGMENT_NAMES[kind][1], config.intact_lower))
-    for a, b, typical, what, (low, high) in spans:
+    for a, b, typical, what, (low, high) in spans[0 if chord else 1:]:
         if not all(quality[k].trusted and quality[k].inliers >= config.min_views_amputation
                    and names[k] not in reseated for k in (a, b)):
             continue
@@ -738,6 +740,21 @@ def _face_checked(skeleton: SkeletonFit, cameras: Sequence[Camera], config: Ampu
     if not joint_quality("nose", skeleton, cameras, config).trusted:
         points[KP["nose"]] = np.nan
     return points
+
+
+def legs_scale(quality: dict[str, tuple[JointQuality, ...]], lengths: dict[str, tuple[float, float]],
+               alone: dict[str, _Verdict], reseated: Sequence[str], config: AmputationConfig) -> float:
+    """The torso length the intact legs' reach implies, NaN when no leg is trusted in ``min_views_amputation``
+    views and intact on its own, or no adult has that torso.
+
+    With a shoulder triangulated off the body neither the torso nor the shoulder width scales an arm; the
+    legs, seen in more views and lying on no other limb, still do.
+    """
+    torsos = [sum(lengths[leg]) / TYPICAL_REACH["leg"] for leg in ("left_leg", "right_leg")
+              if alone[leg].kind == "normal" and not set(LIMBS[leg]) & set(reseated)
+              and all(q.trusted and q.inliers >= config.min_views_amputation for q in quality[leg])]
+    implied = float(np.mean(torsos)) if torsos else math.nan
+    return implied if adult_torso(implied, config.adult_margin) else math.nan
 
 
 def shoulder_scale(points: np.ndarray, config: AmputationConfig) -> float:
@@ -830,6 +847,11 @@ def check_limbs(
             status, reason = "not_testable", (f"the {LIMBS[name][1]} lies much nearer the {LIMBS[OTHER_SIDE[name]][0]} "
                                               f"than its own: left and right labels crossed ({reason})")
         span = _span_intact(name, skeleton, quality[name], span_scale, reseated, config) if status == "not_testable" else ""
+        # Without the torso or the shoulders a root is misplaced: the legs scale an arm's lower segment alone
+        # (from one side of the body, the far arm's is the near one's detections under the mirror label).
+        if status == "not_testable" and not span and name.endswith("arm") and not (math.isfinite(span_scale) or one_side):
+            legs = legs_scale(quality, lengths, alone, reseated, config)
+            span = _span_intact(name, skeleton, quality[name], legs, reseated, config, chord=False)
         if span:
             status, reason = "normal", f"{span} ({reason})"
         lr_upper, lr_lower = ((upper / reference[0], lower / reference[1]) if reference is not None
