@@ -364,17 +364,23 @@ def test_a_limb_with_its_middle_joint_unseen_is_intact_by_its_chord() -> None:
             assert "typical reach from the left_shoulder" in limb.reason
 
 
+def _right_shoulder_out(c: Casualty) -> np.ndarray:
+    """The casualty's joints with the right shoulder 40 cm further out from the body."""
+    body = skeleton(c).points.copy()
+    lateral = body[KP["right_shoulder"]] - body[KP["left_shoulder"]]
+    body[KP["right_shoulder"]] += 0.4 * lateral / np.linalg.norm(lateral)
+    return body
+
+
 def test_the_legs_scale_an_arm_whose_shoulder_is_off_the_body() -> None:
     """A right shoulder triangulated 40 cm out from the body leaves no torso and no shoulder width to scale
     by, and the arm, against the other side, too close to call; the intact legs' reach still says the
     forearm is whole (normal). A forearm stump stays untested, and from a one-sided arc the legs scale nothing."""
     for amputation, expected in ((None, "normal"), (("right_arm", "below"), "not_testable")):
         c = casualty("supine", *([amputation] if amputation else []))
-        body = skeleton(c).points
         cams, kps = projected_views(c, n=16)
-        lateral = body[KP["right_shoulder"]] - body[KP["left_shoulder"]]
-        off = body[KP["right_shoulder"]] + 0.4 * lateral / np.linalg.norm(lateral)
-        kps[:, KP["right_shoulder"], :2] = [reproject(cam.projection[None], off)[0][0] for cam in cams]
+        out = _right_shoulder_out(c)[KP["right_shoulder"]]
+        kps[:, KP["right_shoulder"], :2] = [reproject(cam.projection[None], out)[0][0] for cam in cams]
         result = assess_amputations(cams, kps)
         limb = result.limbs["right_arm"]
         assert limb.status == expected, limb.reason
@@ -382,11 +388,9 @@ def test_the_legs_scale_an_arm_whose_shoulder_is_off_the_body() -> None:
         if expected == "normal":
             assert "typical forearm from the right_elbow" in limb.reason
     c = casualty("supine")
-    poses = arc_poses(c, 10, start=left_side_angle(c) - np.pi, arc=np.radians(120))
-    cams = [Camera.from_pose(INTR.matrix(), pose) for pose in poses]
-    body = skeleton(c).points
-    lateral = body[KP["right_shoulder"]] - body[KP["left_shoulder"]]
-    body[KP["right_shoulder"]] += 0.4 * lateral / np.linalg.norm(lateral)
+    cams = [Camera.from_pose(INTR.matrix(), pose)
+            for pose in arc_poses(c, 10, start=left_side_angle(c) - np.pi, arc=np.radians(120))]
+    body = _right_shoulder_out(c)
     kps = np.array([np.column_stack([[reproject(cam.projection[None], p)[0][0] for p in body], np.full(17, 0.9)])
                     for cam in cams])
     assert assess_amputations(cams, kps).limbs["right_arm"].status == "not_testable"
