@@ -747,8 +747,8 @@ def legs_scale(quality: dict[str, tuple[JointQuality, ...]], lengths: dict[str, 
     """The torso length the intact legs' reach implies, NaN when no leg is trusted in ``min_views_amputation``
     views and intact on its own, or no adult has that torso.
 
-    With a shoulder triangulated off the body neither the torso nor the shoulder width scales an arm; the
-    legs, seen in more views and lying on no other limb, still do.
+    With a shoulder triangulated off the body neither the torso nor the shoulder width scales an arm;
+    intact legs, whose joints that shoulder does not touch, still do.
     """
     torsos = [sum(lengths[leg]) / TYPICAL_REACH["leg"] for leg in ("left_leg", "right_leg")
               if alone[leg].kind == "normal" and not set(LIMBS[leg]) & set(reseated)
@@ -810,6 +810,9 @@ def check_limbs(
                                                                               lenient=True).trusted for j in joints))
                for name, joints in LIMBS.items()}
     alone = {name: _judge(name, *lengths[name], torso, None, config) for name in LIMBS}
+    # Without the torso or the shoulders a root is misplaced: the legs scale an arm's lower segment alone
+    # (from one side of the body, the far arm's is the near one's detections under the mirror label).
+    arm_scale = math.nan if math.isfinite(span_scale) or one_side else legs_scale(quality, lengths, alone, reseated, config)
     out = {}
     for name in LIMBS:
         upper, lower = lengths[name]
@@ -847,11 +850,8 @@ def check_limbs(
             status, reason = "not_testable", (f"the {LIMBS[name][1]} lies much nearer the {LIMBS[OTHER_SIDE[name]][0]} "
                                               f"than its own: left and right labels crossed ({reason})")
         span = _span_intact(name, skeleton, quality[name], span_scale, reseated, config) if status == "not_testable" else ""
-        # Without the torso or the shoulders a root is misplaced: the legs scale an arm's lower segment alone
-        # (from one side of the body, the far arm's is the near one's detections under the mirror label).
-        if status == "not_testable" and not span and name.endswith("arm") and not (math.isfinite(span_scale) or one_side):
-            legs = legs_scale(quality, lengths, alone, reseated, config)
-            span = _span_intact(name, skeleton, quality[name], legs, reseated, config, chord=False)
+        if status == "not_testable" and not span and name.endswith("arm"):
+            span = _span_intact(name, skeleton, quality[name], arm_scale, reseated, config, chord=False)
         if span:
             status, reason = "normal", f"{span} ({reason})"
         lr_upper, lr_lower = ((upper / reference[0], lower / reference[1]) if reference is not None
