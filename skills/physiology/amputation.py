@@ -427,8 +427,7 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         upper_share = upper / (scale_reach * (1.0 - lower_share))
         # Every amputation shortens the lower segment: one as long as the span check calls whole
         # (``intact_lower``) leaves the reach short by the upper segment alone, its root misplaced.
-        typical_lower = (other[1] if other is not None and not math.isfinite(torso)
-                         else SEGMENT_OF_STATURE[seg_low] / TORSO_OF_STATURE * torso)
+        typical_lower = scale_reach * lower_share if other is None or math.isfinite(torso) else other[1]
         lower_whole = lower >= config.intact_lower[0] * typical_lower
         # A stump below the elbow leaves the upper arm whole: a much longer one has its elbow misplaced
         # towards the wrist, which also shortens the forearm. (A long thigh is mostly a hip triangulated
@@ -443,10 +442,10 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
             return _Verdict("amputation", f"{scale} (< {_percent(config.stump_reach)})", share, upper_share=upper_share)
         # On the torso's scale, a reach as short as a stump's below the joint (the upper segment and a third
         # of the lower) is one even when its end joint is predicted some way past the stump's end.
+        by_ratio = intra < config.normal_intra or bool(side_short)
         stump_like = math.isfinite(torso) and share < config.stump_like_reach[0] and intra < config.stump_like_reach[1]
-        if (share < config.short_reach and (intra < config.normal_intra or side_short or stump_like)
-                and stump_below and not lower_whole):
-            stump_text = [] if intra < config.normal_intra or side_short else [
+        if share < config.short_reach and (by_ratio or stump_like) and stump_below and not lower_whole:
+            stump_text = [] if by_ratio else [
                 f"reach under {_percent(config.stump_like_reach[0])}: a stump's below the {LIMBS[limb][1]}"]
             return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"]
                                                     + side_short + stump_text), share, marginal=intra >= clear)
