@@ -636,6 +636,23 @@ def test_a_long_upper_arm_says_the_elbow_is_misplaced_not_that_the_forearm_is_a_
     assert _judge("left_leg", 0.61, 0.12, 0.55, None, config).kind == "amputation"
 
 
+def test_a_short_shank_under_a_long_thigh_is_a_stump_whatever_the_reach() -> None:
+    """A hip triangulated inside the body lengthens the thigh and leaves the shank as it is. On a 0.5 m
+    torso's scale (typical shank 0.427 m) a 0.60 m thigh over a 0.19 m shank reaches 93 % of the typical, yet
+    the shank is 32 % of the thigh and 44 % of the typical: a stump below the knee, on either scale. A 0.23 m
+    shank (54 %) stays too close to call, and an arm so shaped, whose long upper arm says nothing of its
+    root, too."""
+    from skills.physiology.amputation import AmputationConfig, _judge
+
+    config = AmputationConfig()
+    stump = _judge("left_leg", 0.60, 0.19, 0.5, None, config)
+    assert stump.kind == "amputation" and not stump.marginal
+    assert "44 % of the typical (< 50 %)" in stump.findings and abs(stump.share - 0.927) < 0.001
+    assert "of the other side's" in _judge("left_leg", 0.60, 0.19, float("nan"), (0.42, 0.43), config).findings
+    assert _judge("left_leg", 0.60, 0.23, 0.5, None, config).kind == "doubt"
+    assert _judge("left_arm", 0.40, 0.11, 0.5, None, config).kind == "doubt"
+
+
 def test_two_well_spread_views_may_call_a_wrist_normal_but_never_a_stump() -> None:
     """A stump's end is detected, near the joint above it, in most views; a wrist the body hides is seen in
     few. Two views 120 deg apart agreeing on an intact wrist call the arm normal (lenient guard), unless
@@ -877,6 +894,41 @@ def _rotated(pose: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     out = np.eye(4)
     out[:3, :3], out[:3, 3] = rotation @ pose[:3, :3], rotation @ pose[:3, 3]
     return out
+
+
+def _with_lent_views(fit, joint: str, lent: int):
+    """``fit`` with the first ``lent`` inliers of ``joint`` marked as lent from its mirror joint."""
+    from skills.physiology.triangulation import SkeletonFit
+
+    joints = list(fit.joints)
+    one = joints[KP[joint]]
+    swapped = np.zeros_like(one.inliers)
+    swapped[np.flatnonzero(one.inliers)[:lent]] = True
+    joints[KP[joint]] = dc_replace(one, swapped=swapped)
+    return SkeletonFit(fit.points, tuple(joints))
+
+
+def test_from_one_side_a_normal_limb_needs_its_joints_seen_as_an_amputation_would() -> None:
+    """From one side, the far limb's joints are the near limb's detections under the mirror label: an elbow
+    with only two views of its own label leaves the arm not testable; from all round it stays normal."""
+    from skills.physiology.amputation import check_limbs
+
+    c = casualty("standing")
+    start = left_side_angle(c) - np.radians(60)
+    arc = [Camera.from_pose(INTR.matrix(), p) for p in arc_poses(c, 10, start=start, arc=np.radians(120))]
+    body = skeleton(c).points
+    for cams in (arc, projected_views(c, n=10)[0]):
+        kp = np.array([np.column_stack([[reproject(cam.projection[None], p)[0][0] for p in body], np.full(17, 0.9)])
+                       for cam in cams])
+        fit = assess_amputations(cams, kp).skeleton
+        assert check_limbs(fit, cams, keypoints=kp)["left_arm"].status == "normal"
+        elbow_inliers = fit.joints[KP["left_elbow"]].inlier_count
+        lent = check_limbs(_with_lent_views(fit, "left_elbow", elbow_inliers - 2), cams, keypoints=kp)["left_arm"]
+        if cams is arc:
+            assert lent.status == "not_testable"
+            assert f"one side of the casualty only and {elbow_inliers} see the left_elbow, 2 under its own" in lent.reason
+        else:
+            assert lent.status == "normal"
 
 
 def test_from_one_side_an_amputation_needs_the_middle_joint_under_its_own_label() -> None:

@@ -86,7 +86,9 @@ class AmputationConfig:
       under ``left_right_ratio`` of the other side's (the thesis' left-right check, on the segment every
       amputation shortens), or, on the torso's scale, ``share`` under ``stump_like_reach[0]`` with the lower
       segment under ``stump_like_reach[1]`` of the upper (a stump below the joint keeps some 70 % of the
-      reach, and its end joint is often predicted past the stump's end). A stump below the joint keeps at
+      reach, and its end joint is often predicted past the stump's end), or, on a leg, whatever the reach, a
+      shank under ``intra_ratio`` of the thigh and under ``stump_lower`` of the typical shank (a stump keeps
+      a third of it; the thigh reads long when the hip is triangulated inside the body). A stump below the joint keeps at
       most the upper segment and half the lower, under 80 % of the reach, so a short lower segment on a
       longer limb is a misplaced joint, not a stump; an upper arm over ``long_upper`` of the typical says
       its elbow is misplaced towards the wrist, not that the forearm is a stump; and a lower segment at
@@ -142,6 +144,7 @@ class AmputationConfig:
     whole_upper: float = 0.80
     short_reach: float = 0.80
     stump_like_reach: tuple[float, float] = (0.75, 0.60)
+    stump_lower: float = 0.50
     min_adult_reach_m: tuple[float, float] = (0.42, 0.62)  # arm, leg: a 1.45 m adult's
     max_intra_ratio: float = 1.6
     long_upper: float = 1.25
@@ -429,12 +432,12 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
         # (``intact_lower``) leaves the reach short by the upper segment alone, its root misplaced.
         typical_lower = scale_reach * lower_share if other is None or math.isfinite(torso) else other[1]
         lower_whole = lower >= config.intact_lower[0] * typical_lower
+        whose = "the typical" if math.isfinite(torso) else "the other side's"
         # A stump below the elbow leaves the upper arm whole: a much longer one has its elbow misplaced
         # towards the wrist, which also shortens the forearm. (A long thigh is mostly a hip triangulated
         # inside the body, which leaves the shank as it is.)
         stump_below = kind == "leg" or upper_share <= config.long_upper
         if lower_whole:
-            whose = "the typical" if math.isfinite(torso) else "the other side's"
             misplaced = f"; the {seg_low} is {_percent(lower / typical_lower)} of {whose}: the {LIMBS[limb][0]} is misplaced"
         elif not stump_below:
             misplaced = f"; the {seg_up} is {_percent(upper_share)} of the typical: the {LIMBS[limb][1]} is misplaced"
@@ -449,6 +452,12 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
                 f"reach under {_percent(config.stump_like_reach[0])}: a stump's below the {LIMBS[limb][1]}"]
             return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"]
                                                     + side_short + stump_text), share, marginal=intra >= clear)
+        # A long thigh is a hip triangulated inside the body, which leaves the shank as it is: a short one
+        # is a stump whatever the reach.
+        if kind == "leg" and intra < config.intra_ratio and lower < config.stump_lower * typical_lower:
+            return _Verdict("amputation", f"{intra_text} and {_percent(lower / typical_lower)} of {whose} (< "
+                            f"{_percent(config.stump_lower)}), {scale}: the {seg_up} is long by its root", share,
+                            marginal=intra >= clear)
         longest = config.max_reach if math.isfinite(torso) else 1.0 / config.short_reach  # two sides differ little
         if intra >= config.intra_ratio and config.short_reach <= share <= longest:
             return _Verdict("normal", f"{seg_low}/{seg_up} {_percent(intra)}, {scale}", share)
@@ -695,6 +704,21 @@ def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
     return bool(gaps.max() > np.pi)
 
 
+def unseen_from_one_side(limb: str, quality: tuple[JointQuality, ...], config: AmputationConfig) -> str:
+    """Why a limb the views see from one side only may not be called ``normal``, or '' when it may.
+
+    From one side the far limb's joints are mostly hidden, and what views still agree on there is the near
+    limb's detections under the mirror label and the detector's guesses at hidden joints, which can draw an
+    intact-looking limb over a stump. So there its middle and end joints need what an amputation needs:
+    ``min_views_amputation`` views, ``min_views`` of them under their own label.
+    """
+    weak = [q for q in quality[1:] if q.inliers < config.min_views_amputation
+            or q.inliers - q.swapped < config.min_views]
+    return "; ".join(f"the views cover one side of the casualty only and {q.inliers} see the {q.joint}, "
+                     f"{q.inliers - q.swapped} under its own label: a normal limb then needs "
+                     f"{config.min_views_amputation}, {config.min_views} under its own" for q in weak)
+
+
 def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, ...], torso: float,
                  reseated: Sequence[str], config: AmputationConfig, *, chord: bool = True) -> str:
     """Why the limb is intact whatever one of its joints says, or '' when no span of it shows that.
@@ -853,6 +877,9 @@ def check_limbs(
             span = _span_intact(name, skeleton, quality[name], arm_scale, reseated, config, chord=False)
         if span:
             status, reason = "normal", f"{span} ({reason})"
+        unseen = unseen_from_one_side(name, quality[name], config) if status == "normal" and one_side else ""
+        if unseen:
+            status, reason = "not_testable", f"{unseen} ({reason})"
         lr_upper, lr_lower = ((upper / reference[0], lower / reference[1]) if reference is not None
                               and min(reference) > 1e-9 else (math.nan, math.nan))
         intra = lower / upper if upper > 1e-9 else math.nan
