@@ -11,7 +11,9 @@ views, spread over a wide enough angle, with a small reprojection error in metre
 amputation (Fig. 2.16) came from a side seen only in a few noisy views; such a limb is ``not_testable`` here,
 never an amputation, and from views on one side of the body only an amputation's elbow or knee must be
 detected under its own label rather than lent from the other side's. The guard is asymmetric, since a
-detector's errors shorten limbs: a limb may be confirmed intact on weaker evidence than an amputation needs. A
+detector's errors shorten limbs: a limb may be confirmed intact on weaker evidence than an amputation needs,
+except from one side, where the far limb is mostly other joints' detections and an intact one needs what a
+stump does. A
 joint with a second cluster of agreeing views (a rival) is treated as two hypotheses, and left/right labels
 the detector crossed (a twisted or mirrored torso, two impossible limbs, elbows on the far side of the body)
 are exchanged back before the checks. A limb whose end joint lies too far from its root, or whose lower
@@ -87,13 +89,14 @@ class AmputationConfig:
       amputation shortens), or, on the torso's scale, ``share`` under ``stump_like_reach[0]`` with the lower
       segment under ``stump_like_reach[1]`` of the upper (a stump below the joint keeps some 70 % of the
       reach, and its end joint is often predicted past the stump's end), or, on a leg, whatever the reach, a
-      shank under ``intra_ratio`` of the thigh and under ``stump_lower`` of the typical shank (a stump keeps
-      a third of it; the thigh reads long when the hip is triangulated inside the body). A stump below the joint keeps at
-      most the upper segment and half the lower, under 80 % of the reach, so a short lower segment on a
-      longer limb is a misplaced joint, not a stump; an upper arm over ``long_upper`` of the typical says
-      its elbow is misplaced towards the wrist, not that the forearm is a stump; and a lower segment at
-      least ``intact_lower[0]`` of the typical (or of the other side's) is whole, so a limb short with one
-      is short by its upper segment alone: its root is misplaced, not its end a stump;
+      shank under ``intra_ratio`` of the thigh and under ``stump_lower`` of the typical (or the other side's)
+      shank (a stump keeps a third of it; the thigh reads long when the hip is triangulated inside the
+      body). A stump below the joint keeps at most the upper segment and half the lower, under 80 % of the
+      reach, so a short lower segment on a longer limb is a misplaced joint, not a stump; an upper arm over
+      ``long_upper`` of the typical says its elbow is misplaced towards the wrist, not that the forearm is a
+      stump; and a lower segment at least ``intact_lower[0]`` of the typical (or of the other side's) is
+      whole, so a limb short with one is short by its upper segment alone: its root is misplaced, not its
+      end a stump;
     - ``normal`` when the lower segment is at least ``intra_ratio`` of the upper and ``share`` is at least
       ``short_reach`` (and, against the other side, at most its inverse: two intact sides differ little);
     - otherwise too close to call. Without a scale, the intra-limb check alone calls an amputation (or a
@@ -124,6 +127,8 @@ class AmputationConfig:
     ``share`` under ``short_reach`` less ``doubt_margin``. A detector's errors pull a joint towards its parent
     (short limbs), and it finds a stump's end near that joint in most views, so a few views agreeing on an
     intact length are evidence for it; a short limb from a few views is exactly the thesis' Fig. 2.16 failure.
+    From one side only (:func:`one_sided_views`) the asymmetry goes: a ``normal`` limb's middle and end joints
+    need ``min_views_amputation`` views, ``min_views`` under their own label (:func:`unseen_from_one_side`).
     Without a trusted torso to check the limb's root joint against, a root with a rival of ``min_views`` views
     cannot anchor an amputation. Rival points are hypotheses too: an amputation stands only when no rival
     substitution looks intact, and a normal limb only when no rival backed by ``normal_rival_share`` of the
@@ -452,8 +457,7 @@ def _judge(limb: str, upper: float, lower: float, torso: float, other: tuple[flo
                 f"reach under {_percent(config.stump_like_reach[0])}: a stump's below the {LIMBS[limb][1]}"]
             return _Verdict("amputation", "; ".join([f"{intra_text}, {scale} (< {_percent(config.short_reach)})"]
                                                     + side_short + stump_text), share, marginal=intra >= clear)
-        # A long thigh is a hip triangulated inside the body, which leaves the shank as it is: a short one
-        # is a stump whatever the reach.
+        # A long thigh leaves the shank as it is (see stump_below): a short shank is a stump whatever the reach.
         if kind == "leg" and intra < config.intra_ratio and lower < config.stump_lower * typical_lower:
             return _Verdict("amputation", f"{intra_text} and {_percent(lower / typical_lower)} of {whose} (< "
                             f"{_percent(config.stump_lower)}), {scale}: the {seg_up} is long by its root", share,
@@ -704,7 +708,7 @@ def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
     return bool(gaps.max() > np.pi)
 
 
-def unseen_from_one_side(limb: str, quality: tuple[JointQuality, ...], config: AmputationConfig) -> str:
+def unseen_from_one_side(quality: tuple[JointQuality, ...], config: AmputationConfig) -> str:
     """Why a limb the views see from one side only may not be called ``normal``, or '' when it may.
 
     From one side the far limb's joints are mostly hidden, and what views still agree on there is the near
@@ -815,7 +819,8 @@ def check_limbs(
     guard's reason. Rival points are hypotheses too: a verdict stands only when no rival substitution
     gives the opposite one. With the ``keypoints`` (views x 17 x 3) the triangulation came from, an
     amputation must also be told apart from an intact limb by the views themselves
-    (:func:`intact_alternative`).
+    (:func:`intact_alternative`). From one side of the casualty only, a ``normal`` limb needs its middle and
+    end joints seen as an amputation would (:func:`unseen_from_one_side`).
     """
     pts = skeleton.points
     quality = {name: tuple(joint_quality(j, skeleton, cameras, config) for j in joints) for name, joints in LIMBS.items()}
@@ -877,7 +882,7 @@ def check_limbs(
             span = _span_intact(name, skeleton, quality[name], arm_scale, reseated, config, chord=False)
         if span:
             status, reason = "normal", f"{span} ({reason})"
-        unseen = unseen_from_one_side(name, quality[name], config) if status == "normal" and one_side else ""
+        unseen = unseen_from_one_side(quality[name], config) if status == "normal" and one_side else ""
         if unseen:
             status, reason = "not_testable", f"{unseen} ({reason})"
         lr_upper, lr_lower = ((upper / reference[0], lower / reference[1]) if reference is not None
