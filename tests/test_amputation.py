@@ -640,8 +640,8 @@ def test_a_short_shank_under_a_long_thigh_is_a_stump_whatever_the_reach() -> Non
     """A hip triangulated inside the body lengthens the thigh and leaves the shank as it is. On a 0.5 m
     torso's scale (typical shank 0.427 m) a 0.60 m thigh over a 0.19 m shank reaches 93 % of the typical, yet
     the shank is 32 % of the thigh and 44 % of the typical: a stump below the knee, on either scale. A 0.23 m
-    shank (54 %) stays too close to call, and an arm so shaped, whose long upper arm says nothing of its
-    root, too."""
+    shank (54 %) stays too close to call, and so does an arm so shaped: a long upper arm is its elbow
+    misplaced towards the wrist, which shortens the forearm too."""
     from skills.physiology.amputation import AmputationConfig, _judge
 
     config = AmputationConfig()
