@@ -723,6 +723,12 @@ def unseen_from_one_side(quality: tuple[JointQuality, ...], config: AmputationCo
                      f"{config.min_views_amputation}, {config.min_views} under its own" for q in weak)
 
 
+def vouches(quality: JointQuality, reseated: Sequence[str], config: AmputationConfig) -> bool:
+    """Whether a joint may vouch for a length on its own: trusted in ``min_views_amputation`` views, and
+    where the views first put it (not triangulated again within reach)."""
+    return quality.trusted and quality.inliers >= config.min_views_amputation and quality.joint not in reseated
+
+
 def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, ...], torso: float,
                  reseated: Sequence[str], config: AmputationConfig, *, chord: bool = True) -> str:
     """Why the limb is intact whatever one of its joints says, or '' when no span of it shows that.
@@ -749,8 +755,7 @@ def _span_intact(limb: str, skeleton: SkeletonFit, quality: tuple[JointQuality, 
     spans = ((0, 2, TYPICAL_REACH[kind] * torso, "reach", config.intact_chord),
              (1, 2, lower * torso, SEGMENT_NAMES[kind][1], config.intact_lower))
     for a, b, typical, what, (low, high) in spans[0 if chord else 1:]:
-        if not all(quality[k].trusted and quality[k].inliers >= config.min_views_amputation
-                   and names[k] not in reseated for k in (a, b)):
+        if not all(vouches(quality[k], reseated, config) for k in (a, b)):
             continue
         ends = (joint_places(skeleton, names[k], config, 0.0) for k in (a, b))
         shares = [float(np.linalg.norm(q - p)) / typical for p, q in itertools.product(*ends)]
@@ -778,8 +783,7 @@ def legs_scale(quality: dict[str, tuple[JointQuality, ...]], lengths: dict[str, 
     intact legs, whose joints that shoulder does not touch, still do.
     """
     torsos = [sum(lengths[leg]) / TYPICAL_REACH["leg"] for leg in ("left_leg", "right_leg")
-              if alone[leg].kind == "normal" and not set(LIMBS[leg]) & set(reseated)
-              and all(q.trusted and q.inliers >= config.min_views_amputation for q in quality[leg])]
+              if alone[leg].kind == "normal" and all(vouches(q, reseated, config) for q in quality[leg])]
     implied = float(np.mean(torsos)) if torsos else math.nan
     return implied if adult_torso(implied, config.adult_margin) else math.nan
 
