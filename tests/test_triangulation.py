@@ -15,6 +15,7 @@ from skills.physiology.triangulation import (
     Camera,
     RansacConfig,
     ransac_triangulate,
+    ray_distances,
     reproject,
     to_opencv_pose,
     triangulate_dlt,
@@ -71,6 +72,33 @@ def test_dlt_agrees_with_cv2_triangulate_points_for_two_views(noise_px: float, t
         # Same linear system; OpenCV leaves the rows in pixel units, we scale them to unit length, so
         # with noise the two least-squares answers differ by a few millimetres.
         assert np.linalg.norm(ours - h[:3] / h[3]) < tolerance_m
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    joints=st.integers(1, 4),
+    hypotheses=st.integers(1, 5),
+    views=st.integers(1, 6),
+    shared=st.booleans(),
+)
+def test_ray_distances_are_the_perpendicular_distances_in_front_of_each_camera(
+    seed: int, joints: int, hypotheses: int, views: int, shared: bool
+) -> None:
+    """The expanded, in-place form equals |(X - C) x d| for points in front and inf behind, also with one
+    set of points shared by every joint's rays (a leading axis of 1)."""
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-3, 3, (1 if shared else joints, hypotheses, 3))
+    centres = rng.uniform(-3, 3, (views, 3))
+    dirs = rng.normal(size=(views, joints, 3))
+    dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
+    got = ray_distances(points, centres, dirs)
+    assert got.shape == (joints, hypotheses, views)
+    for j, h, v in np.ndindex(got.shape):
+        w = points[0 if shared else j, h] - centres[v]
+        d = dirs[v, j]
+        expected = np.linalg.norm(np.cross(w, d)) if w @ d > 0 else np.inf
+        assert got[j, h, v] == pytest.approx(expected, abs=1e-6)
 
 
 def test_ransac_recovers_a_joint_with_30_percent_confident_outliers() -> None:

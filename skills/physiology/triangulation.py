@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import Literal, Sequence
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 CameraConvention = Literal["opencv", "arkit"]
 CONVENTIONS: tuple[str, ...] = ("opencv", "arkit")
@@ -273,12 +274,19 @@ def pixel_rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     """Distances (J, H, n) from points (J, H, 3) to the rays (centres (n, 3), dirs (n, J, 3)); inf behind.
 
-    Expanded into matrix products (|w|^2 - (w.d)^2 with w = X - C) so no (J, H, n, 3) array is formed.
+    Expanded into matrix products (|w|^2 - (w.d)^2 with w = X - C) so no (J, H, n, 3) array is formed, and
+    computed in place: for the consensus' every-pair proposals each (J, H, n) temporary costs as much as
+    the arithmetic (fresh pages), so the fewer the faster.
     """
-    d = dirs.transpose(1, 2, 0)  # (J, 3, n)
-    along = points @ d - np.einsum("nd,njd->jn", centres, dirs)[:, None, :]
-    w2 = np.sum(points**2, axis=-1)[..., None] - 2.0 * (points @ centres.T) + np.sum(centres**2, axis=1)
-    return np.where(along > 0.0, np.sqrt(np.maximum(w2 - along**2, 0.0)), np.inf)
+    along = points @ dirs.transpose(1, 2, 0)  # (J, H, n)
+    along -= np.einsum("nd,njd->jn", centres, dirs)[:, None, :]
+    w2 = np.sum(points**2, axis=-1)[..., None] - 2.0 * (points @ centres.T)  # |X - C|^2, points' shape
+    w2 += np.sum(centres**2, axis=1)
+    dist = w2 - np.square(along)
+    np.maximum(dist, 0.0, out=dist)
+    np.sqrt(dist, out=dist)
+    dist[~(along > 0.0)] = np.inf
+    return dist
 
 
 def _ray_intersection(centres: np.ndarray, dirs: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -287,9 +295,9 @@ def _ray_intersection(centres: np.ndarray, dirs: np.ndarray, weights: np.ndarray
     Solves sum_v w_v (I - d_v d_v^T) X = sum_v w_v (I - d_v d_v^T) C_v per joint (weights (J, n)).
     """
     d = dirs.transpose(1, 0, 2)  # (J, n, 3)
-    proj = np.eye(3) - d[..., :, None] * d[..., None, :]  # (J, n, 3, 3)
-    a = np.einsum("jn,jnab->jab", weights, proj)
-    b = np.einsum("jn,jnab,nb->ja", weights, proj, centres)
+    wd_t = (weights[..., None] * d).transpose(0, 2, 1)  # (J, 3, n)
+    a = weights.sum(axis=1)[:, None, None] * np.eye(3) - wd_t @ d
+    b = weights @ centres - (wd_t @ np.einsum("jnd,nd->jn", d, centres)[..., None])[..., 0]
     eig = np.linalg.eigvalsh(a)  # a is symmetric positive semi-definite: its condition is max / min eigenvalue
     ok = eig[:, 0] > 1e-8 * np.maximum(eig[:, -1], 1e-300)
     safe = np.where(ok[:, None, None], a, np.eye(3))
@@ -334,8 +342,13 @@ def _consensus_joints(
         return [_no_point(n, int(usable[:, j].sum())) for j in range(joints)]
     hyp, ok = _pair_midpoints(centres, dirs, first, second, np.sin(np.radians(config.min_pair_angle_deg)))
     ok &= usable[first].T & usable[second].T
-    dist = np.where(usable.T[:, None, :], ray_distances(hyp, centres, dirs), np.inf)  # (J, P, n)
-    score = np.where(ok, np.einsum("jpn,jn->jp", np.clip(1.0 - (dist / tol) ** 2, 0.0, None), weight), -1.0)
+    dist = ray_distances(hyp, centres, dirs)  # (J, P, n); in place from here on, as in ray_distances
+    np.copyto(dist, np.inf, where=~usable.T[:, None, :])
+    closeness = dist / tol
+    np.square(closeness, out=closeness)
+    np.subtract(1.0, closeness, out=closeness)
+    np.maximum(closeness, 0.0, out=closeness)
+    score = np.where(ok, np.einsum("jpn,jn->jp", closeness, weight), -1.0)
     best = np.argmax(score, axis=1)
     starts = hyp[np.arange(joints), best]
     has = score[np.arange(joints), best] > 0.0
@@ -353,15 +366,19 @@ def _consensus_joints(
         spent |= on_mirror & (mirror != np.arange(joints))[:, None]
     rivals, rival_points = _rivals(hyp, ok, dist, spent, points, mirror, tol)
 
+    homogeneous = np.concatenate([np.nan_to_num(points), np.ones((joints, 1))], axis=1)
+    projected = np.einsum("nik,jk->jni", p, homogeneous)  # every joint in every view at once: (J, n, 3)
+    depth = projected[..., 2]
+    seen = np.where(used[..., None], pixels, 0.0)  # a view that is no inlier may hold garbage pixels
+    pixel_errors = np.linalg.norm(projected[..., :2] / np.where(np.abs(depth) < 1e-12, 1e-12, depth)[..., None] - seen, axis=-1)
     fits = []
     for j in range(joints):
         candidates = int(usable[:, j].sum())
         inliers, point = used[j], points[j]
-        if not (has[j] and np.all(np.isfinite(point)) and inliers.sum() >= 2) or np.any(reproject(p[inliers], point)[1] <= 0.0):
+        if not (has[j] and np.all(np.isfinite(point)) and inliers.sum() >= 2) or np.any(depth[j][inliers] <= 0.0):
             fits.append(_no_point(n, candidates))
             continue
-        errors = np.full(n, np.nan)
-        errors[inliers] = _pixel_errors(p[inliers], pixels[j][inliers], np.append(point, 1.0)[None])[0]
+        errors = np.where(inliers, pixel_errors[j], np.nan)
         rival_point = rival_points[j] if rivals[j] > 0 else None
         fits.append(JointFit(point, inliers.copy(), errors, candidates, "", swapped[j].copy(), int(rivals[j]), rival_point))
     return fits
@@ -442,7 +459,7 @@ def _assign_pair(
     # A view whose two labels sit on one spot (the detector put both on one joint) is one observation:
     # it may back one point, not two (two points along its ray would otherwise both take it).
     spread = np.arccos(np.clip(np.einsum("nd,nd->n", pair_dirs[:, 0], pair_dirs[:, 1]), -1.0, 1.0))
-    depth = np.median(np.linalg.norm(cands[:, None] - centres[None], axis=2), axis=0)
+    depth = np.median(cdist(cands, centres), axis=0)
     single = spread * depth < tol
     best = agree.max(axis=0)  # (C, n): either label's support of each point
     a_wins = best[:, None] >= best[None]
@@ -452,7 +469,7 @@ def _assign_pair(
     # Any two rays pass close to some point, so a point backed by two views proves little: prefer pairs
     # whose points both have three or more views, then the most support.
     total = per_view.sum(axis=2) + len(centres) * ((views_a >= 3).astype(float) + (views_b >= 3))
-    apart = np.linalg.norm(cands[:, None] - cands[None], axis=2) >= 2.0 * tol
+    apart = cdist(cands, cands) >= 2.0 * tol
     total = np.where(apart, total, -1.0)
     a, b = np.unravel_index(int(np.argmax(total)), total.shape)
     if total[a, b] <= 0.0:
@@ -491,7 +508,7 @@ def _pair_candidates(
 def _distinct(points: np.ndarray, support: np.ndarray, radius: float) -> np.ndarray:
     """Indices of the best-supported points no closer than ``radius`` to a better one (refined proposals
     of one cluster converge to nearly one point; scoring every pair of them would only cost time)."""
-    close = np.linalg.norm(points[:, None] - points[None], axis=2) < radius
+    close = cdist(points, points) < radius
     suppressed = np.zeros(len(points), dtype=bool)
     kept = []
     for i in np.argsort(-support, kind="stable"):
@@ -513,7 +530,7 @@ def _rivals(
     the rival points (J, 3, NaN without).
     """
     joints = len(points)
-    gap = np.linalg.norm(hyp[:, :, None, :] - np.nan_to_num(points, nan=1e9)[None, None], axis=-1)  # (J, P, J)
+    gap = cdist(hyp.reshape(-1, 3), np.nan_to_num(points, nan=1e9)).reshape(hyp.shape[:2] + (joints,))  # (J, P, J)
     reach = np.full((joints, joints), tol)
     if mirror is not None:
         reach[np.arange(joints), mirror] = 2.0 * tol
