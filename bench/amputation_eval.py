@@ -15,8 +15,12 @@ whose ray passes within 8 cm of it) in fewer than three views: no estimator can 
 ``exact if seen`` also takes ``not_testable`` as right for it. The gap between the two columns is what the
 views could not show; the gap to 100 % in the second is the estimator's own.
 
+``--views``, ``--radius``, ``--height``, ``--outliers`` and ``--pose-noise`` move the capture away from the
+mission's (:class:`Capture`); the default draws are unchanged, so a seed gives the same cases as before.
+
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 1
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 201-220   # 8000 cases, about 6 min
+    /work/venv/bin/python bench/amputation_eval.py --height 0.3-0.6             # your own capture geometry
 """
 
 from __future__ import annotations
@@ -52,6 +56,25 @@ _OPENCV_TO_ARKIT_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
 @dataclass(frozen=True)
+class Capture:
+    """The capture distribution the cases are drawn from; the defaults are the mission's (see the module
+    docstring). A team whose robot films from elsewhere (a Spot's body cameras at 0.5 m, a farther
+    standoff, a drifting phone) sets these to measure the pipeline on its own geometry."""
+
+    views: tuple[int, int] = (8, 24)
+    radius_m: tuple[float, float] = (2.0, 3.0)
+    height_m: tuple[float, float] = (0.6, 1.6)
+    outlier_rate: tuple[float, float] = (0.10, 0.30)
+    max_rotation_noise_deg: float = 0.5
+    max_translation_noise_m: float = 0.02
+
+    def differs(self) -> str:
+        """The fields set away from the defaults, as ``name=value`` (empty for the mission's capture)."""
+        default = Capture()
+        return ", ".join(f"{f}={getattr(self, f)}" for f in self.__dataclass_fields__ if getattr(self, f) != getattr(default, f))
+
+
+@dataclass(frozen=True)
 class Case:
     """One generated capture and its truth."""
 
@@ -64,7 +87,7 @@ class Case:
     seed: int
 
 
-def generate_case(seed: int) -> Case:
+def generate_case(seed: int, capture: Capture = Capture()) -> Case:
     """Draw one case from ``seed`` (see the module docstring for the distribution)."""
     rng = np.random.default_rng(seed)
     posture = str(rng.choice(POSTURES))
@@ -78,9 +101,9 @@ def generate_case(seed: int) -> Case:
     )
     body = skeleton(casualty)
     hip = body.hip_centre
-    views = int(rng.integers(8, 25))
-    radius = float(rng.uniform(2.0, 3.0))
-    height = float(rng.uniform(0.6, 1.6))
+    views = int(rng.integers(capture.views[0], capture.views[1] + 1))
+    radius = float(rng.uniform(*capture.radius_m))
+    height = float(rng.uniform(*capture.height_m))
     one_sided = bool(rng.random() < 0.25)
     lateral = body.points[KP["left_hip"]] - body.points[KP["right_hip"]]
     if one_sided:
@@ -95,7 +118,8 @@ def generate_case(seed: int) -> Case:
         angles = rng.uniform(0, 2 * np.pi) + np.linspace(0, 2 * np.pi, views, endpoint=False)
         angles = angles + rng.normal(0, 0.05, views)
     true_poses, noisy_poses = [], []
-    rot_sigma, trans_sigma = np.radians(rng.uniform(0, 0.5)), rng.uniform(0, 0.02)
+    rot_sigma = np.radians(rng.uniform(0, capture.max_rotation_noise_deg))
+    trans_sigma = rng.uniform(0, capture.max_translation_noise_m)
     for a in angles:
         r = radius + rng.normal(0, 0.1)
         eye = np.array([hip[0] + r * np.cos(a), hip[1] + r * np.sin(a), height + rng.normal(0, 0.05)])
@@ -108,7 +132,7 @@ def generate_case(seed: int) -> Case:
         noisy_poses.append(noisy)
     return Case(
         casualty=casualty, true_poses=tuple(true_poses), noisy_poses=tuple(noisy_poses), one_sided=one_sided,
-        convention=str(rng.choice(["opencv", "arkit"])), outlier_rate=float(rng.uniform(0.10, 0.30)), seed=seed,
+        convention=str(rng.choice(["opencv", "arkit"])), outlier_rate=float(rng.uniform(*capture.outlier_rate)), seed=seed,
     )
 
 
@@ -168,22 +192,57 @@ def good_views_per_limb(case: Case, tolerance_m: float = 0.08) -> dict[str, int]
     return {limb: int(min(counts[KP[j]] for j in LIMB_CHAINS[limb][:3])) for limb in LIMBS}
 
 
+def _capture(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Capture:
+    """The capture the options ask for, or a parser error naming the option that does not parse."""
+    fields: dict[str, object] = {}
+    ranges = (("views", "views", int), ("radius", "radius_m", float), ("height", "height_m", float),
+              ("outliers", "outlier_rate", float))
+    for option, name, kind in ranges:
+        text = getattr(args, option)
+        if text is None:
+            continue
+        low, _, high = text.partition("-")
+        try:
+            bounds = (kind(low), kind(high or low))
+        except ValueError:
+            parser.error(f"--{option} takes a number or a range A-B, got {text!r}")
+        if not 0 <= bounds[0] <= bounds[1] or (option == "views" and bounds[0] < 2) or (option == "outliers" and bounds[1] > 1):
+            parser.error(f"--{option} {text!r} is out of range")
+        fields[name] = bounds
+    if args.pose_noise is not None:
+        try:
+            degrees, metres = (float(v) for v in args.pose_noise.split(","))
+        except ValueError:
+            parser.error(f"--pose-noise takes DEG,METRES, got {args.pose_noise!r}")
+        if degrees < 0 or metres < 0:
+            parser.error(f"--pose-noise {args.pose_noise!r} is out of range")
+        fields.update(max_rotation_noise_deg=degrees, max_translation_noise_m=metres)
+    return Capture(**fields)  # type: ignore[arg-type]
+
+
 def main() -> None:
     """Generate, run and tabulate."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=400)
     parser.add_argument("--seed", default="1", help="base seed, or a range A-B of them; case i of seed s "
                         "uses s * 100000 + i")
+    default = Capture()
+    parser.add_argument("--views", default=None, help=f"views per capture, A-B (default {default.views[0]}-{default.views[1]})")
+    parser.add_argument("--radius", default=None, help="circle radius in metres, A-B (default 2-3)")
+    parser.add_argument("--height", default=None, help="camera height in metres, A-B (default 0.6-1.6)")
+    parser.add_argument("--outliers", default=None, help="confident wrong-limb rate, A-B (default 0.1-0.3)")
+    parser.add_argument("--pose-noise", default=None, help="largest camera-pose noise as DEG,METRES (default 0.5,0.02)")
     args = parser.parse_args()
     first, _, last = args.seed.partition("-")
     try:
         seeds = range(int(first), int(last or first) + 1)
     except ValueError:
         parser.error(f"--seed takes a number or a range A-B, got {args.seed!r}")
+    capture = _capture(parser, args)
     rows: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     start = time.perf_counter()
     for seed, i in itertools.product(seeds, range(args.cases)):
-        case = generate_case(seed * 100_000 + i)
+        case = generate_case(seed * 100_000 + i, capture)
         verdict = run_case(case)
         truth = {limb: "amputation" if case.casualty.injuries.amputated(limb) else "normal" for limb in LIMBS}
         wrong = [l for l in LIMBS if verdict[l] not in (truth[l], "not_testable")]
@@ -206,7 +265,8 @@ def main() -> None:
             row["not_testable"] += len(untested)
     elapsed = time.perf_counter() - start
     total = args.cases * len(seeds)
-    print(f"amputation_eval: {total} cases, seed {args.seed}, {1000 * elapsed / total:.1f} ms per case")
+    shifted = f", capture {capture.differs()}" if capture.differs() else ""
+    print(f"amputation_eval: {total} cases, seed {args.seed}{shifted}, {1000 * elapsed / total:.1f} ms per case")
     print(f"{'set':<19}{'cases':>6}{'exact %':>9}{'false amp':>10}{'missed':>8}{'amp found':>11}{'not testable':>14}"
           f"{'unseen':>8}{'exact if seen %':>17}")
     for key in sorted(rows, key=lambda k: (k == "all", k.startswith("all"), k)):
