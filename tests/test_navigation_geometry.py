@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from hardware.clock import SimClock
 from hardware.geometry import SE2, wrap_angle
-from hardware.sim.base import BaseLimits, SimBase
+from hardware.sim.base import POSITION_TOLERANCE_M, YAW_TOLERANCE_RAD, BaseLimits, SimBase
 from hardware.sim.robot import RobotConfig, SimRobot
 from hardware.sim.world import Casualty, GeoOrigin, Site, World
 from skills.navigation.gimbal_tracking import HipTracker, pointing_errors
@@ -54,7 +54,11 @@ def test_tangent_alignment_puts_the_robot_on_the_circle_and_tangent(x, y, yaw, r
     assert abs(math.hypot(end.x - casualty[0], end.y - casualty[1]) - r) <= 0.02
     radial = math.atan2(end.y - casualty[1], end.x - casualty[0])
     tangent_ccw = radial + math.pi / 2.0  # counter-clockwise direction of travel: casualty on the left
-    assert abs(math.degrees(wrap_angle(end.yaw - tangent_ccw))) <= 1.0
+    # The base stops each move within its yaw and position tolerances. The facing turn's error moves the
+    # end point sideways by up to the walk times that error, which turns the radial direction by that
+    # offset over r; the last turn adds its own error. Close and far casualties alike stay within that.
+    allowed = YAW_TOLERANCE_RAD * (2.0 + dist / r) + POSITION_TOLERANCE_M / r
+    assert abs(wrap_angle(end.yaw - tangent_ccw)) <= allowed
 
 
 @settings(max_examples=60, deadline=None)
