@@ -197,7 +197,8 @@ def test_a_rival_cluster_makes_the_joint_untrusted_not_an_amputation() -> None:
 
 def test_a_proportionate_short_limb_is_too_close_to_call() -> None:
     """Both arms rescaled with their proportions kept: 70 % of typical reach is neither a stump nor intact."""
-    from skills.physiology.amputation import TYPICAL_REACH, check_limbs, torso_length
+    from skills.physiology.amputation import check_limbs
+    from skills.physiology.body_proportions import TYPICAL_REACH, torso_length
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("standing")
@@ -256,7 +257,8 @@ def test_three_well_spread_views_of_twelve_may_call_an_amputation() -> None:
 
 def test_an_intact_rival_cluster_blocks_an_amputation() -> None:
     """Five views put the wrist at a stump, three at the true wrist: not an amputation (ambiguous)."""
-    from skills.physiology.amputation import AmputationConfig, rival_lengths
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_evidence import rival_lengths
 
     c = casualty("supine")
     body = skeleton(c)
@@ -275,7 +277,8 @@ def test_an_intact_rival_cluster_blocks_an_amputation() -> None:
 
 def test_wrists_labelled_the_other_way_round_are_exchanged_back() -> None:
     """Both wrists triangulated on the other arm make two half-metre forearms; exchanging them is the fix."""
-    from skills.physiology.amputation import AmputationConfig, untangle_sides
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.skeleton_repair import untangle_sides
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("supine", ("left_arm", "below"))
@@ -307,7 +310,10 @@ def _swap(points: np.ndarray, *pairs: tuple[str, str]) -> np.ndarray:
 def test_crossed_left_right_labels_are_exchanged_back(pairs) -> None:
     """Crossed shoulders or hips twist the torso, both crossed mirror it (the nose ends up behind the chest),
     crossed elbows lie on the far side of the body: each is put back, and the verdicts are right again."""
-    from skills.physiology.amputation import AmputationConfig, check_limbs, torso_plausible, untangle_sides
+    from skills.physiology.amputation import check_limbs
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import torso_plausible
+    from skills.physiology.skeleton_repair import untangle_sides
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("supine", ("left_arm", "below"))
@@ -328,7 +334,10 @@ def test_a_nose_off_the_face_is_dropped_rather_than_the_torso_mirrored() -> None
     the shoulders and the hips would leave both arms crossed: the nose alone is the joint misplaced, and
     it is dropped instead (a casualty on its side had its stump reported on the other arm, generated case
     550:148). A torso truly mirrored is still exchanged back (the test above)."""
-    from skills.physiology.amputation import AmputationConfig, check_limbs, torso_plausible, untangle_sides
+    from skills.physiology.amputation import check_limbs
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import torso_plausible
+    from skills.physiology.skeleton_repair import untangle_sides
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("side", ("left_arm", "above"))
@@ -400,7 +409,8 @@ def test_intact_alternative_tells_a_stump_from_a_wrist_misplaced_along_the_forea
     """Rays that run along the forearm back a wrist anywhere on it. For an intact arm whose wrist was put at
     a stump's place, the views that tell the two apart all back the intact wrist; for a real stump, they
     back the stump."""
-    from skills.physiology.amputation import AmputationConfig, intact_alternative
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_evidence import intact_alternative
     from skills.physiology.triangulation import triangulate_skeleton
 
     config = AmputationConfig()
@@ -423,7 +433,8 @@ def test_intact_alternative_tells_a_stump_from_a_wrist_misplaced_along_the_forea
 def test_end_joint_views_explained_by_other_joints_do_not_count() -> None:
     """A wrist whose every detection sits on the hip is the hip's evidence, not the wrist's. (A supine arm
     lies by the hip, so even the true wrist shares a few of its 12 views with the hip.)"""
-    from skills.physiology.amputation import AmputationConfig, views_of_its_own
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_evidence import views_of_its_own
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("supine")
@@ -442,7 +453,8 @@ def test_a_wrist_won_by_labels_on_a_far_limb_is_triangulated_again_within_reach(
     """Seven of 16 views put the left wrist label on the right knee, outvoting the five that see the wrist:
     the wrist lands 0.8 m from its elbow, where no forearm reaches. Triangulated again from the views
     within an adult's forearm of the elbow, it is back on the wrist and the arm is normal."""
-    from skills.physiology.amputation import AmputationConfig, reseat_out_of_reach
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.skeleton_repair import reseat_out_of_reach
     from skills.physiology.keypoints import COCO_LIMB_MIRROR
     from skills.physiology.triangulation import triangulate_skeleton
 
@@ -468,30 +480,33 @@ def test_above_the_joint_two_stubs_are_an_amputation_whatever_their_ratio() -> N
     """Above the elbow both segments are stubs a few centimetres long: a 9 cm forearm on a 5 cm upper arm is
     180 % of it, no intact proportion, but the 0.14 m reach (25 % of a typical one) is an amputation. A whole
     forearm on the same stub is still a triangulation failure."""
-    from skills.physiology.amputation import AmputationConfig, _judge
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import judge_lengths
 
     config = AmputationConfig()
-    stubs = _judge("left_arm", 0.05, 0.09, 0.5, None, config)
+    stubs = judge_lengths("left_arm", 0.05, 0.09, 0.5, None, config)
     assert stubs.kind == "amputation" and stubs.share == pytest.approx(0.14 / (0.5 * 0.332 / 0.288), abs=1e-3)
-    assert _judge("left_arm", 0.05, 0.25, 0.5, None, config).kind == "implausible"
-    assert _judge("left_arm", 0.05, 0.09, float("nan"), None, config).kind == "amputation"  # under any adult's reach
+    assert judge_lengths("left_arm", 0.05, 0.25, 0.5, None, config).kind == "implausible"
+    assert judge_lengths("left_arm", 0.05, 0.09, float("nan"), None, config).kind == "amputation"  # under any adult's reach
 
 
 def test_without_a_scale_a_short_shank_on_a_full_length_leg_is_no_amputation() -> None:
     """With no torso or other side, the intra-limb check speaks only for a leg shorter than any stump of a
     2.1 m adult leaves (0.82 m): a 0.64 m thigh with a 0.22 m shank is a knee misplaced down the shank."""
-    from skills.physiology.amputation import AmputationConfig, _judge
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import judge_lengths
 
     config = AmputationConfig()
-    assert _judge("left_leg", 0.643, 0.217, float("nan"), None, config).kind == "doubt"
-    assert _judge("left_leg", 0.45, 0.13, float("nan"), None, config).kind == "amputation"  # a below-knee stump
+    assert judge_lengths("left_leg", 0.643, 0.217, float("nan"), None, config).kind == "doubt"
+    assert judge_lengths("left_leg", 0.45, 0.13, float("nan"), None, config).kind == "amputation"  # a below-knee stump
 
 
 def test_a_nose_below_or_level_with_the_shoulders_does_not_mirror_the_torso() -> None:
     """The mirror test reads the nose: one behind the chest marks a mirrored torso, but one below the
     shoulders (a nose triangulated onto an elbow or the chest) or level with them (on a shoulder) is
     misplaced and must not turn a sound torso round."""
-    from skills.physiology.amputation import AmputationConfig, torso_plausible
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import torso_plausible
 
     c = casualty("standing")
     points = skeleton(c).points.copy()
@@ -518,7 +533,8 @@ def test_one_shoulder_in_front_of_the_chest_does_not_mirror_the_torso() -> None:
     reported on the other side (found in generated case 510:318). Both lines turned round is still the
     mirror image. (With one shoulder misplaced, the mirror image also has one line facing the nose: the
     labels as triangulated then stand, since only an implausible torso has its labels exchanged.)"""
-    from skills.physiology.amputation import AmputationConfig, torso_plausible
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import torso_plausible
 
     points = skeleton(casualty("standing")).points.copy()
     config = AmputationConfig()
@@ -541,13 +557,14 @@ def test_an_arm_without_a_scale_and_an_upper_arm_no_adult_has_is_no_stump() -> N
     upper arm is one a stump leaves whole: 0.42 m is longer than a 2.1 m adult's (0.39 m), an elbow
     misplaced towards the wrist (found as a false amputation in generated case 489:239). A 0.36 m upper
     arm, a 1.95 m adult's, keeps the call."""
-    from skills.physiology.amputation import AmputationConfig, _judge
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import judge_lengths
 
     config = AmputationConfig()
-    misplaced = _judge("right_arm", 0.421, 0.130, float("nan"), None, config)
+    misplaced = judge_lengths("right_arm", 0.421, 0.130, float("nan"), None, config)
     assert misplaced.kind == "doubt" and "elbow is misplaced" in misplaced.findings
-    assert _judge("right_arm", 0.36, 0.11, float("nan"), None, config).kind == "amputation"
-    assert _judge("right_leg", 0.60, 0.18, float("nan"), None, config).kind == "amputation"  # legs: no such bound
+    assert judge_lengths("right_arm", 0.36, 0.11, float("nan"), None, config).kind == "amputation"
+    assert judge_lengths("right_leg", 0.60, 0.18, float("nan"), None, config).kind == "amputation"  # legs: no such bound
 
 
 def test_a_stump_end_on_its_elbow_told_apart_by_one_view_needs_three_views_of_its_own() -> None:
@@ -558,7 +575,10 @@ def test_a_stump_end_on_its_elbow_told_apart_by_one_view_needs_three_views_of_it
     reach under 60 % on a whole upper arm (86 % of the typical, case 529:25) rests on the wrist's place
     just as much, and so needs four views of the wrist; a reach that short on an upper arm cut to 45 % (a
     stump above the elbow) rests on both segments."""
-    from skills.physiology.amputation import AmputationConfig, JointQuality, _amputation_blocked, _Verdict
+    from skills.physiology.amputation import _amputation_blocked
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_evidence import JointQuality
+    from skills.physiology.limb_proportions import LengthVerdict
 
     config = AmputationConfig()
 
@@ -566,9 +586,9 @@ def test_a_stump_end_on_its_elbow_told_apart_by_one_view_needs_three_views_of_it
         return JointQuality(joint, views, 0, 0, 10, 150.0, 2.0, 0.03, True, "")
 
     joints = (seen("left_shoulder", 6), seen("left_elbow", 6), seen("left_wrist", 4))
-    below = _Verdict("amputation", "forearm 11 % of the upper arm", 0.64, upper_share=1.02)
+    below = LengthVerdict("amputation", "forearm 11 % of the upper arm", 0.64, upper_share=1.02)
 
-    def blocked(verdict: _Verdict, quality: tuple[JointQuality, ...], own: tuple[int, int], at_elbow: bool) -> str:
+    def blocked(verdict: LengthVerdict, quality: tuple[JointQuality, ...], own: tuple[int, int], at_elbow: bool) -> str:
         return _amputation_blocked("left_arm", verdict, quality, True, 0.54, [], (1, 1), own, config,
                                    end_at_middle=at_elbow)
 
@@ -576,8 +596,8 @@ def test_a_stump_end_on_its_elbow_told_apart_by_one_view_needs_three_views_of_it
     assert blocked(below, joints, (3, 5), True) == ""  # three views see the wrist on its own
     assert blocked(below, joints, (2, 5), False) == ""  # a stump end clear of the elbow
     few = joints[:2] + (seen("left_wrist", 3),)
-    whole_upper = _Verdict("amputation", "reach 55 % of the typical", 0.55, upper_share=0.86)
-    cut_upper = _Verdict("amputation", "reach 25 % of the typical", 0.25, upper_share=0.45)
+    whole_upper = LengthVerdict("amputation", "reach 55 % of the typical", 0.55, upper_share=0.86)
+    cut_upper = LengthVerdict("amputation", "reach 25 % of the typical", 0.25, upper_share=0.45)
     assert "only one view tells the left_wrist" in blocked(whole_upper, few, (4, 5), False)
     assert blocked(cut_upper, few, (4, 5), True) == ""
 
@@ -586,7 +606,9 @@ def test_crossed_hips_are_exchanged_rather_than_the_shoulders_and_both_arms() ->
     """Without a nose to tell a torso from its mirror image, exchanging either the shoulders or the hips
     makes crossed hips plausible again; the shoulders would leave both arms crossed (two more exchanges),
     so the hips are the exchange taken."""
-    from skills.physiology.amputation import AmputationConfig, torso_plausible, untangle_sides
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import torso_plausible
+    from skills.physiology.skeleton_repair import untangle_sides
     from skills.physiology.triangulation import triangulate_skeleton
 
     config = AmputationConfig()
@@ -606,7 +628,10 @@ def test_one_discriminating_view_cannot_call_a_stump_whose_end_three_views_see()
     """When the end joint's place alone decides (the reach not under 60 %), an amputation needs more than one
     view telling the stump from an intact limb unless four or more views see the end joint; a reach under
     60 % (both segments short) still speaks."""
-    from skills.physiology.amputation import AmputationConfig, JointQuality, _amputation_blocked, _Verdict
+    from skills.physiology.amputation import _amputation_blocked
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_evidence import JointQuality
+    from skills.physiology.limb_proportions import LengthVerdict
 
     config = AmputationConfig()
 
@@ -614,12 +639,12 @@ def test_one_discriminating_view_cannot_call_a_stump_whose_end_three_views_see()
         return tuple(JointQuality(j, n, 0, 0, 12, 120.0, 2.0, 0.01, True, "")
                      for j, n in zip(("right_shoulder", "right_elbow", "right_wrist"), (9, 8, end_views)))
 
-    forearm_short = _Verdict("amputation", "forearm 24 % of the upper_arm, reach 70 %", share=0.70)
+    forearm_short = LengthVerdict("amputation", "forearm 24 % of the upper_arm, reach 70 %", share=0.70)
     assert "only one view" in _amputation_blocked("right_arm", forearm_short, quality(3), True, 0.5, [], (1, 0), (3, 3),
                                                   config)
     assert _amputation_blocked("right_arm", forearm_short, quality(4), True, 0.5, [], (1, 0), (3, 3), config) == ""
     assert _amputation_blocked("right_arm", forearm_short, quality(3), True, 0.5, [], (2, 0), (3, 3), config) == ""
-    stubs = _Verdict("amputation", "reach 25 %", share=0.25)
+    stubs = LengthVerdict("amputation", "reach 25 %", share=0.25)
     assert _amputation_blocked("right_arm", stubs, quality(3), True, 0.5, [], (1, 0), (3, 3), config) == ""
 
 
@@ -627,13 +652,14 @@ def test_a_long_upper_arm_says_the_elbow_is_misplaced_not_that_the_forearm_is_a_
     """Below the elbow a stump leaves the upper arm whole: a 0.46 m upper arm (130 % of the typical for a
     0.55 m torso) with an 11 cm forearm is an elbow misplaced towards the wrist, too close to call; the same
     forearm on a 0.35 m upper arm is a stump. Thighs are exempt: a long one is a hip inside the body."""
-    from skills.physiology.amputation import AmputationConfig, _judge
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import judge_lengths
 
     config = AmputationConfig()
-    long_upper = _judge("left_arm", 0.46, 0.11, 0.55, None, config)
+    long_upper = judge_lengths("left_arm", 0.46, 0.11, 0.55, None, config)
     assert long_upper.kind == "doubt" and "left_elbow is misplaced" in long_upper.findings
-    assert _judge("left_arm", 0.35, 0.11, 0.55, None, config).kind == "amputation"
-    assert _judge("left_leg", 0.61, 0.12, 0.55, None, config).kind == "amputation"
+    assert judge_lengths("left_arm", 0.35, 0.11, 0.55, None, config).kind == "amputation"
+    assert judge_lengths("left_leg", 0.61, 0.12, 0.55, None, config).kind == "amputation"
 
 
 def test_a_short_shank_under_a_long_thigh_is_a_stump_whatever_the_reach() -> None:
@@ -642,15 +668,16 @@ def test_a_short_shank_under_a_long_thigh_is_a_stump_whatever_the_reach() -> Non
     the shank is 32 % of the thigh and 44 % of the typical: a stump below the knee, on either scale. A 0.23 m
     shank (54 %) stays too close to call, and so does an arm so shaped: a long upper arm is its elbow
     misplaced towards the wrist, which shortens the forearm too."""
-    from skills.physiology.amputation import AmputationConfig, _judge
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import judge_lengths
 
     config = AmputationConfig()
-    stump = _judge("left_leg", 0.60, 0.19, 0.5, None, config)
+    stump = judge_lengths("left_leg", 0.60, 0.19, 0.5, None, config)
     assert stump.kind == "amputation" and not stump.marginal
     assert "44 % of the typical (< 50 %)" in stump.findings and abs(stump.share - 0.927) < 0.001
-    assert "of the other side's" in _judge("left_leg", 0.60, 0.19, float("nan"), (0.42, 0.43), config).findings
-    assert _judge("left_leg", 0.60, 0.23, 0.5, None, config).kind == "doubt"
-    assert _judge("left_arm", 0.40, 0.11, 0.5, None, config).kind == "doubt"
+    assert "of the other side's" in judge_lengths("left_leg", 0.60, 0.19, float("nan"), (0.42, 0.43), config).findings
+    assert judge_lengths("left_leg", 0.60, 0.23, 0.5, None, config).kind == "doubt"
+    assert judge_lengths("left_arm", 0.40, 0.11, 0.5, None, config).kind == "doubt"
 
 
 def test_two_well_spread_views_may_call_a_wrist_normal_but_never_a_stump() -> None:
@@ -679,7 +706,8 @@ def test_a_shank_three_quarters_of_the_typical_proves_a_leg_whole_whatever_its_h
     """A hip triangulated a fifth of the way down the thigh (which lengthens the torso too) and an ankle
     pulled 15 % towards the knee leave a leg at 75 % of the typical reach: too close to call by its reach,
     but no stump leaves 78 % of a shank."""
-    from skills.physiology.amputation import SEGMENT_OF_STATURE, TORSO_OF_STATURE, check_limbs, torso_length
+    from skills.physiology.amputation import check_limbs
+    from skills.physiology.body_proportions import SEGMENT_OF_STATURE, TORSO_OF_STATURE, torso_length
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("supine")
@@ -699,7 +727,8 @@ def test_a_shank_three_quarters_of_the_typical_proves_a_leg_whole_whatever_its_h
 def test_shoulders_no_adult_has_give_no_scale() -> None:
     """Without a trusted torso the shoulder width sets the spans' scale, unless it implies a torso no adult
     of 1.45-2.1 m has (30 % either way): a shoulder triangulated onto the head."""
-    from skills.physiology.amputation import AmputationConfig, shoulder_scale
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import shoulder_scale
 
     config = AmputationConfig()
     points = skeleton(casualty("standing")).points.copy()
@@ -714,13 +743,14 @@ def test_the_left_right_check_speaks_on_the_lower_segment_only() -> None:
     """Every amputation shortens the lower segment; a thigh at 49 % of the other side's above a whole shank is
     a hip triangulated inside the body (too close to call), while a shank at 49 % of the other side's is
     a stump."""
-    from skills.physiology.amputation import AmputationConfig, _judge
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import judge_lengths
 
     config = AmputationConfig()
     other = (0.43, 0.43)
-    short_thigh = _judge("left_leg", 0.21, 0.33, float("nan"), other, config)
+    short_thigh = judge_lengths("left_leg", 0.21, 0.33, float("nan"), other, config)
     assert short_thigh.kind == "doubt" and "other side's (<" not in short_thigh.findings
-    short_shank = _judge("left_leg", 0.40, 0.21, float("nan"), other, config)
+    short_shank = judge_lengths("left_leg", 0.40, 0.21, float("nan"), other, config)
     assert short_shank.kind == "amputation" and "shank is 49 % of the other side's (< 50 %)" in short_shank.findings
 
 
@@ -729,31 +759,33 @@ def test_a_whole_lower_segment_says_the_root_is_misplaced_not_that_the_limb_is_a
     79 % of the other's (a shoulder triangulated 32 cm towards the elbow, case 585:399) is too close to call,
     as is one at 57 % of the torso's typical reach with a forearm at 79 % of the typical; the same reach
     with the forearm nearly gone is an amputation above the elbow."""
-    from skills.physiology.amputation import AmputationConfig, _judge
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import judge_lengths
 
     config = AmputationConfig()
     other = (0.352, 0.265)
-    short_upper = _judge("right_arm", 0.134, 0.210, float("nan"), other, config)
+    short_upper = judge_lengths("right_arm", 0.134, 0.210, float("nan"), other, config)
     assert short_upper.kind == "doubt" and "forearm is 79 % of the other side's: the right_shoulder is misplaced" in (
         short_upper.findings)
-    on_torso = _judge("left_arm", 0.13, 0.20, 0.5, None, config)
+    on_torso = judge_lengths("left_arm", 0.13, 0.20, 0.5, None, config)
     assert on_torso.kind == "doubt" and "forearm is 79 % of the typical" in on_torso.findings
-    assert _judge("right_arm", 0.29, 0.054, float("nan"), other, config).kind == "amputation"
-    assert _judge("left_arm", 0.27, 0.05, 0.5, None, config).kind == "amputation"
+    assert judge_lengths("right_arm", 0.29, 0.054, float("nan"), other, config).kind == "amputation"
+    assert judge_lengths("left_arm", 0.27, 0.05, 0.5, None, config).kind == "amputation"
 
 
 def test_a_reach_as_short_as_a_stumps_is_one_though_its_end_joint_lies_past_the_stump() -> None:
     """A stump below the elbow keeps some 70 % of the reach. On a 0.5 m torso's scale an arm at 73 % with its
     forearm at 56 % of the upper arm (the wrist predicted past the stump's end) is a (marginal) amputation;
     at 78 %, or on the other side's scale alone, it stays too close to call."""
-    from skills.physiology.amputation import AmputationConfig, _judge
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import judge_lengths
 
     config = AmputationConfig()
-    stump = _judge("left_arm", 0.27, 0.15, 0.5, None, config)
+    stump = judge_lengths("left_arm", 0.27, 0.15, 0.5, None, config)
     assert stump.kind == "amputation" and stump.marginal and "a stump's below the left_elbow" in stump.findings
     assert abs(stump.share - 0.729) < 0.001
-    assert _judge("left_arm", 0.29, 0.16, 0.5, None, config).kind == "doubt"
-    assert _judge("left_arm", 0.27, 0.15, float("nan"), (0.32, 0.256), config).kind == "doubt"
+    assert judge_lengths("left_arm", 0.29, 0.16, 0.5, None, config).kind == "doubt"
+    assert judge_lengths("left_arm", 0.27, 0.15, float("nan"), (0.32, 0.256), config).kind == "doubt"
 
 
 def test_a_thinly_told_forearm_stump_yields_to_views_agreeing_on_an_intact_wrist() -> None:
@@ -761,7 +793,10 @@ def test_a_thinly_told_forearm_stump_yields_to_views_agreeing_on_an_intact_wrist
     point where an intact forearm would end (the wrist's rival at 65-135 % of its length from the elbow) and
     fewer than four views see the wrist on its own; a rival elsewhere, or on a leg, or four such views leave
     the amputation standing."""
-    from skills.physiology.amputation import AmputationConfig, _amputation_blocked, _Verdict, end_rival_intact
+    from skills.physiology.amputation import _amputation_blocked
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_evidence import end_rival_intact
+    from skills.physiology.limb_proportions import LengthVerdict
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("supine")
@@ -780,7 +815,7 @@ def test_a_thinly_told_forearm_stump_yields_to_views_agreeing_on_an_intact_wrist
     assert not end_rival_intact("left_arm", fit, config)  # no rival at all
     assert not end_rival_intact("left_leg", with_rival("left_ankle", knee + (fit.points[KP["left_ankle"]] - knee)),
                                 config)
-    stump = _Verdict("amputation", "forearm 20 % of the upper_arm, reach 70 %", share=0.70)
+    stump = LengthVerdict("amputation", "forearm 20 % of the upper_arm, reach 70 %", share=0.70)
     quality = assess_amputations(cams, kps).limbs["left_arm"].joints
     told = dict(strict=True, torso=0.5, rivals=[], own=(3, 3), config=config)
     reason = _amputation_blocked("left_arm", stump, quality, intact=(2, 1), intact_rival=True, **told)
@@ -796,12 +831,14 @@ def test_a_short_forearm_on_an_arm_of_nearly_full_reach_is_a_misplaced_joint() -
     """A stump below the elbow keeps at most the upper arm and half the forearm, under 80 % of the typical
     reach: a 12 cm forearm on a 0.37 m upper arm (33 %) with the reach at 87 % or 82 % of the typical is an
     elbow and a wrist each a few centimetres off, too close to call; at 79 % it is a stump."""
-    from skills.physiology.amputation import TYPICAL_REACH, AmputationConfig, _judge
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.body_proportions import TYPICAL_REACH
+    from skills.physiology.limb_proportions import judge_lengths
 
     config = AmputationConfig()
     for share, kind in ((0.87, "doubt"), (0.82, "doubt"), (0.79, "amputation")):
         torso = (0.369 + 0.123) / (share * TYPICAL_REACH["arm"])
-        verdict = _judge("right_arm", 0.369, 0.123, torso, None, config)
+        verdict = judge_lengths("right_arm", 0.369, 0.123, torso, None, config)
         assert verdict.kind == kind and verdict.share == pytest.approx(share)
 
 
@@ -826,7 +863,8 @@ def test_a_torso_no_adult_has_cannot_scale_the_limbs(stature: float, plausible: 
     """Both hips misplaced alike keep the torso's sides equal and can keep its shape, but make it longer
     or shorter than any adult's between 1.45 and 2.1 m (within 10 %): such a torso scales nothing. (Found
     as a 0.73 m torso whose short upper arm then looked like a stump.)"""
-    from skills.physiology.amputation import AmputationConfig, torso_plausible
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import torso_plausible
 
     c = casualty("supine")
     points = skeleton(c).points
@@ -839,7 +877,9 @@ def test_an_other_side_longer_than_any_adults_is_no_scale() -> None:
     """Without a trusted torso the other side scales a limb, but not an arm reaching further than a 2.1 m
     adult's (10 % over): that is a misplaced joint, and against it an arm at 55 % of typical looked like
     a stump above the elbow. It is then too short to call, never an amputation."""
-    from skills.physiology.amputation import AmputationConfig, check_limbs, longest_reach
+    from skills.physiology.amputation import check_limbs
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import longest_reach
     from skills.physiology.triangulation import triangulate_skeleton
 
     c = casualty("standing")
@@ -872,7 +912,7 @@ def test_views_on_an_arc_under_a_half_turn_are_one_sided_and_a_ring_is_not(
     """The cameras' side coverage depends on where they stand around the body, not on the world frame: any
     arc under 180 deg is one side, views all round are not, whatever the rotation, the radius or the
     camera heights."""
-    from skills.physiology.amputation import one_sided_views
+    from skills.physiology.limb_evidence import one_sided_views
 
     rng = np.random.default_rng(seed)
     rotation = cv2.Rodrigues(rng.normal(size=3))[0]  # an arbitrary world frame
@@ -935,10 +975,12 @@ def test_from_one_side_an_amputation_needs_the_middle_joint_under_its_own_label(
     """Seen from one side, an elbow that rests on two views of its own label and two lent from the other
     elbow's cannot make a stump (the thesis' Fig. 2.16: the far arm seen through the near one); three of
     its own can, so can a single lent view, and from all round the lent views count as before."""
-    from skills.physiology.amputation import AmputationConfig, _amputation_blocked, _Verdict
+    from skills.physiology.amputation import _amputation_blocked
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import LengthVerdict
 
     config = AmputationConfig()
-    stump = _Verdict("amputation", "forearm 13 % of the upper_arm, reach 72 %", share=0.72)
+    stump = LengthVerdict("amputation", "forearm 13 % of the upper_arm, reach 72 %", share=0.72)
     joints = assess_amputations(*projected_views(casualty("supine"), n=12)).limbs["left_arm"].joints
     told = dict(strict=True, torso=0.5, rivals=[], intact=(3, 0), own=(3, 3), config=config)
 
