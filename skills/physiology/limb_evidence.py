@@ -215,9 +215,16 @@ def views_of_its_own(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera]
     return int((near_joint & ~near_other).sum())
 
 
+#: The widest gap between cameras around the body that still counts as views all round. An arc under a half
+#: turn leaves a gap over one, but measured in the cameras' plane, which their heights tilt, a body lying
+#: below them can see a 160 deg arc of three views as leaving just under a half turn; a ring of four views or
+#: more leaves about a quarter. Three eighths of a turn keeps both sides of the test well clear of it.
+ONE_SIDED_GAP_RAD = 0.75 * math.pi
+
+
 def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
     """Whether the cameras see the casualty from one side only: around the body's centre, in the plane the
-    camera centres lie in, they leave a gap wider than a half turn (the thesis' Fig. 2.16 situation).
+    camera centres lie in, they leave a gap wider than ``ONE_SIDED_GAP_RAD`` (the thesis' Fig. 2.16 situation).
 
     Cameras nearly on a line (a short arc, whose plane their height noise would tilt at random) are taken
     in the plane through that line and the body. Fewer than three cameras, or no triangulated joint to
@@ -238,4 +245,4 @@ def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
     offsets = centres - centre
     angles = np.sort(np.arctan2(offsets @ second, offsets @ first))
     gaps = np.diff(np.append(angles, angles[0] + 2.0 * np.pi))
-    return bool(gaps.max() > np.pi)
+    return bool(gaps.max() > ONE_SIDED_GAP_RAD)
