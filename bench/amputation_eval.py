@@ -226,8 +226,7 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=400)
     parser.add_argument("--seed", default="1", help="base seed, or a range A-B of them; case i of seed s "
                         "uses s * 100000 + i")
-    default = Capture()
-    parser.add_argument("--views", default=None, help=f"views per capture, A-B (default {default.views[0]}-{default.views[1]})")
+    parser.add_argument("--views", default=None, help="views per capture, A-B (default 8-24)")
     parser.add_argument("--radius", default=None, help="circle radius in metres, A-B (default 2-3)")
     parser.add_argument("--height", default=None, help="camera height in metres, A-B (default 0.6-1.6)")
     parser.add_argument("--outliers", default=None, help="confident wrong-limb rate, A-B (default 0.1-0.3)")
@@ -265,8 +264,9 @@ def main() -> None:
             row["not_testable"] += len(untested)
     elapsed = time.perf_counter() - start
     total = args.cases * len(seeds)
-    shifted = f", capture {capture.differs()}" if capture.differs() else ""
-    print(f"amputation_eval: {total} cases, seed {args.seed}{shifted}, {1000 * elapsed / total:.1f} ms per case")
+    shifted = capture.differs()
+    print(f"amputation_eval: {total} cases, seed {args.seed}{', capture ' + shifted if shifted else ''}, "
+          f"{1000 * elapsed / total:.1f} ms per case")
     print(f"{'set':<19}{'cases':>6}{'exact %':>9}{'false amp':>10}{'missed':>8}{'amp found':>11}{'not testable':>14}"
           f"{'unseen':>8}{'exact if seen %':>17}")
     for key in sorted(rows, key=lambda k: (k == "all", k.startswith("all"), k)):
