@@ -95,7 +95,7 @@ class LengthVerdict:
 
 
 def judge_lengths(limb: str, upper: float, lower: float, torso: float, other: tuple[float, float] | None,
-           config: AmputationConfig) -> LengthVerdict:
+                  config: AmputationConfig) -> LengthVerdict:
     """Apply the proportion checks of :class:`AmputationConfig` to one limb's segment lengths.
 
     ``torso`` is NaN when the torso is not trusted; ``other`` is the other side's (upper, lower) when that
