@@ -94,6 +94,8 @@ def _corrupt(doc: dict, how: str) -> dict | str:
         doc["views"][2]["keypoints"] = doc["views"][2]["keypoints"][:12]
     elif how == "singular":
         doc["views"][1]["camera_to_world"] = [[0.0] * 4 for _ in range(3)] + [[0.0, 0.0, 0.0, 1.0]]
+    elif how == "huge_rotation":
+        doc["views"][3]["camera_to_world"][0][0] = 1e308
     elif how == "focal":
         doc["views"][0]["intrinsics"]["fx"] = 0.0
     elif how == "huge_focal":
@@ -114,6 +116,7 @@ def _corrupt(doc: dict, how: str) -> dict | str:
     [
         ("keypoints", r"views\[2\]\.keypoints: expected 17 COCO keypoints .* got 12"),
         ("singular", r"views\[1\]\.camera_to_world: .*not a proper rotation"),
+        ("huge_rotation", r"views\[3\]\.camera_to_world: .*not a proper rotation"),
         ("focal", r"views\[0\]\.intrinsics: fx and fy must be positive"),
         ("huge_focal", r"views\[6\]\.intrinsics: fx, fy, cx and cy must be under 1e\+06 pixels"),
         ("convention", r"camera_convention must be one of"),
@@ -122,6 +125,7 @@ def _corrupt(doc: dict, how: str) -> dict | str:
         ("malformed", r"malformed JSON at line 1"),
     ],
 )
+@pytest.mark.filterwarnings("error")  # a numpy warning on stderr would be a second, unasked-for message
 def test_bad_input_exits_2_with_one_message_naming_file_and_field(tmp_path: Path, capsys, how: str, message: str) -> None:
     path = write(tmp_path, _corrupt(views_document(), how))
     assert main(["amputation", str(path)]) == 2

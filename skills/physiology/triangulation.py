@@ -75,7 +75,8 @@ class Camera:
         if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
             raise ValueError(f"camera_to_world must be a finite 4x4 matrix, got shape {pose.shape}")
         rotation = pose[:3, :3]
-        if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-3) or np.linalg.det(rotation) < 0.0:
+        if (np.abs(rotation).max() > 1.0 + 1e-3  # no entry of a rotation exceeds 1 (and a huge one overflows below)
+                or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-3) or np.linalg.det(rotation) < 0.0):
             raise ValueError("camera_to_world rotation is not a proper rotation (singular, scaled or mirrored)")
         if not np.allclose(pose[3], (0.0, 0.0, 0.0, 1.0), atol=1e-9):
             raise ValueError("camera_to_world last row must be [0, 0, 0, 1]")
