@@ -5,6 +5,7 @@ PyYAML's composed nodes keep their source marks, so every error can point at the
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -78,10 +79,17 @@ class Node:
         return yaml.safe_load(yaml.serialize(self.node))
 
     def number(self, *, minimum: float | None = None, maximum: float | None = None, positive: bool = False) -> float:
-        """A real number within bounds."""
+        """A finite real number within bounds (YAML's .inf and .nan are numbers no field can take)."""
         value = self._scalar()
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(f"expected a number, got {value!r}")
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:  # an integer too large for a float
+            finite = False
+        if not finite:
+            raise self.error(f"must be finite, got {value:.3g}" if isinstance(value, float) else "must be finite, got "
+                             f"an integer of {len(str(abs(value)))} digits")
         if positive and value <= 0:
             raise self.error(f"must be positive, got {value}")
         if minimum is not None and value < minimum:

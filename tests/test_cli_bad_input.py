@@ -25,6 +25,10 @@ CASES = {
     "outside the site": (GOOD.replace("[10, 10]", "[30, 10]"), 6, "casualties[0].position", "outside the site"),
     "duplicate tag": (GOOD.replace("mission:", "  - name: B\n    position: [5, 5]\n    tag_id: 4\nmission:"), 10,
                       "casualties[1].tag_id", "already used"),
+    "infinite number": (GOOD.replace("[10, 10]", "[10, .inf]"), 6, "casualties[0].position[1]", "must be finite"),
+    "not a number": (GOOD.replace("radius_m: 2.5", "radius_m: .nan"), 9, "mission.radius_m", "must be finite"),
+    "integer too large": (GOOD.replace("[10, 10]", "[10, " + "9" * 400 + "]"), 6, "casualties[0].position[1]",
+                          "an integer of 400 digits"),
     "invalid yaml": (GOOD.replace("bounds: [0, 0, 20, 20]", "bounds: [0, 0, 20, 20"), None, "", "invalid YAML"),
 }
 
