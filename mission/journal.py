@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-from typing import Any, Iterator, TextIO
+import math
+from typing import Any, Callable, Iterator, TextIO
 
 
 class Journal:
@@ -26,12 +27,82 @@ class Journal:
         self.write("event", event)
 
 
+#: Deeper than any mission tree nests (it indents the operator view by two spaces a level).
+MAX_TREE_DEPTH = 64
+
+
 class JournalError(ValueError):
     """A journal file that cannot be replayed, with the line that is wrong."""
 
 
+Check = Callable[[Any], bool]
+_MISSING = object()
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _text(value: Any) -> bool:
+    return isinstance(value, str)
+
+
+def _depth(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= MAX_TREE_DEPTH
+
+
+def _present(value: Any) -> bool:
+    return value is not _MISSING
+
+
+def _row(*checks: Check) -> Check:
+    return lambda v: isinstance(v, list) and len(v) == len(checks) and all(c(x) for c, x in zip(checks, v))
+
+
+def _mapping(**fields: Check) -> Check:
+    return lambda v: isinstance(v, dict) and all(check(v.get(key, _MISSING)) for key, check in fields.items())
+
+
+def _each(check: Check) -> Check:
+    return lambda v: isinstance(v, list) and all(check(item) for item in v)
+
+
+def _optional(check: Check) -> Check:
+    return lambda v: v is None or v is _MISSING or check(v)
+
+
+#: What the operator view and the headless lines read of a snapshot, field by field: (check, what it must be).
+SNAPSHOT_FIELDS: dict[str, tuple[Check, str]] = {
+    "t": (_number, "a finite number of seconds"),
+    "changes": (_optional(_each(_row(_text, _text, _text))), "a list of [name, status, feedback] strings"),
+    "nodes": (_each(_row(_depth, _text, _text, _text)), "a list of [depth, name, status, feedback]"),
+    "window": (_optional(_mapping(name=_text, remaining_s=_number, instruction=_text)),
+               "null or {name, remaining_s, instruction}"),
+    "gimbal": (_mapping(yaw_deg=_number, limit_deg=_number), "{yaw_deg, limit_deg} in degrees"),
+    "robot": (_mapping(x=_number, y=_number, yaw_deg=_number, state=_text), "{x, y, yaw_deg, state}"),
+    "casualties": (_each(_mapping(track=_present, casualty_id=_present, state=_text, odom=_row(_number, _number),
+                                  fields=lambda v: isinstance(v, dict))),
+                   "a list of {track, casualty_id, state, odom, fields}"),
+    "reports": (lambda v: isinstance(v, int) and not isinstance(v, bool), "a whole number"),
+}
+
+
+def snapshot_problem(record: dict[str, Any]) -> str:
+    """The first field of a snapshot record the replay cannot draw, as "field: what it must be", or ''.
+
+    A journal is a file a user may have cut, merged or edited; checked here, a bad record is one message
+    naming its line instead of a traceback from deep in the renderer.
+    """
+    for key, (check, must_be) in SNAPSHOT_FIELDS.items():
+        value = record.get(key, _MISSING)
+        if not check(value):
+            return f"{key}: expected {must_be}, got {'nothing' if value is _MISSING else json.dumps(value)[:60]}"
+    return ""
+
+
 def read_journal(path: str) -> Iterator[dict[str, Any]]:
-    """Records of a journal file in order; raises JournalError naming the file and line of a bad record."""
+    """Records of a journal file in order; raises JournalError naming the file and line of a bad record
+    (a snapshot is checked against :data:`SNAPSHOT_FIELDS`)."""
     try:
         fh = open(path, encoding="utf-8")
     except OSError as exc:
@@ -46,4 +117,7 @@ def read_journal(path: str) -> Iterator[dict[str, Any]]:
                 raise JournalError(f"{path}:{n}: not a JSON journal line ({exc.msg})") from None
             if not isinstance(record, dict) or "type" not in record:
                 raise JournalError(f"{path}:{n}: journal line without a 'type'")
+            problem = snapshot_problem(record) if record["type"] == "snapshot" else ""
+            if problem:
+                raise JournalError(f"{path}:{n}: snapshot {problem}")
             yield record

@@ -78,3 +78,35 @@ def test_replay_of_a_missing_or_broken_journal_exits_2(tmp_path, capsys):
     bad.write_text('{"type": "snapshot"\n')
     assert main(["replay", str(bad), "--headless"]) == 2
     assert f"{bad}:1:" in capsys.readouterr().err
+
+
+def _snapshot(**changes) -> dict:
+    """A small snapshot record the operator view can draw, with ``changes`` applied."""
+    snap = {"type": "snapshot", "t": 1.5, "nodes": [[0, "Mission", "RUNNING", ""], [1, "Setup", "SUCCESS", "ok"]],
+            "changes": [["Setup", "SUCCESS", "ok"]], "window": None, "gimbal": {"yaw_deg": 10.0, "limit_deg": 170.0},
+            "robot": {"x": 1.0, "y": 2.0, "yaw_deg": 45.0, "state": "standing"}, "reports": 0,
+            "casualties": [{"track": 1, "casualty_id": None, "state": "approach", "odom": [3.0, 4.0], "fields": {}}]}
+    snap.update(changes)
+    return snap
+
+
+@pytest.mark.parametrize("field, value", [
+    ("t", "soon"), ("t", float("nan")), ("changes", [["Setup", "SUCCESS"]]),
+    ("nodes", [[10**30, "Mission", "RUNNING", ""]]),
+    ("robot", {"x": 1.0, "y": 2.0, "state": "standing"}), ("gimbal", {"yaw_deg": float("inf"), "limit_deg": 170.0}),
+    ("casualties", [{"track": 1, "casualty_id": None, "state": "approach", "odom": [3.0], "fields": {}}]),
+    ("window", {"name": "face"}), ("reports", True),
+])
+@pytest.mark.parametrize("mode", [["--headless"], ["--speed", "0"]])
+def test_a_snapshot_the_view_cannot_draw_is_one_message_naming_line_and_field(tmp_path, capsys, field, value, mode):
+    import json
+
+    journal = tmp_path / "run.jsonl"
+    good = json.dumps({"type": "header", "scenario": "t"}) + "\n" + json.dumps(_snapshot()) + "\n"
+    journal.write_text(good)
+    assert main(["replay", str(journal), *mode]) == 0
+    capsys.readouterr()
+    journal.write_text(good + json.dumps(_snapshot(**{field: value})) + "\n")
+    assert main(["replay", str(journal), *mode]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and f"{journal}:3: snapshot {field}: expected" in err, err
