@@ -52,7 +52,7 @@ def test_uniform_grey_video_gives_null_rate_with_reason(tmp_path: Path, capsys: 
     assert result["hr_bpm"] is None and result["reason"]
 
 
-@pytest.mark.parametrize("kind", ["missing", "not_a_video", "too_short_roi"])
+@pytest.mark.parametrize("kind", ["missing", "not_a_video", "too_short_roi", "tiny_roi"])
 def test_bad_input_exits_2_with_one_message(kind: str, tmp_path: Path, face_video: Path,
                                             capsys: pytest.CaptureFixture[str]) -> None:
     if kind == "missing":
@@ -61,6 +61,8 @@ def test_bad_input_exits_2_with_one_message(kind: str, tmp_path: Path, face_vide
         text = tmp_path / "notes.avi"
         text.write_text("this is not a video\n")
         argv, expected = ["heart-rate", str(text)], "not a video"
+    elif kind == "tiny_roi":  # inside the frame, but too small to average over: say so, not "does not fit"
+        argv, expected = ["heart-rate", str(face_video), "--roi", "2,2,2,2"], "under 4 x 4 pixels"
     else:
         argv, expected = ["heart-rate", str(face_video), "--roi", "120,120,64,64"], "does not fit"
     assert main(argv) == 2

@@ -158,7 +158,9 @@ def _working_frames(images: Iterable[np.ndarray], roi: tuple[int, int, int, int]
                              f"{first_shape[1]} x {first_shape[0]}")
         if roi is not None:
             x, y, w, h = roi
-            if x < 0 or y < 0 or w < 4 or h < 4 or x + w > image.shape[1] or y + h > image.shape[0]:
+            if w < 4 or h < 4:
+                raise ValueError(f"roi {roi} is under 4 x 4 pixels: too few to average skin colour over")
+            if x < 0 or y < 0 or x + w > image.shape[1] or y + h > image.shape[0]:
                 raise ValueError(f"roi {roi} does not fit the {image.shape[1]} x {image.shape[0]} frames")
             image = image[y : y + h, x : x + w]
         if not out:
