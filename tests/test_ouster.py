@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -103,3 +104,26 @@ def test_cli_zero_frame_and_bad_npz(tmp_path, capsys) -> None:
     assert "not a readable .npz" in capsys.readouterr().err
     assert main(["detect-people", str(tmp_path / "absent.npz")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("extra, words", [
+    ({"stamp": np.array([1.0, 2.0])}, "'stamp' must be one number"),
+    ({"stamp": np.array("noon")}, "'stamp' is not real-valued"),
+    ({"sensor_to_world": np.full((4, 4), np.nan)}, "'sensor_to_world' contains NaN"),
+    ({"sensor_to_world": np.zeros((4, 4))}, "'sensor_to_world' is not a rigid transform"),
+    ({"range": np.full((8, 16), 1e300)}, "'range' has values too large for float32"),
+    ({"range": np.full((8, 16), 1 + 1j)}, "'range' is not real-valued"),
+])
+def test_a_saved_frame_with_bad_values_is_one_message_naming_the_array(tmp_path, capsys, extra, words) -> None:
+    """Every array of a saved frame is checked before use: one line on stderr, no traceback, no numpy warning."""
+    frame = {name: np.ones((8, 16), np.float32) for name in ("range", "signal", "near_ir", "reflectivity")}
+    frame["xyz"] = np.ones((8, 16, 3), np.float32)
+    np.savez(tmp_path / "good.npz", **frame)
+    assert main(["detect-people", str(tmp_path / "good.npz")]) == 0
+    capsys.readouterr()
+    np.savez(tmp_path / "bad.npz", **{**frame, **extra})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a cast that overflows or drops an imaginary part would warn first
+        assert main(["detect-people", str(tmp_path / "bad.npz")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and f"{tmp_path / 'bad.npz'}: {words}" in err, err

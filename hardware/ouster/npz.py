@@ -35,6 +35,17 @@ def save_npz(frame: LidarFrame, path: str | Path) -> Path:
     return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
 
 
+def _check_real(path: Path, name: str, array: np.ndarray) -> None:
+    """Refuse an array that is not real numbers a float32 holds finitely (what the frame stores them as)."""
+    if not np.issubdtype(array.dtype, np.number) or np.issubdtype(array.dtype, np.complexfloating):
+        raise ValueError(f"{path}: '{name}' is not real-valued numbers (dtype {array.dtype})")
+    values = array.astype(np.float64)
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"{path}: '{name}' contains NaN or infinite values")
+    if np.any(np.abs(values) > np.finfo(np.float32).max):
+        raise ValueError(f"{path}: '{name}' has values too large for float32")
+
+
 def load_npz(path: str | Path) -> LidarFrame:
     """Read a saved frame, checking names, shapes and values; ValueError says what is wrong and where."""
     path = Path(path)
@@ -57,18 +68,24 @@ def load_npz(path: str | Path) -> LidarFrame:
     if arrays["xyz"].shape != (*shape, 3):
         raise ValueError(f"{path}: 'xyz' has shape {arrays['xyz'].shape}, expected {(*shape, 3)}")
     for name in (*CHANNELS, "xyz"):
-        if not np.issubdtype(arrays[name].dtype, np.number):
-            raise ValueError(f"{path}: '{name}' is not numeric (dtype {arrays[name].dtype})")
-        if not np.all(np.isfinite(arrays[name])):
-            raise ValueError(f"{path}: '{name}' contains NaN or infinite values")
+        _check_real(path, name, arrays[name])
     if np.any(arrays["range"] < 0):
         raise ValueError(f"{path}: 'range' has negative values (metres, 0 = no return)")
     pose = arrays.get("sensor_to_world", np.eye(4))
     if pose.shape != (4, 4):
         raise ValueError(f"{path}: 'sensor_to_world' must be 4 x 4, got {pose.shape}")
+    _check_real(path, "sensor_to_world", pose)
+    rotation = pose[:3, :3].astype(np.float64)
+    if (not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-3) or np.linalg.det(rotation) < 0.0
+            or not np.allclose(pose[3], (0.0, 0.0, 0.0, 1.0))):
+        raise ValueError(f"{path}: 'sensor_to_world' is not a rigid transform (a rotation, a translation, last row 0 0 0 1)")
+    stamp = arrays.get("stamp", np.float64(0.0))
+    if stamp.shape != ():
+        raise ValueError(f"{path}: 'stamp' must be one number of seconds, got shape {stamp.shape}")
+    _check_real(path, "stamp", stamp)
     missing = tuple(str(m) for m in arrays.get("missing", np.array([], dtype=str)).tolist())
     return LidarFrame(
-        stamp=float(arrays.get("stamp", 0.0)),
+        stamp=float(stamp),
         range_m=arrays["range"].astype(np.float32),
         signal=arrays["signal"].astype(np.float32),
         near_ir=arrays["near_ir"].astype(np.float32),
