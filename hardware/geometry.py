@@ -59,6 +59,14 @@ class SE2:
         return m
 
 
+def is_proper_rotation(matrix: np.ndarray, atol: float = 1e-3) -> bool:
+    """Whether a 3x3 matrix is a rotation within ``atol``: orthonormal with determinant +1 (not scaled,
+    singular or mirrored). Entries are bounded first, so garbage is refused before its products overflow."""
+    m = np.asarray(matrix, dtype=float)
+    return bool(m.shape == (3, 3) and np.all(np.isfinite(m)) and np.abs(m).max() <= 1.0 + atol
+                and np.allclose(m.T @ m, np.eye(3), atol=atol) and np.linalg.det(m) > 0.0)
+
+
 def rot_z(a: float) -> np.ndarray:
     """Rotation about z by ``a`` radians."""
     c, s = math.cos(a), math.sin(a)

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hardware.clock import SimClock
-from hardware.geometry import SE2, wrap_angle
+from hardware.geometry import SE2, is_proper_rotation, wrap_angle
 from hardware.sim.base import POSITION_TOLERANCE_M, YAW_TOLERANCE_RAD, BaseLimits, SimBase
 from hardware.sim.robot import RobotConfig, SimRobot
 from hardware.sim.world import Casualty, GeoOrigin, Site, World
@@ -217,3 +217,20 @@ def test_a_viewpoint_that_cannot_be_moved_is_skipped_and_named():
     poses = _walk(start, plan)
     assert all(free(p.x, p.y) for p in poses)
     assert math.hypot(poses[-1].x - start.x, poses[-1].y - start.y) < 1e-6
+
+
+@settings(max_examples=60, deadline=None)
+@given(axis=st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-3, 3)), scale=st.floats(1.01, 1e300))
+def test_a_rotation_is_proper_and_a_scaled_or_mirrored_one_is_not(axis, scale):
+    """Rodrigues rotations pass; scaled (up to overflow sizes) and mirrored copies fail, without warnings."""
+    import warnings
+
+    import cv2
+
+    rotation = cv2.Rodrigues(np.array(axis, dtype=float))[0]
+    assert is_proper_rotation(rotation)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert not is_proper_rotation(rotation * scale)
+        assert not is_proper_rotation(rotation @ np.diag([1.0, 1.0, -1.0]))
+        assert not is_proper_rotation(np.zeros((3, 3)))

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from hardware.frames import LidarFrame
+from hardware.geometry import is_proper_rotation
 
 CHANNELS: tuple[str, ...] = ("range", "signal", "near_ir", "reflectivity")
 
@@ -75,9 +76,7 @@ def load_npz(path: str | Path) -> LidarFrame:
     if pose.shape != (4, 4):
         raise ValueError(f"{path}: 'sensor_to_world' must be 4 x 4, got {pose.shape}")
     _check_real(path, "sensor_to_world", pose)
-    rotation = pose[:3, :3].astype(np.float64)
-    if (not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-3) or np.linalg.det(rotation) < 0.0
-            or not np.allclose(pose[3], (0.0, 0.0, 0.0, 1.0))):
+    if not is_proper_rotation(pose[:3, :3]) or not np.allclose(pose[3], (0.0, 0.0, 0.0, 1.0)):
         raise ValueError(f"{path}: 'sensor_to_world' is not a rigid transform (a rotation, a translation, last row 0 0 0 1)")
     stamp = arrays.get("stamp", np.float64(0.0))
     if stamp.shape != ():

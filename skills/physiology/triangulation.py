@@ -29,6 +29,8 @@ from typing import Literal, Sequence
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from hardware.geometry import is_proper_rotation
+
 CameraConvention = Literal["opencv", "arkit"]
 CONVENTIONS: tuple[str, ...] = ("opencv", "arkit")
 
@@ -75,8 +77,7 @@ class Camera:
         if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
             raise ValueError(f"camera_to_world must be a finite 4x4 matrix, got shape {pose.shape}")
         rotation = pose[:3, :3]
-        if (np.abs(rotation).max() > 1.0 + 1e-3  # no entry of a rotation exceeds 1 (and a huge one overflows below)
-                or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-3) or np.linalg.det(rotation) < 0.0):
+        if not is_proper_rotation(rotation):
             raise ValueError("camera_to_world rotation is not a proper rotation (singular, scaled or mirrored)")
         if not np.allclose(pose[3], (0.0, 0.0, 0.0, 1.0), atol=1e-9):
             raise ValueError("camera_to_world last row must be [0, 0, 0, 1]")
