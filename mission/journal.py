@@ -47,8 +47,12 @@ def _text(value: Any) -> bool:
     return isinstance(value, str)
 
 
+def _whole(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
 def _depth(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= MAX_TREE_DEPTH
+    return _whole(value) and 0 <= value <= MAX_TREE_DEPTH
 
 
 def _present(value: Any) -> bool:
@@ -83,7 +87,7 @@ SNAPSHOT_FIELDS: dict[str, tuple[Check, str]] = {
     "casualties": (_each(_mapping(track=_present, casualty_id=_present, state=_text, odom=_row(_number, _number),
                                   fields=lambda v: isinstance(v, dict))),
                    "a list of {track, casualty_id, state, odom, fields}"),
-    "reports": (lambda v: isinstance(v, int) and not isinstance(v, bool), "a whole number"),
+    "reports": (_whole, "a whole number"),
 }
 
 
