@@ -44,11 +44,8 @@ def run(args: argparse.Namespace) -> int:
             if args.speed > 0:
                 wall.sleep_until(record["t"] / args.speed)
             live.update(render(record))
-    except JournalError as exc:
+    except JournalError as exc:  # read_journal checks every snapshot field the view reads
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except KeyError as exc:
-        print(f"error: {args.journal}: snapshot without {exc}", file=sys.stderr)
         return 2
     finally:
         if live:
