@@ -78,7 +78,8 @@ def _optional(check: Check) -> Check:
 #: What the operator view and the headless lines read of a snapshot, field by field: (check, what it must be).
 SNAPSHOT_FIELDS: dict[str, tuple[Check, str]] = {
     "t": (_number, "a finite number of seconds"),
-    "changes": (_optional(_each(_row(_text, _text, _text))), "a list of [name, status, feedback] strings"),
+    "changes": (lambda v: v is _MISSING or _each(_row(_text, _text, _text))(v),  # absent when nothing changed
+                "a list of [name, status, feedback] strings"),
     "nodes": (_each(_row(_depth, _text, _text, _text)), "a list of [depth, name, status, feedback]"),
     "window": (_optional(_mapping(name=_text, remaining_s=_number, instruction=_text)),
                "null or {name, remaining_s, instruction}"),

@@ -91,7 +91,7 @@ def _snapshot(**changes) -> dict:
 
 
 @pytest.mark.parametrize("field, value", [
-    ("t", "soon"), ("t", float("nan")), ("changes", [["Setup", "SUCCESS"]]),
+    ("t", "soon"), ("t", float("nan")), ("changes", [["Setup", "SUCCESS"]]), ("changes", None),
     ("nodes", [[10**30, "Mission", "RUNNING", ""]]),
     ("robot", {"x": 1.0, "y": 2.0, "state": "standing"}), ("gimbal", {"yaw_deg": float("inf"), "limit_deg": 170.0}),
     ("casualties", [{"track": 1, "casualty_id": None, "state": "approach", "odom": [3.0], "fields": {}}]),
