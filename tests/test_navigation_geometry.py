@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import warnings
 
+import cv2
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -223,10 +225,6 @@ def test_a_viewpoint_that_cannot_be_moved_is_skipped_and_named():
 @given(axis=st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-3, 3)), scale=st.floats(1.01, 1e300))
 def test_a_rotation_is_proper_and_a_scaled_or_mirrored_one_is_not(axis, scale):
     """Rodrigues rotations pass; scaled (up to overflow sizes) and mirrored copies fail, without warnings."""
-    import warnings
-
-    import cv2
-
     rotation = cv2.Rodrigues(np.array(axis, dtype=float))[0]
     assert is_proper_rotation(rotation)
     with warnings.catch_warnings():

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from hardware.frames import LidarFrame
+from hardware.ouster.npz import CHANNELS
 from hardware.sim.body import skeleton
 from hardware.sim.lidar import SimLidar, save_npz
 from hardware.sim.world import Casualty
@@ -116,7 +117,7 @@ def test_cli_zero_frame_and_bad_npz(tmp_path, capsys) -> None:
 ])
 def test_a_saved_frame_with_bad_values_is_one_message_naming_the_array(tmp_path, capsys, extra, words) -> None:
     """Every array of a saved frame is checked before use: one line on stderr, no traceback, no numpy warning."""
-    frame = {name: np.ones((8, 16), np.float32) for name in ("range", "signal", "near_ir", "reflectivity")}
+    frame = {name: np.ones((8, 16), np.float32) for name in CHANNELS}
     frame["xyz"] = np.ones((8, 16, 3), np.float32)
     np.savez(tmp_path / "good.npz", **frame)
     assert main(["detect-people", str(tmp_path / "good.npz")]) == 0
