@@ -992,3 +992,59 @@ def test_from_one_side_an_amputation_needs_the_middle_joint_under_its_own_label(
     assert _amputation_blocked("left_arm", stump, elbow(5, 2), one_side=True, **told) == ""  # three of its own
     assert _amputation_blocked("left_arm", stump, elbow(3, 1), one_side=True, **told) == ""  # a single view lent
     assert _amputation_blocked("left_arm", stump, elbow(4, 2), one_side=False, **told) == ""
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    bearing=st.floats(0.0, 2 * np.pi), arc_deg=st.floats(30.0, 150.0), views=st.integers(3, 24),
+    radius=st.floats(1.5, 4.0), height=st.floats(-0.5, 0.5), seed=st.integers(0, 10_000),
+)
+def test_the_far_side_is_the_one_facing_away_from_cameras_beside_the_body(
+    bearing: float, arc_deg: float, views: int, radius: float, height: float, seed: int
+) -> None:
+    """Cameras on an arc centred within 45 deg of the body's left-right axis put the other side behind the
+    body, whatever the world frame; centred within 70 deg of its front or back, they leave no far side."""
+    from skills.physiology.limb_evidence import far_side
+
+    rng = np.random.default_rng(seed)
+    rotation = cv2.Rodrigues(rng.normal(size=3))[0]
+    offset = rng.normal(size=3) * 5.0
+    body = rng.normal(size=(17, 3)) * np.array([0.2, 0.2, 0.8])
+    for side, x in (("left", 0.2), ("right", -0.2)):  # the body's left along +x
+        body[KP[f"{side}_shoulder"]] = [x, 0.0, 0.5]
+        body[KP[f"{side}_hip"]] = [x, 0.0, 0.0]
+    body -= body.mean(axis=0)
+    angles = bearing + np.radians(arc_deg) * np.linspace(-0.5, 0.5, views)
+    eyes = np.column_stack([radius * np.cos(angles), radius * np.sin(angles), np.full(views, height)])
+    world = lambda p: p @ rotation.T + offset  # noqa: E731
+    cams = [Camera.from_pose(INTR.matrix(), look_at(world(eye), world(np.zeros(3)))) for eye in eyes]
+    lateral = np.cos(bearing)
+    far = far_side(cams, world(body))
+    if abs(lateral) > np.cos(np.radians(45)):
+        assert far == ("right" if lateral > 0 else "left")
+    elif abs(lateral) < np.cos(np.radians(70)):
+        assert far is None
+
+
+def test_from_one_side_a_far_limbs_stump_needs_its_end_joint_in_five_views() -> None:
+    """On the far side of the body a wrist is mostly seen through it, and the detector's guesses at a hidden
+    wrist fall by the elbow: a stump there that the wrist's place alone decides needs five views of the
+    wrist. Four do on the near side, or all round, and a reach too short for any forearm does anywhere."""
+    from skills.physiology.amputation import _amputation_blocked
+    from skills.physiology.amputation_config import AmputationConfig
+    from skills.physiology.limb_proportions import LengthVerdict
+
+    config = AmputationConfig()
+    below = LengthVerdict("amputation", "forearm 20 % of the upper_arm, reach 71 %", share=0.71)
+    above = LengthVerdict("amputation", "reach 38 % of the typical", share=0.38, upper_share=0.5)
+    joints = assess_amputations(*projected_views(casualty("supine"), n=12)).limbs["right_arm"].joints
+    told = dict(strict=True, torso=0.5, rivals=[], intact=(3, 0), own=(4, 4), config=config, one_side=True)
+
+    def wrist(inliers: int):
+        return (joints[0], joints[1], dc_replace(joints[2], inliers=inliers))
+
+    reason = _amputation_blocked("right_arm", below, wrist(4), far=True, **told)
+    assert "the right_arm is on the far side" in reason and "right_wrist" in reason and "in 4 views, need 5" in reason
+    assert _amputation_blocked("right_arm", below, wrist(5), far=True, **told) == ""
+    assert _amputation_blocked("right_arm", below, wrist(4), far=False, **told) == ""
+    assert _amputation_blocked("right_arm", above, wrist(4), far=True, **told) == ""

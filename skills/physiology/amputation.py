@@ -47,8 +47,8 @@ from skills.physiology.body_proportions import (
 )
 from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_LIMB_MIRROR, KeypointDetector, central_person
 from skills.physiology.limb_evidence import (
-    JointQuality, end_rival_intact, intact_alternative, joint_places, joint_quality, json_number, one_sided_views,
-    rival_lengths, views_of_its_own, vouches,
+    JointQuality, end_rival_intact, far_side, intact_alternative, joint_places, joint_quality, json_number,
+    one_sided_views, rival_lengths, views_of_its_own, vouches,
 )
 from skills.physiology.limb_proportions import (
     LengthVerdict, judge_lengths, longest_reach, percent, shoulder_scale, torso_plausible,
@@ -141,7 +141,7 @@ class AmputationAssessment:
 def _amputation_blocked(limb: str, verdict: LengthVerdict, quality: tuple[JointQuality, ...], strict: bool,
                         torso: float, rivals: list[str], intact: tuple[int, int] | None, own: tuple[int, int] | None,
                         config: AmputationConfig, *, intact_rival: bool = False, one_side: bool = False,
-                        end_at_middle: bool = False) -> str:
+                        end_at_middle: bool = False, far: bool = False) -> str:
     """Why a limb that looks amputated may not be called so (the asymmetric guard), or '' when it may.
 
     ``intact`` is (views that back the stump end only, views that back an intact end joint only), from
@@ -162,7 +162,10 @@ def _amputation_blocked(limb: str, verdict: LengthVerdict, quality: tuple[JointQ
     segments, needs two when no trusted torso checks them. With the views on one side of the casualty only
     (``one_side``, :func:`one_sided_views`), a middle joint resting on two or more views lent from its mirror
     joint also needs ``min_views`` views of its own label: from one side the far limb's elbow or knee is
-    mostly the near one's detections under the mirror label.
+    mostly the near one's detections under the mirror label; and on a limb on the far side of the body
+    (``far``, :func:`far_side`) an end joint whose place alone decides needs ``min_views_far_end`` views:
+    there it is mostly seen through the body, and a detector's guesses at a hidden joint fall towards its
+    parent, where a stump would end.
     """
     looks = f"it looks amputated: {verdict.findings}"
     root, middle, end = LIMBS[limb]
@@ -186,6 +189,10 @@ def _amputation_blocked(limb: str, verdict: LengthVerdict, quality: tuple[JointQ
     # The end joint's place alone decides a stump below the joint: one by the intra-limb check, or a reach
     # under stump_reach on an upper segment left whole (above the joint the upper segment is cut short too).
     end_decides = not verdict.share < config.stump_reach or verdict.upper_share >= config.whole_upper
+    if far and end_decides and quality[2].inliers < config.min_views_far_end:
+        return (f"the views see the casualty from one side only, the {limb} is on the far side, and the {end}, whose "
+                f"place alone decides this limb, is seen in {quality[2].inliers} views, need {config.min_views_far_end} "
+                f"({looks})")
     one_view_tells = intact is not None and intact[0] == 1 and end_decides
     if one_view_tells and end in few:
         return (f"only one view tells the {end} at the stump from where an intact limb would have it, only "
@@ -302,6 +309,7 @@ def check_limbs(
     span_scale = torso if math.isfinite(torso) or not shoulders_ok else shoulder_scale(pts, config)
     lengths = {name: (segment_length(pts, r, m), segment_length(pts, m, e)) for name, (r, m, e) in LIMBS.items()}
     one_side = one_sided_views(cameras, pts)
+    away = far_side(cameras, pts) if one_side else None
     strict = {name: all(q.trusted for q in qs) for name, qs in quality.items()}
     # Joints seen in fewer than min_views views: one may still leave a limb normal, two leave it untested.
     seldom = {name: sum(q.inliers < config.min_views for q in qs) for name, qs in quality.items()}
@@ -337,7 +345,8 @@ def check_limbs(
                  views_of_its_own(name, skeleton, cameras, keypoints, config, 1)))
             blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, intact, own,
                                           config, intact_rival=end_rival_intact(name, skeleton, config),
-                                          one_side=one_side, end_at_middle=lower < config.ransac.tolerance_m)
+                                          one_side=one_side, end_at_middle=lower < config.ransac.tolerance_m,
+                                          far=away is not None and name.startswith(away))
             status, reason = ("not_testable", blocked) if blocked else ("amputation", verdict.findings)
         elif verdict.kind == "normal" and ("amputation" in strong or (not strict[name] and set(rivals) - {"normal"})):
             status, reason = "not_testable", (

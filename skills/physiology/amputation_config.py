@@ -65,7 +65,9 @@ class AmputationConfig:
     (short limbs), and it finds a stump's end near that joint in most views, so a few views agreeing on an
     intact length are evidence for it; a short limb from a few views is exactly the thesis' Fig. 2.16 failure.
     From one side only (:func:`one_sided_views`) the asymmetry goes: a ``normal`` limb's middle and end joints
-    need ``min_views_amputation`` views, ``min_views`` under their own label (:func:`unseen_from_one_side`).
+    need ``min_views_amputation`` views, ``min_views`` under their own label (:func:`unseen_from_one_side`),
+    and on the limbs of the far side (:func:`far_side`) a stump whose end joint's place alone decides needs
+    that joint in ``min_views_far_end`` views.
     Without a trusted torso to check the limb's root joint against, a root with a rival of ``min_views`` views
     cannot anchor an amputation. Rival points are hypotheses too: an amputation stands only when no rival
     substitution looks intact, and a normal limb only when no rival backed by ``normal_rival_share`` of the
@@ -101,6 +103,7 @@ class AmputationConfig:
     min_views: int = 3
     min_views_amputation: int = 4
     min_views_normal: int = 2
+    min_views_far_end: int = 5
     min_view_fraction: float = 0.15
     min_spread_deg: float = 60.0
     max_rms_error_m: float = 0.07

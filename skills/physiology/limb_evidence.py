@@ -246,3 +246,28 @@ def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
     angles = np.sort(np.arctan2(offsets @ second, offsets @ first))
     gaps = np.diff(np.append(angles, angles[0] + 2.0 * np.pi))
     return bool(gaps.max() > ONE_SIDED_GAP_RAD)
+
+
+#: How squarely the cameras must stand beside the body for one side of it to be the far side: the cosine of
+#: the angle between the body's left-right axis and the direction to the cameras' centroid.
+FAR_SIDE_COSINE = 0.5
+
+
+def far_side(cameras: Sequence[Camera], points: np.ndarray) -> str | None:
+    """Which side of the body (``"left"`` or ``"right"``) faces away from the cameras, or None when they do
+    not stand clearly beside it (in front, behind, above) or the shoulders and hips are not triangulated.
+
+    Meant for views from one side only (:func:`one_sided_views`): there the far limbs lie behind the body."""
+    lateral = (points[KP["left_shoulder"]] - points[KP["right_shoulder"]]
+               + points[KP["left_hip"]] - points[KP["right_hip"]])
+    body = points[np.all(np.isfinite(points), axis=1)]
+    if not np.all(np.isfinite(lateral)) or not len(body) or not len(cameras):
+        return None
+    towards = np.mean([cam.centre for cam in cameras], axis=0) - body.mean(axis=0)
+    norms = float(np.linalg.norm(lateral) * np.linalg.norm(towards))
+    if norms < 1e-12:
+        return None
+    cosine = float(lateral @ towards) / norms
+    if abs(cosine) < FAR_SIDE_COSINE:
+        return None
+    return "right" if cosine > 0 else "left"
