@@ -260,9 +260,9 @@ def far_side(cameras: Sequence[Camera], points: np.ndarray) -> str | None:
     Meant for views from one side only (:func:`one_sided_views`): there the far limbs lie behind the body."""
     lateral = (points[KP["left_shoulder"]] - points[KP["right_shoulder"]]
                + points[KP["left_hip"]] - points[KP["right_hip"]])
-    body = points[np.all(np.isfinite(points), axis=1)]
-    if not np.all(np.isfinite(lateral)) or not len(body) or not len(cameras):
+    if not np.all(np.isfinite(lateral)) or not len(cameras):
         return None
+    body = points[np.all(np.isfinite(points), axis=1)]  # holds the shoulders and hips at least
     towards = np.mean([cam.centre for cam in cameras], axis=0) - body.mean(axis=0)
     norms = float(np.linalg.norm(lateral) * np.linalg.norm(towards))
     if norms < 1e-12:
