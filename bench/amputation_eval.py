@@ -18,8 +18,13 @@ views could not show; the gap to 100 % in the second is the estimator's own.
 ``--views``, ``--radius``, ``--height``, ``--outliers`` and ``--pose-noise`` move the capture away from the
 mission's (:class:`Capture`); the default draws are unchanged, so a seed gives the same cases as before.
 
+The last line says what the sample can tell: a 95 % interval for the exact share and a 95 % upper bound on
+the false-amputation rate. Zero false amputations in 1200 cases still allows 25 in 10 000; the rate this
+pipeline shows over 32 000 cases (seeds 721-800) is about 2.5 in 10 000. ``--jobs 0`` spreads the cases over every
+core; the table is the same for any number of jobs.
+
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 1
-    /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 201-220   # 8000 cases, about 6 min
+    /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 201-220 --jobs 0   # 8000 cases
     /work/venv/bin/python bench/amputation_eval.py --height 0.3-0.6             # your own capture geometry
 """
 
@@ -27,14 +32,19 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import os
 import sys
 import time
 from collections import defaultdict
+from contextlib import nullcontext
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 
 import cv2
 import numpy as np
+from scipy.stats import binomtest, chi2
 
 # ``python bench/amputation_eval.py`` puts bench/ on the path, where a script named like a package
 # (bench/mission.py) would shadow it: drop this directory so the project's packages are found.
@@ -220,6 +230,55 @@ def _capture(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Captu
     return Capture(**fields)  # type: ignore[arg-type]
 
 
+@dataclass(frozen=True)
+class CaseResult:
+    """What the table needs of one case: its set, the truth, the verdicts and the views that truly see each limb."""
+
+    posture: str
+    one_sided: bool
+    truth: dict[str, str]
+    verdict: dict[str, str]
+    seen: dict[str, int]
+
+
+def evaluate_case(case_seed: int, capture: Capture = Capture()) -> CaseResult:
+    """Generate case ``case_seed`` and run the pipeline on it (one process's share of the work)."""
+    case = generate_case(case_seed, capture)
+    truth = {limb: "amputation" if case.casualty.injuries.amputated(limb) else "normal" for limb in LIMBS}
+    return CaseResult(case.casualty.posture, case.one_sided, truth, run_case(case), good_views_per_limb(case))
+
+
+def tally(rows: dict[str, dict[str, int]], result: CaseResult) -> None:
+    """Add one case to its posture's row, its arc's row and the total."""
+    truth, verdict = result.truth, result.verdict
+    wrong = [l for l in LIMBS if verdict[l] not in (truth[l], "not_testable")]
+    untested = [l for l in LIMBS if verdict[l] == "not_testable"]
+    unseen = [l for l in LIMBS if result.seen[l] < 3]
+    arc = "one-sided" if result.one_sided else "full"
+    for key in (f"{result.posture:<8} {arc}", f"all      {arc}", "all"):
+        row = rows[key]
+        row["cases"] += 1
+        row["exact"] += not wrong and (result.one_sided or not untested)
+        row["exact_seen"] += not wrong and (result.one_sided or all(l in unseen for l in untested))
+        row["unseen"] += bool(unseen) and not result.one_sided
+        row["false_amp"] += sum(truth[l] == "normal" and verdict[l] == "amputation" for l in LIMBS)
+        row["missed_amp"] += sum(truth[l] == "amputation" and verdict[l] == "normal" for l in LIMBS)
+        row["amp_limbs"] += sum(truth[l] == "amputation" for l in LIMBS)
+        row["amp_found"] += sum(truth[l] == "amputation" and verdict[l] == "amputation" for l in LIMBS)
+        row["not_testable"] += len(untested)
+
+
+def uncertainty(row: dict[str, int]) -> str:
+    """What the sample can say: a 95 % (Wilson) interval for the exact share and a 95 % upper bound on the
+    false-amputation rate (exact Poisson), so that zero false amputations in a few hundred cases reads as
+    what it is."""
+    n, k, fa = row["cases"], row["exact"], row["false_amp"]
+    interval = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    bound = chi2.ppf(0.95, 2 * fa + 2) / 2 / n
+    return (f"exact {100 * k / n:.1f} % (95 % interval {100 * interval.low:.1f}-{100 * interval.high:.1f}); "
+            f"false amputations {fa} in {n} cases (95 % upper bound {10_000 * bound:.0f} per 10 000 cases)")
+
+
 def main() -> None:
     """Generate, run and tabulate."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -231,39 +290,30 @@ def main() -> None:
     parser.add_argument("--height", default=None, help="camera height in metres, A-B (default 0.6-1.6)")
     parser.add_argument("--outliers", default=None, help="confident wrong-limb rate, A-B (default 0.1-0.3)")
     parser.add_argument("--pose-noise", default=None, help="largest camera-pose noise as DEG,METRES (default 0.5,0.02)")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (0: one per core); the table is the same")
     args = parser.parse_args()
+    if args.cases < 1:
+        parser.error(f"--cases takes 1 or more, got {args.cases}")
+    if args.jobs < 0:
+        parser.error(f"--jobs takes 0 (one per core) or more, got {args.jobs}")
     first, _, last = args.seed.partition("-")
     try:
         seeds = range(int(first), int(last or first) + 1)
     except ValueError:
         parser.error(f"--seed takes a number or a range A-B, got {args.seed!r}")
+    if not seeds:
+        parser.error(f"--seed {args.seed!r} is an empty range")
     capture = _capture(parser, args)
     rows: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    case_seeds = [seed * 100_000 + i for seed, i in itertools.product(seeds, range(args.cases))]
+    run = partial(evaluate_case, capture=capture)
     start = time.perf_counter()
-    for seed, i in itertools.product(seeds, range(args.cases)):
-        case = generate_case(seed * 100_000 + i, capture)
-        verdict = run_case(case)
-        truth = {limb: "amputation" if case.casualty.injuries.amputated(limb) else "normal" for limb in LIMBS}
-        wrong = [l for l in LIMBS if verdict[l] not in (truth[l], "not_testable")]
-        untested = [l for l in LIMBS if verdict[l] == "not_testable"]
-        exact = not wrong and (case.one_sided or not untested)
-        seen = good_views_per_limb(case)
-        unseen = [l for l in LIMBS if seen[l] < 3]
-        exact_seen = not wrong and (case.one_sided or all(l in unseen for l in untested))
-        arc = "one-sided" if case.one_sided else "full"
-        for key in (f"{case.casualty.posture:<8} {arc}", f"all      {arc}", "all"):
-            row = rows[key]
-            row["cases"] += 1
-            row["exact"] += exact
-            row["exact_seen"] += exact_seen
-            row["unseen"] += bool(unseen) and not case.one_sided
-            row["false_amp"] += sum(truth[l] == "normal" and verdict[l] == "amputation" for l in LIMBS)
-            row["missed_amp"] += sum(truth[l] == "amputation" and verdict[l] == "normal" for l in LIMBS)
-            row["amp_limbs"] += sum(truth[l] == "amputation" for l in LIMBS)
-            row["amp_found"] += sum(truth[l] == "amputation" and verdict[l] == "amputation" for l in LIMBS)
-            row["not_testable"] += len(untested)
+    with nullcontext() if args.jobs == 1 else ProcessPoolExecutor(args.jobs or os.cpu_count()) as pool:
+        results = map(run, case_seeds) if pool is None else pool.map(run, case_seeds, chunksize=16)
+        for result in results:  # in case order whatever the jobs, so the table does not depend on them
+            tally(rows, result)
     elapsed = time.perf_counter() - start
-    total = args.cases * len(seeds)
+    total = len(case_seeds)
     shifted = capture.differs()
     print(f"amputation_eval: {total} cases, seed {args.seed}{', capture ' + shifted if shifted else ''}, "
           f"{1000 * elapsed / total:.1f} ms per case")
@@ -275,6 +325,7 @@ def main() -> None:
         print(f"{key:<19}{r['cases']:>6}{100 * r['exact'] / r['cases']:>9.1f}{r['false_amp']:>10}"
               f"{r['missed_amp']:>8}{found:>11}{r['not_testable']:>14}{r['unseen']:>8}"
               f"{100 * r['exact_seen'] / r['cases']:>17.1f}")
+    print(uncertainty(rows["all"]))
 
 
 if __name__ == "__main__":
