@@ -165,8 +165,8 @@ def judge_lengths(limb: str, upper: float, lower: float, torso: float, other: tu
             return LengthVerdict("amputation", f"{intra_text} and {percent(lower / typical_lower)} of {whose} (< "
                             f"{percent(config.stump_lower)}), {scale}: the {seg_up} is long by its root", share,
                             marginal=intra >= clear)
-        longest = config.max_reach if math.isfinite(torso) else 1.0 / config.short_reach  # two sides differ little
-        if intra >= config.intra_ratio and config.short_reach <= share <= longest:
+        longest_share = config.max_reach if math.isfinite(torso) else 1.0 / config.short_reach  # two sides differ little
+        if intra >= config.intra_ratio and config.short_reach <= share <= longest_share:
             return LengthVerdict("normal", f"{seg_low}/{seg_up} {percent(intra)}, {scale}", share)
     else:
         scale = f"reach {reach:.3f} m (no torso or other side to compare)"
