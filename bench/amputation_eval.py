@@ -38,7 +38,7 @@ import time
 from collections import defaultdict
 from contextlib import nullcontext
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
@@ -54,7 +54,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 from hardware.geometry import look_at
 from hardware.frames import CameraFrame, Intrinsics
 from hardware.sim.body import KP, LIMB_CHAINS, skeleton
-from hardware.sim.keypoint_model import SimKeypointModel
+from hardware.sim.keypoint_model import SimKeypointModel, SimPersonKeypoints
 from hardware.sim.world import LIMBS, POSTURES, Amputation, Casualty, Injuries
 from mission.commands.amputation import parse_views
 from skills.physiology.amputation import AmputationSkill, assess_amputations
@@ -146,50 +146,53 @@ def generate_case(seed: int, capture: Capture = Capture()) -> Case:
     )
 
 
-class _TruePoseDetector:
-    """Detects with the true camera pose while the skill sees the noisy one (as with ARKit drift)."""
-
-    def __init__(self, model: SimKeypointModel, truth: dict[float, np.ndarray]) -> None:
-        self._model, self._truth = model, truth
-
-    def detect(self, frame: CameraFrame):  # noqa: ANN201 - returns the sim's people
-        return self._model.detect(replace(frame, camera_to_world=self._truth[frame.stamp]))
+#: Seconds between a capture's frames (the stamps the simulated detector draws its noise from).
+_FRAME_INTERVAL_S = 0.4
 
 
-def run_case(case: Case) -> dict[str, str]:
-    """Limb verdicts for one case, through the skill (OpenCV) or the VIEWS.json path (ARKit)."""
+def detect_views(case: Case) -> dict[float, list[SimPersonKeypoints]]:
+    """The simulated detector's people in each frame, by stamp, from the true camera pose: detected once a case,
+    for the pipeline and for the truth of which views see each joint."""
     model = SimKeypointModel([case.casualty], seed=case.seed, outlier_rate=case.outlier_rate)
-    stamps = [0.4 * i for i in range(len(case.true_poses))]
+    stamps = [_FRAME_INTERVAL_S * i for i in range(len(case.true_poses))]
+    return {t: model.detect(CameraFrame(t, _IMAGE, INTRINSICS, pose)) for t, pose in zip(stamps, case.true_poses)}
+
+
+class _Detected:
+    """Hands the skill the detections made from the true pose while it sees the noisy one (as with ARKit drift)."""
+
+    def __init__(self, detections: dict[float, list[SimPersonKeypoints]]) -> None:
+        self._detections = detections
+
+    def detect(self, frame: CameraFrame) -> list[SimPersonKeypoints]:
+        return self._detections[frame.stamp]
+
+
+def run_case(case: Case, detections: dict[float, list[SimPersonKeypoints]]) -> dict[str, str]:
+    """Limb verdicts for one case, through the skill (OpenCV) or the VIEWS.json path (ARKit)."""
     if case.convention == "opencv":
-        frames = [CameraFrame(t, _IMAGE, INTRINSICS, p) for t, p in zip(stamps, case.noisy_poses)]
-        outcome = AmputationSkill(_TruePoseDetector(model, dict(zip(stamps, case.true_poses)))).analyse(frames)
-        return outcome.diagnostics["limbs"]
-    views = []
-    for t, true_pose, noisy in zip(stamps, case.true_poses, case.noisy_poses):
-        people = model.detect(CameraFrame(t, _IMAGE, INTRINSICS, true_pose))
-        if not people:
-            continue
-        views.append({
-            "intrinsics": {"fx": INTRINSICS.fx, "fy": INTRINSICS.fy, "cx": INTRINSICS.cx, "cy": INTRINSICS.cy},
-            "camera_to_world": (_SITE_TO_ARKIT @ noisy @ _OPENCV_TO_ARKIT_CAMERA).tolist(),
-            "keypoints": people[0].keypoints.tolist(),
-            "image_size": [INTRINSICS.width, INTRINSICS.height],
-        })
+        frames = [CameraFrame(t, _IMAGE, INTRINSICS, p) for t, p in zip(detections, case.noisy_poses)]
+        return AmputationSkill(_Detected(detections)).analyse(frames).diagnostics["limbs"]
+    views = [{
+        "intrinsics": {"fx": INTRINSICS.fx, "fy": INTRINSICS.fy, "cx": INTRINSICS.cx, "cy": INTRINSICS.cy},
+        "camera_to_world": (_SITE_TO_ARKIT @ noisy @ _OPENCV_TO_ARKIT_CAMERA).tolist(),
+        "keypoints": people[0].keypoints.tolist(),
+        "image_size": [INTRINSICS.width, INTRINSICS.height],
+    } for people, noisy in zip(detections.values(), case.noisy_poses) if people]
     cameras, keypoints = parse_views({"keypoint_format": "coco17", "camera_convention": "arkit", "views": views})
     return {name: a.status for name, a in assess_amputations(cameras, keypoints).limbs.items()}
 
 
-def good_views_per_limb(case: Case, tolerance_m: float = 0.08) -> dict[str, int]:
+def good_views_per_limb(case: Case, detections: dict[float, list[SimPersonKeypoints]],
+                        tolerance_m: float = 0.08) -> dict[str, int]:
     """For each limb, the fewest views any of its three joints is truly seen in: a confident detection
     (0.5 or more) whose ray, from the pose the skill is given, passes within ``tolerance_m`` of the true
     joint. A joint seen in fewer than three such views cannot be tested by any estimator; the table counts
     those cases separately so the estimator's own misses show."""
-    model = SimKeypointModel([case.casualty], seed=case.seed, outlier_rate=case.outlier_rate)
     truth = skeleton(case.casualty).points
     counts = np.zeros(17, dtype=int)
     k_inv = np.linalg.inv(INTRINSICS.matrix())
-    for i, (true_pose, noisy) in enumerate(zip(case.true_poses, case.noisy_poses)):
-        people = model.detect(CameraFrame(0.4 * i, _IMAGE, INTRINSICS, true_pose))
+    for people, noisy in zip(detections.values(), case.noisy_poses):
         if not people:
             continue
         kp = people[0].keypoints
@@ -245,7 +248,9 @@ def evaluate_case(case_seed: int, capture: Capture = Capture()) -> CaseResult:
     """Generate case ``case_seed`` and run the pipeline on it (one process's share of the work)."""
     case = generate_case(case_seed, capture)
     truth = {limb: "amputation" if case.casualty.injuries.amputated(limb) else "normal" for limb in LIMBS}
-    return CaseResult(case.casualty.posture, case.one_sided, truth, run_case(case), good_views_per_limb(case))
+    detections = detect_views(case)
+    return CaseResult(case.casualty.posture, case.one_sided, truth, run_case(case, detections),
+                      good_views_per_limb(case, detections))
 
 
 def tally(rows: dict[str, dict[str, int]], result: CaseResult) -> None:
