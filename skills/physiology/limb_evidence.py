@@ -222,6 +222,12 @@ def views_of_its_own(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera]
 ONE_SIDED_GAP_RAD = 0.75 * math.pi
 
 
+def _body_centre(points: np.ndarray) -> np.ndarray | None:
+    """The mean of the triangulated joints, where the cameras' side of the body is measured from (None if none is)."""
+    body = points[np.all(np.isfinite(points), axis=1)]
+    return body.mean(axis=0) if len(body) else None
+
+
 def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
     """Whether the cameras see the casualty from one side only: around the body's centre, in the plane the
     camera centres lie in, they leave a gap wider than ``ONE_SIDED_GAP_RAD`` (the thesis' Fig. 2.16 situation).
@@ -229,11 +235,10 @@ def one_sided_views(cameras: Sequence[Camera], points: np.ndarray) -> bool:
     Cameras nearly on a line (a short arc, whose plane their height noise would tilt at random) are taken
     in the plane through that line and the body. Fewer than three cameras, or no triangulated joint to
     stand for the body, count as one side."""
-    body = points[np.all(np.isfinite(points), axis=1)]
-    if len(cameras) < 3 or not len(body):
+    centre = _body_centre(points)
+    if len(cameras) < 3 or centre is None:
         return True
     centres = np.array([cam.centre for cam in cameras])
-    centre = body.mean(axis=0)
     _, spread, axes = np.linalg.svd(centres - centres.mean(axis=0))
     first, second = axes[0], axes[1]
     if spread[1] < 0.3 * spread[0]:  # an arc under a half turn is at most this flat (0.44 for a half circle)
@@ -262,8 +267,7 @@ def far_side(cameras: Sequence[Camera], points: np.ndarray) -> str | None:
                + points[KP["left_hip"]] - points[KP["right_hip"]])
     if not np.all(np.isfinite(lateral)) or not len(cameras):
         return None
-    body = points[np.all(np.isfinite(points), axis=1)]  # holds the shoulders and hips at least
-    towards = np.mean([cam.centre for cam in cameras], axis=0) - body.mean(axis=0)
+    towards = np.mean([cam.centre for cam in cameras], axis=0) - _body_centre(points)
     norms = float(np.linalg.norm(lateral) * np.linalg.norm(towards))
     if norms < 1e-12:
         return None
