@@ -180,8 +180,8 @@ class SimKeypointModel:
         conf[hidden] = 0.8 * rng.beta(2.0, 4.0, size=int(hidden.sum()))
 
         wrong = np.flatnonzero(rng.random(17) < self._outlier_rate)
-        for j in wrong:
-            mirror = _MIRROR.get(int(j))
+        for j in wrong.tolist():
+            mirror = _MIRROR.get(j)
             other = mirror if mirror is not None and rng.random() < 0.5 else int(rng.choice(_BODY_JOINTS))
             uv[j] = true_uv[other] + rng.normal(0.0, sigma, size=2)
             conf[j] = rng.uniform(0.6, 0.97)

@@ -332,6 +332,7 @@ def check_limbs(
         strong = [judge_lengths(name, *alt, torso, reference, config).kind
                   for alt in rival_lengths(name, skeleton, config, config.normal_rival_share)]
         untrusted = "; ".join(q.reason for q in quality[name] if not q.trusted)
+        status: LimbStatus
         if not lenient[name]:
             status, reason = "not_testable", untrusted
         elif verdict.kind == "implausible":

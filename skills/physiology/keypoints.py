@@ -37,9 +37,12 @@ LETTERBOX_PAD = 114
 class PersonLike(Protocol):
     """What any detector's person exposes (a protocol, so simulated detectors need not import this module)."""
 
-    box: tuple[float, float, float, float]
-    score: float
-    keypoints: np.ndarray
+    @property
+    def box(self) -> tuple[float, float, float, float]: ...
+    @property
+    def score(self) -> float: ...
+    @property
+    def keypoints(self) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
@@ -182,8 +185,8 @@ class OnnxPoseDetector:
         if pred.shape[0] == 0:
             return []
         boxes_xywh = np.column_stack([pred[:, 0] - pred[:, 2] / 2.0, pred[:, 1] - pred[:, 3] / 2.0, pred[:, 2], pred[:, 3]])
-        keep = cv2.dnn.NMSBoxes(boxes_xywh.tolist(), pred[:, 4].tolist(), self.score_threshold, self.iou_threshold)
-        keep = np.asarray(keep, dtype=int).reshape(-1)[: self.max_people]
+        kept = cv2.dnn.NMSBoxes(boxes_xywh.tolist(), pred[:, 4].tolist(), self.score_threshold, self.iou_threshold)
+        keep = np.asarray(kept, dtype=int).reshape(-1)[: self.max_people]
         h, w = image_hw
         people = []
         for i in keep:

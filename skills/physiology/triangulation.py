@@ -355,7 +355,7 @@ def _consensus_joints(
     starts = hyp[np.arange(joints), best]
     has = score[np.arange(joints), best] > 0.0
     if mirror is not None:
-        for j in np.flatnonzero(mirror > np.arange(joints)):
+        for j in np.flatnonzero(mirror > np.arange(joints)).tolist():
             pair = _assign_pair(hyp, score, centres, dirs, weight, j, int(mirror[j]), tol)
             if pair is not None:
                 starts[[j, mirror[j]]], has[[j, mirror[j]]] = pair
@@ -624,17 +624,17 @@ def triangulate_within(
     if not cameras:
         return _no_point(0, 0)
     origin, p = _centred(cameras)
-    balls, radii = np.asarray(centres, dtype=float).reshape(-1, 3) - origin, np.asarray(radii, dtype=float)
+    balls, limits = np.asarray(centres, dtype=float).reshape(-1, 3) - origin, np.asarray(radii, dtype=float)
 
     def within(points: np.ndarray) -> bool:
-        return bool(np.all(np.linalg.norm(points - balls, axis=1) <= radii))
+        return bool(np.all(np.linalg.norm(points - balls, axis=1) <= limits))
 
     inside = []
     for dets in (own, lend):
         ok = usable_detections(dets[:, :2], dets[:, 2], config.min_confidence)
         ray_centres, dirs = pixel_rays(p, dets[:, None, :2])
         distances = ray_distances(np.broadcast_to(balls[None], (1,) + balls.shape), ray_centres, np.repeat(dirs, len(balls), axis=1))
-        inside.append(ok & np.all(distances[0] < radii[:, None], axis=0))
+        inside.append(ok & np.all(distances[0] < limits[:, None], axis=0))
     swapped = ~inside[0] & inside[1]
     chosen = np.where(swapped[:, None], lend, own)
     conf = np.where(inside[0] | swapped, chosen[:, 2], 0.0)
