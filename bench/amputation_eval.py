@@ -20,12 +20,17 @@ mission's (:class:`Capture`); the default draws are unchanged, so a seed gives t
 
 The last line says what the sample can tell: a 95 % interval for the exact share and a 95 % upper bound on
 the false-amputation rate. Zero false amputations in 1200 cases still allows 25 in 10 000; the rate this
-pipeline shows over 32 000 cases (seeds 721-800) is about 2.5 in 10 000. ``--jobs 0`` spreads the cases over every
-core; the table is the same for any number of jobs.
+pipeline shows over 128 000 cases (seeds 501-680 and 701-842) is about 2 in 10 000. ``--jobs 0`` spreads the
+cases over every core; the table is the same for any number of jobs.
+
+``--set NAME=VALUE`` runs with one of :class:`AmputationConfig`'s thresholds changed (a pair as ``A,B``), to
+measure what it costs: on those 128 000 cases ``short_reach=0.78`` takes the false amputations from 27 to 18
+and the exact share from 98.2 % to 98.0 %, ``min_views_amputation=5`` to 21 and 97.8 %.
 
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 1
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 201-220 --jobs 0   # 8000 cases
     /work/venv/bin/python bench/amputation_eval.py --height 0.3-0.6             # your own capture geometry
+    /work/venv/bin/python bench/amputation_eval.py --set short_reach=0.78       # a threshold's cost
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ import time
 from collections import defaultdict
 from contextlib import nullcontext
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from functools import partial
 from pathlib import Path
 
@@ -58,6 +63,7 @@ from hardware.sim.keypoint_model import SimKeypointModel, SimPersonKeypoints
 from hardware.sim.world import LIMBS, POSTURES, Amputation, Casualty, Injuries
 from mission.commands.amputation import parse_views
 from skills.physiology.amputation import AmputationSkill, assess_amputations
+from skills.physiology.amputation_config import AmputationConfig
 
 INTRINSICS = Intrinsics(fx=520.0, fy=520.0, cx=320.0, cy=240.0, width=640, height=480)
 _IMAGE = np.zeros((INTRINSICS.height, INTRINSICS.width, 3), dtype=np.uint8)
@@ -168,11 +174,12 @@ class _Detected:
         return self._detections[frame.stamp]
 
 
-def run_case(case: Case, detections: dict[float, list[SimPersonKeypoints]]) -> dict[str, str]:
+def run_case(case: Case, detections: dict[float, list[SimPersonKeypoints]],
+             config: AmputationConfig = AmputationConfig()) -> dict[str, str]:
     """Limb verdicts for one case, through the skill (OpenCV) or the VIEWS.json path (ARKit)."""
     if case.convention == "opencv":
         frames = [CameraFrame(t, _IMAGE, INTRINSICS, p) for t, p in zip(detections, case.noisy_poses)]
-        return AmputationSkill(_Detected(detections)).analyse(frames).diagnostics["limbs"]
+        return AmputationSkill(_Detected(detections), config=config).analyse(frames).diagnostics["limbs"]
     views = [{
         "intrinsics": {"fx": INTRINSICS.fx, "fy": INTRINSICS.fy, "cx": INTRINSICS.cx, "cy": INTRINSICS.cy},
         "camera_to_world": (_SITE_TO_ARKIT @ noisy @ _OPENCV_TO_ARKIT_CAMERA).tolist(),
@@ -180,7 +187,7 @@ def run_case(case: Case, detections: dict[float, list[SimPersonKeypoints]]) -> d
         "image_size": [INTRINSICS.width, INTRINSICS.height],
     } for people, noisy in zip(detections.values(), case.noisy_poses) if people]
     cameras, keypoints = parse_views({"keypoint_format": "coco17", "camera_convention": "arkit", "views": views})
-    return {name: a.status for name, a in assess_amputations(cameras, keypoints).limbs.items()}
+    return {name: a.status for name, a in assess_amputations(cameras, keypoints, config=config).limbs.items()}
 
 
 def good_views_per_limb(case: Case, detections: dict[float, list[SimPersonKeypoints]],
@@ -233,6 +240,28 @@ def _capture(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Captu
     return Capture(**fields)  # type: ignore[arg-type]
 
 
+def _thresholds(parser: argparse.ArgumentParser, settings: list[str]) -> AmputationConfig:
+    """The thresholds ``--set NAME=VALUE`` asks for (a pair as ``A,B``), or a parser error naming the one
+    that does not parse: what a threshold costs in false amputations and exact cases is measured here."""
+    defaults = AmputationConfig()
+    names = sorted(f.name for f in fields(AmputationConfig) if f.name != "ransac")
+    values: dict[str, object] = {}
+    for setting in settings:
+        name, _, text = setting.partition("=")
+        if name not in names:
+            parser.error(f"--set {setting!r}: takes NAME=VALUE, NAME one of {', '.join(names)}")
+        default = getattr(defaults, name)
+        pair = isinstance(default, tuple)
+        try:
+            value = tuple(float(v) for v in text.split(",")) if pair else type(default)(text)
+        except ValueError:
+            value = None
+        if value is None or (pair and len(value) != len(default)):
+            parser.error(f"--set {setting!r}: {name} takes {'A,B' if pair else type(default).__name__}")
+        values[name] = value
+    return replace(defaults, **values)  # type: ignore[arg-type]
+
+
 @dataclass(frozen=True)
 class CaseResult:
     """What the table needs of one case: its set, the truth, the verdicts and the views that truly see each limb."""
@@ -244,12 +273,12 @@ class CaseResult:
     seen: dict[str, int]
 
 
-def evaluate_case(case_seed: int, capture: Capture = Capture()) -> CaseResult:
+def evaluate_case(case_seed: int, capture: Capture = Capture(), config: AmputationConfig = AmputationConfig()) -> CaseResult:
     """Generate case ``case_seed`` and run the pipeline on it (one process's share of the work)."""
     case = generate_case(case_seed, capture)
     truth = {limb: "amputation" if case.casualty.injuries.amputated(limb) else "normal" for limb in LIMBS}
     detections = detect_views(case)
-    return CaseResult(case.casualty.posture, case.one_sided, truth, run_case(case, detections),
+    return CaseResult(case.casualty.posture, case.one_sided, truth, run_case(case, detections, config),
                       good_views_per_limb(case, detections))
 
 
@@ -296,6 +325,8 @@ def main() -> None:
     parser.add_argument("--outliers", default=None, help="confident wrong-limb rate, A-B (default 0.1-0.3)")
     parser.add_argument("--pose-noise", default=None, help="largest camera-pose noise as DEG,METRES (default 0.5,0.02)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (0: one per core); the table is the same")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="an AmputationConfig threshold for this run (repeatable), e.g. short_reach=0.78")
     args = parser.parse_args()
     if args.cases < 1:
         parser.error(f"--cases takes 1 or more, got {args.cases}")
@@ -309,9 +340,10 @@ def main() -> None:
     if not seeds:
         parser.error(f"--seed {args.seed!r} is an empty range")
     capture = _capture(parser, args)
+    config = _thresholds(parser, args.set)
     rows: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
     case_seeds = [seed * 100_000 + i for seed, i in itertools.product(seeds, range(args.cases))]
-    run = partial(evaluate_case, capture=capture)
+    run = partial(evaluate_case, capture=capture, config=config)
     start = time.perf_counter()
     with nullcontext() if args.jobs == 1 else ProcessPoolExecutor(args.jobs or os.cpu_count()) as pool:
         results = map(run, case_seeds) if pool is None else pool.map(run, case_seeds, chunksize=16)
@@ -320,7 +352,8 @@ def main() -> None:
     elapsed = time.perf_counter() - start
     total = len(case_seeds)
     shifted = capture.differs()
-    print(f"amputation_eval: {total} cases, seed {args.seed}{', capture ' + shifted if shifted else ''}, "
+    thresholds = f", thresholds {' '.join(args.set)}" if args.set else ""
+    print(f"amputation_eval: {total} cases, seed {args.seed}{', capture ' + shifted if shifted else ''}{thresholds}, "
           f"{1000 * elapsed / total:.1f} ms per case")
     print(f"{'set':<19}{'cases':>6}{'exact %':>9}{'false amp':>10}{'missed':>8}{'amp found':>11}{'not testable':>14}"
           f"{'unseen':>8}{'exact if seen %':>17}")
