@@ -13,16 +13,24 @@ def _bench(*options: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, str(BENCH), *options], capture_output=True, text=True, timeout=300)
 
 
+def _row(table: str, *label: str) -> list[str]:
+    """The numbers of the table row named ``label`` (``all`` alone is the total, ``all full`` the full circles)."""
+    for line in table.splitlines():
+        words = line.split()
+        if words[: len(label)] == list(label) and words[len(label)].isdigit():
+            return words[len(label):]
+    raise AssertionError(f"no row {' '.join(label)!r} in:\n{table}")
+
+
 def test_a_threshold_set_on_the_command_line_reaches_the_verdicts() -> None:
     """No joint is seen in 100 views, so every limb of every case is not testable and no full circle is exact."""
     run = _bench("--cases", "6", "--seed", "3", "--set", "min_views=100")
     assert run.returncode == 0, run.stderr
     assert "thresholds min_views=100" in run.stdout
-    total = next(line.split() for line in run.stdout.splitlines() if line.startswith("all ") and len(line.split()) == 9)
-    cases, not_testable = int(total[1]), int(total[6])
+    total = _row(run.stdout, "all")
+    cases, not_testable = int(total[0]), int(total[5])
     assert (cases, not_testable) == (6, 24)
-    full = next(line.split() for line in run.stdout.splitlines() if line.startswith("all      full"))
-    assert float(full[3]) == 0.0
+    assert float(_row(run.stdout, "all", "full")[1]) == 0.0
 
 
 def test_a_threshold_that_does_not_parse_is_a_parser_error_naming_it() -> None:
