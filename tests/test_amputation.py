@@ -255,8 +255,11 @@ def test_three_well_spread_views_of_twelve_may_call_an_amputation() -> None:
     assert arm.status == "amputation" and arm.intra_ratio == pytest.approx(0.2 * 0.146 / 0.186, abs=0.02)
 
 
-def test_an_intact_rival_cluster_blocks_an_amputation() -> None:
-    """Five views put the wrist at a stump, three at the true wrist: not an amputation (ambiguous)."""
+def test_an_intact_rival_cluster_of_four_views_blocks_an_amputation_and_one_of_three_does_not() -> None:
+    """Five views put the wrist at a stump: four more at the true wrist make it ambiguous (the joint guard's
+    rival test), three do not. Three rays meeting by chance are common among outliers: on 128 000
+    generated cases such a three-view rival at an intact wrist's place stood against 45 true amputations
+    and no intact limb, so the amputation stands (the rival's lengths are still reported as intact)."""
     from skills.physiology.amputation_config import AmputationConfig
     from skills.physiology.limb_evidence import rival_lengths
 
@@ -264,13 +267,14 @@ def test_an_intact_rival_cluster_blocks_an_amputation() -> None:
     body = skeleton(c)
     elbow, wrist = body.points[KP["left_elbow"]], body.points[KP["left_wrist"]]
     stump = elbow + 0.2 * (wrist - elbow)
-    cams, kps = _wrist_views(c, {**{v: stump for v in (0, 3, 6, 9, 12)}, **{v: wrist for v in (2, 7, 13)}})
-    result = assess_amputations(cams, kps)
+    at_stump = {v: stump for v in (0, 3, 6, 9, 12)}
+    four = assess_amputations(*_wrist_views(c, {**at_stump, **{v: wrist for v in (2, 5, 7, 13)}})).limbs["left_arm"]
+    assert four.status == "not_testable" and "4 other views agree on a point elsewhere (ambiguous)" in four.reason
+    result = assess_amputations(*_wrist_views(c, {**at_stump, **{v: wrist for v in (2, 7, 13)}}))
     arm = result.limbs["left_arm"]
-    assert arm.status == "not_testable" and "ambiguous" in arm.reason
-    assert arm.intra_ratio < 0.35
+    assert arm.status == "amputation" and arm.intra_ratio < 0.35
     q = next(q for q in arm.joints if q.joint == "left_wrist")
-    assert (q.inliers, q.rival) == (5, 3) and q.trusted  # the per-joint guard alone would have let it through
+    assert (q.inliers, q.rival) == (5, 3) and q.trusted
     (upper, lower), = rival_lengths("left_arm", result.skeleton, AmputationConfig())
     assert lower == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.02)
 
@@ -572,9 +576,8 @@ def test_a_stump_end_on_its_elbow_told_apart_by_one_view_needs_three_views_of_it
     below the elbow, but the wrist's detections there are the elbow's as much as a stump's. With one view
     alone telling that place from an intact wrist's, it needs three views that see it apart from other
     joints; two left a prone casualty's arm falsely amputated (generated cases 523:368 and 529:179). A
-    reach under 60 % on a whole upper arm (86 % of the typical, case 529:25) rests on the wrist's place
-    just as much, and so needs four views of the wrist; a reach that short on an upper arm cut to 45 % (a
-    stump above the elbow) rests on both segments."""
+    reach under 60 % on a whole upper arm (86 % of the typical) rests on the wrist's place just as much; a
+    reach that short on an upper arm cut to 45 % (a stump above the elbow) rests on both segments."""
     from skills.physiology.amputation import _amputation_blocked
     from skills.physiology.amputation_config import AmputationConfig
     from skills.physiology.limb_evidence import JointQuality
@@ -589,17 +592,16 @@ def test_a_stump_end_on_its_elbow_told_apart_by_one_view_needs_three_views_of_it
     below = LengthVerdict("amputation", "forearm 11 % of the upper arm", 0.64, upper_share=1.02)
 
     def blocked(verdict: LengthVerdict, quality: tuple[JointQuality, ...], own: tuple[int, int], at_elbow: bool) -> str:
-        return _amputation_blocked("left_arm", verdict, quality, True, 0.54, [], (1, 1), own, config,
+        return _amputation_blocked("left_arm", verdict, quality, True, 0.54, (1, 1), own, config,
                                    end_at_middle=at_elbow)
 
     assert "within the views' tolerance of the left_elbow" in blocked(below, joints, (2, 5), True)
     assert blocked(below, joints, (3, 5), True) == ""  # three views see the wrist on its own
     assert blocked(below, joints, (2, 5), False) == ""  # a stump end clear of the elbow
-    few = joints[:2] + (seen("left_wrist", 3),)
     whole_upper = LengthVerdict("amputation", "reach 55 % of the typical", 0.55, upper_share=0.86)
     cut_upper = LengthVerdict("amputation", "reach 25 % of the typical", 0.25, upper_share=0.45)
-    assert "only one view tells the left_wrist" in blocked(whole_upper, few, (4, 5), False)
-    assert blocked(cut_upper, few, (4, 5), True) == ""
+    assert "within the views' tolerance of the left_elbow" in blocked(whole_upper, joints, (2, 5), True)
+    assert blocked(cut_upper, joints, (2, 5), True) == ""
 
 
 def test_crossed_hips_are_exchanged_rather_than_the_shoulders_and_both_arms() -> None:
@@ -622,30 +624,6 @@ def test_crossed_hips_are_exchanged_rather_than_the_shoulders_and_both_arms() ->
     assert exchanged == ["left_hip <-> right_hip"]
     body = [KP[j] for j in ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "left_wrist", "right_wrist")]
     assert np.allclose(untangled.points[body], fit.points[body])
-
-
-def test_one_discriminating_view_cannot_call_a_stump_whose_end_three_views_see() -> None:
-    """When the end joint's place alone decides (the reach not under 60 %), an amputation needs more than one
-    view telling the stump from an intact limb unless four or more views see the end joint; a reach under
-    60 % (both segments short) still speaks."""
-    from skills.physiology.amputation import _amputation_blocked
-    from skills.physiology.amputation_config import AmputationConfig
-    from skills.physiology.limb_evidence import JointQuality
-    from skills.physiology.limb_proportions import LengthVerdict
-
-    config = AmputationConfig()
-
-    def quality(end_views: int) -> tuple[JointQuality, ...]:
-        return tuple(JointQuality(j, n, 0, 0, 12, 120.0, 2.0, 0.01, True, "")
-                     for j, n in zip(("right_shoulder", "right_elbow", "right_wrist"), (9, 8, end_views)))
-
-    forearm_short = LengthVerdict("amputation", "forearm 24 % of the upper_arm, reach 70 %", share=0.70)
-    assert "only one view" in _amputation_blocked("right_arm", forearm_short, quality(3), True, 0.5, [], (1, 0), (3, 3),
-                                                  config)
-    assert _amputation_blocked("right_arm", forearm_short, quality(4), True, 0.5, [], (1, 0), (3, 3), config) == ""
-    assert _amputation_blocked("right_arm", forearm_short, quality(3), True, 0.5, [], (2, 0), (3, 3), config) == ""
-    stubs = LengthVerdict("amputation", "reach 25 %", share=0.25)
-    assert _amputation_blocked("right_arm", stubs, quality(3), True, 0.5, [], (1, 0), (3, 3), config) == ""
 
 
 def test_a_long_upper_arm_says_the_elbow_is_misplaced_not_that_the_forearm_is_a_stump() -> None:
@@ -817,7 +795,7 @@ def test_a_thinly_told_forearm_stump_yields_to_views_agreeing_on_an_intact_wrist
                                 config)
     stump = LengthVerdict("amputation", "forearm 20 % of the upper_arm, reach 70 %", share=0.70)
     quality = assess_amputations(cams, kps).limbs["left_arm"].joints
-    told = dict(strict=True, torso=0.5, rivals=[], own=(3, 3), config=config)
+    told = dict(strict=True, torso=0.5, own=(3, 3), config=config)
     reason = _amputation_blocked("left_arm", stump, quality, intact=(2, 1), intact_rival=True, **told)
     assert "2 views tell the left_wrist at the stump" in reason and "only 3 see the left_wrist apart" in reason
     seen_alone = dict(told, own=(4, 3))  # four views see the wrist at the stump with no other joint on their rays
@@ -982,7 +960,7 @@ def test_from_one_side_an_amputation_needs_the_middle_joint_under_its_own_label(
     config = AmputationConfig()
     stump = LengthVerdict("amputation", "forearm 13 % of the upper_arm, reach 72 %", share=0.72)
     joints = assess_amputations(*projected_views(casualty("supine"), n=12)).limbs["left_arm"].joints
-    told = dict(strict=True, torso=0.5, rivals=[], intact=(3, 0), own=(3, 3), config=config)
+    told = dict(strict=True, torso=0.5, intact=(3, 0), own=(3, 3), config=config)
 
     def elbow(inliers: int, swapped: int):
         return (joints[0], dc_replace(joints[1], inliers=inliers, swapped=swapped), joints[2])
@@ -1038,7 +1016,7 @@ def test_from_one_side_a_far_limbs_stump_needs_its_end_joint_in_five_views() -> 
     below = LengthVerdict("amputation", "forearm 20 % of the upper_arm, reach 71 %", share=0.71)
     above = LengthVerdict("amputation", "reach 38 % of the typical", share=0.38, upper_share=0.5)
     joints = assess_amputations(*projected_views(casualty("supine"), n=12)).limbs["right_arm"].joints
-    told = dict(strict=True, torso=0.5, rivals=[], intact=(3, 0), own=(4, 4), config=config, one_side=True)
+    told = dict(strict=True, torso=0.5, intact=(3, 0), own=(4, 4), config=config, one_side=True)
 
     def wrist(inliers: int):
         return (joints[0], joints[1], dc_replace(joints[2], inliers=inliers))

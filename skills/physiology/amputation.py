@@ -139,7 +139,7 @@ class AmputationAssessment:
 
 
 def _amputation_blocked(limb: str, verdict: LengthVerdict, quality: tuple[JointQuality, ...], strict: bool,
-                        torso: float, rivals: list[str], intact: tuple[int, int] | None, own: tuple[int, int] | None,
+                        torso: float, intact: tuple[int, int] | None, own: tuple[int, int] | None,
                         config: AmputationConfig, *, intact_rival: bool = False, one_side: bool = False,
                         end_at_middle: bool = False, far: bool = False) -> str:
     """Why a limb that looks amputated may not be called so (the asymmetric guard), or '' when it may.
@@ -148,15 +148,14 @@ def _amputation_blocked(limb: str, verdict: LengthVerdict, quality: tuple[JointQ
     :func:`intact_alternative`, or None when that test does not apply: no view for the stump alone, more
     views for the intact limb, or as many and at least two leave the limb not testable (one view each way
     is noise, except for a marginal verdict); so does a single view for the stump when the end joint's
-    place alone decides the limb and fewer than ``min_views_amputation`` views see it, or it lies within
-    the views' tolerance of the middle joint (``end_at_middle``: there its detections are the middle
-    joint's as much as a stump's) and fewer than ``min_views`` views see it apart from other joints. Its
-    place decides a stump below the joint: one the intra-limb check calls, or a reach under ``stump_reach``
-    whose upper segment is at least ``whole_upper`` of the typical (above the joint the upper segment is
-    cut short too, and the reach rests on both segments). And so do two views or fewer for the stump
-    against one or more for the intact limb when other views agree on an intact place (``intact_rival``,
-    :func:`end_rival_intact`) and fewer than ``min_views_amputation`` views see the end joint apart from
-    other joints.
+    place alone decides the limb, it lies within the views' tolerance of the middle joint (``end_at_middle``:
+    there its detections are the middle joint's as much as a stump's) and fewer than ``min_views`` views see
+    it apart from other joints. Its place decides a stump below the joint: one the intra-limb check calls,
+    or a reach under ``stump_reach`` whose upper segment is at least ``whole_upper`` of the typical (above
+    the joint the upper segment is cut short too, and the reach rests on both segments). And so do two
+    views or fewer for the stump against one or more for the intact limb when other views agree on an
+    intact place (``intact_rival``, :func:`end_rival_intact`) and fewer than ``min_views_amputation`` views
+    see the end joint apart from other joints.
     ``own`` is :func:`views_of_its_own` for the end and the middle joint: the end joint needs two such
     views when its place alone decides (a marginal verdict), and the middle joint, whose place sets both
     segments, needs two when no trusted torso checks them. With the views on one side of the casualty only
@@ -179,8 +178,6 @@ def _amputation_blocked(limb: str, verdict: LengthVerdict, quality: tuple[JointQ
     if one_side and lent >= 2 and own_label < config.min_views:
         return (f"the views cover one side of the casualty only, {lent} lend the {middle} the other side's label and "
                 f"{own_label} see it under its own, need {config.min_views} ({looks})")
-    if not math.isfinite(torso) and quality[0].rival >= config.min_views:
-        return f"{quality[0].rival} views put {root} elsewhere and no trusted torso says which is right ({looks})"
     if not math.isfinite(torso) and quality[0].swapped * 2 >= quality[0].inliers:
         return (f"{root} rests on the other side's detections in {quality[0].swapped} of its {quality[0].inliers} views "
                 f"and no trusted torso vouches for it ({looks})")
@@ -194,9 +191,6 @@ def _amputation_blocked(limb: str, verdict: LengthVerdict, quality: tuple[JointQ
                 f"place alone decides this limb, is seen in {quality[2].inliers} views, need {config.min_views_far_end} "
                 f"({looks})")
     one_view_tells = intact is not None and intact[0] == 1 and end_decides
-    if one_view_tells and end in few:
-        return (f"only one view tells the {end} at the stump from where an intact limb would have it, only "
-                f"{quality[2].inliers} views see the {end}, and its place alone decides this limb ({looks})")
     if one_view_tells and end_at_middle and own is not None and own[0] < config.min_views:
         return (f"the {end} lies within the views' tolerance of the {middle}, only one view tells it at the stump "
                 f"from where an intact limb would have it and only {own[0]} see it apart from other joints ({looks})")
@@ -213,8 +207,6 @@ def _amputation_blocked(limb: str, verdict: LengthVerdict, quality: tuple[JointQ
                 f"limb ({looks})")
     if own is not None and own[1] < 2 and not math.isfinite(torso):
         return f"only {own[1]} view(s) see the {middle} apart from other joints ({looks})"
-    if "normal" in rivals:
-        return f"ambiguous: {verdict.findings}, but another cluster of views puts a joint where the limb would be intact"
     return ""
 
 
@@ -294,8 +286,8 @@ def check_limbs(
     torso, or an adult's reach) look intact and its reach is one an adult can have (:func:`longest_reach`):
     a mis-triangulated or amputated limb there must not make this one look long or short. A limb that
     only passes the lenient guard may be called ``normal`` and is otherwise not testable with the strict
-    guard's reason. Rival points are hypotheses too: a verdict stands only when no rival substitution
-    gives the opposite one. With the ``keypoints`` (views x 17 x 3) the triangulation came from, an
+    guard's reason. Rival points are hypotheses too: a ``normal`` verdict stands only when no rival
+    substitution looks amputated. With the ``keypoints`` (views x 17 x 3) the triangulation came from, an
     amputation must also be told apart from an intact limb by the views themselves
     (:func:`intact_alternative`). From one side of the casualty only, a ``normal`` limb needs its middle and
     end joints seen as an amputation would (:func:`unseen_from_one_side`).
@@ -344,7 +336,7 @@ def check_limbs(
                 intact_alternative(name, skeleton, cameras, keypoints, config),
                 (views_of_its_own(name, skeleton, cameras, keypoints, config),
                  views_of_its_own(name, skeleton, cameras, keypoints, config, 1)))
-            blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, rivals, intact, own,
+            blocked = _amputation_blocked(name, verdict, quality[name], strict[name], torso, intact, own,
                                           config, intact_rival=end_rival_intact(name, skeleton, config),
                                           one_side=one_side, end_at_middle=lower < config.ransac.tolerance_m,
                                           far=away is not None and name.startswith(away))

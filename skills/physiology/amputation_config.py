@@ -68,16 +68,14 @@ class AmputationConfig:
     need ``min_views_amputation`` views, ``min_views`` under their own label (:func:`unseen_from_one_side`),
     and on the limbs of the far side (:func:`far_side`) a stump whose end joint's place alone decides needs
     that joint in ``min_views_far_end`` views.
-    Without a trusted torso to check the limb's root joint against, a root with a rival of ``min_views`` views
-    cannot anchor an amputation. Rival points are hypotheses too: an amputation stands only when no rival
-    substitution looks intact, and a normal limb only when no rival backed by ``normal_rival_share`` of the
-    winner's support looks amputated; an arm's stump that two views or fewer tell from an intact arm, and
-    fewer than ``min_views_amputation`` see on its own, also yields to a rival wrist of any support within
+    Rival points are hypotheses too: a normal limb stands only when no rival backed by ``normal_rival_share``
+    of the winner's support looks amputated; an arm's stump that two views or fewer tell from an intact
+    arm, and fewer than ``min_views_amputation`` see on its own, yields to a rival wrist of any support within
     ``intact_rival`` of an intact forearm's length from the elbow. A stump below the joint (by the
     intra-limb check, or under ``stump_reach`` on an upper segment at least ``whole_upper`` of the typical)
-    rests on its end joint's place: when only one view tells that place from an intact limb's, the end
-    joint needs ``min_views_amputation`` views, and ``min_views`` apart from other joints if it lies within
-    the rays' tolerance of the middle joint.
+    rests on its end joint's place: when only one view tells that place from an intact limb's and it lies
+    within the rays' tolerance of the middle joint, the end joint needs ``min_views`` views apart from other
+    joints.
     """
 
     intra_ratio: float = 0.40
