@@ -25,7 +25,7 @@ cases over every core; the table is the same for any number of jobs.
 
 ``--set NAME=VALUE`` runs with one of :class:`AmputationConfig`'s thresholds changed (a pair as ``A,B``), to
 measure what it costs: on those 128 000 cases ``short_reach=0.78`` takes the false amputations from 27 to 18
-and the exact share from 98.2 % to 98.0 %, ``min_views_amputation=5`` to 21 and 97.8 %.
+and the exact share from 98.2 % to 98.1 %, ``min_views_amputation=5`` to 21 and 98.0 %.
 
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 1
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 201-220 --jobs 0   # 8000 cases
