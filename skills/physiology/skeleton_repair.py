@@ -70,8 +70,8 @@ def untangle_sides(skeleton: SkeletonFit, cameras: Sequence[Camera], config: Amp
 
     shoulders, hips = ("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")
     if not torso_plausible(points, config):
-        plausible: list[tuple[tuple[str, str], ...]] = [names for names in ((shoulders,), (hips,), (shoulders, hips))
-                     if torso_plausible(exchange(points, names), config)]
+        exchanges: tuple[tuple[tuple[str, str], ...], ...] = ((shoulders,), (hips,), (shoulders, hips))
+        plausible = [names for names in exchanges if torso_plausible(exchange(points, names), config)]
         noseless = points.copy()
         noseless[KP["nose"]] = np.nan
         if torso_plausible(noseless, config):
