@@ -20,8 +20,10 @@ mission's (:class:`Capture`); the default draws are unchanged, so a seed gives t
 
 The last line says what the sample can tell: a 95 % interval for the exact share and a 95 % upper bound on
 the false-amputation rate. Zero false amputations in 1200 cases still allows 25 in 10 000; the rate this
-pipeline shows over 128 000 cases (seeds 501-680 and 701-842) is about 2 in 10 000. ``--jobs 0`` spreads the
-cases over every core; the table is the same for any number of jobs.
+pipeline showed over 128 000 cases (seeds 501-680 and 701-842) is about 2 in 10 000, before an amputation was
+held back when it looks intact without any one of most of its stump's views (``intact_without_one``), which
+took those of seeds 863-922 (24 000 cases) from 11 to 8; on seeds 883-922 it changed no other verdict.
+``--jobs 0`` spreads the cases over every core; the table is the same for any number of jobs.
 
 ``--set NAME=VALUE`` runs with one of :class:`AmputationConfig`'s thresholds changed (a pair as ``A,B``), to
 measure what it costs: on those 128 000 cases ``short_reach=0.78`` takes the false amputations from 27 to 18

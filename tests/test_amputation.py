@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace as dc_replace
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -19,6 +20,7 @@ from hardware.sim.world import LIMBS, Amputation, Casualty, Injuries
 from skills.physiology.amputation import AmputationSkill, assess_amputations
 from skills.physiology.triangulation import Camera, reproject
 
+DATA = Path(__file__).resolve().parent / "data"
 INTR = Intrinsics(fx=520.0, fy=520.0, cx=320.0, cy=240.0, width=640, height=480)
 IMAGE = np.zeros((INTR.height, INTR.width, 3), dtype=np.uint8)
 
@@ -277,6 +279,30 @@ def test_an_intact_rival_cluster_of_four_views_blocks_an_amputation_and_one_of_t
     assert (q.inliers, q.rival) == (5, 3) and q.trusted
     (upper, lower), = rival_lengths("left_arm", result.skeleton, AmputationConfig())
     assert lower == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.02)
+
+
+def test_an_amputation_that_needs_each_of_its_views_is_not_called() -> None:
+    """Eight views of a supine casualty with both arms whole, from the bench's generator (seed 867, case
+    202). The right wrist rests on four views: three detections near the true wrist and one on the elbow.
+    Their consensus lies 12 cm from both, and the arm looks amputated. Without any one of the four views,
+    the wrist moves to where an intact arm has it. So the arm is not testable, and the other limbs keep
+    their verdicts. A stump that all views agree on survives leaving any of them out."""
+    from mission.commands.amputation import parse_views
+    from skills.physiology.amputation import rests_on_these_views
+    from skills.physiology.amputation_config import AmputationConfig
+
+    cams, kps = parse_views(json.loads((DATA / "intact_arm_resting_on_one_view.json").read_text()))
+    result = assess_amputations(cams, kps)
+    arm = result.limbs["right_arm"]
+    assert arm.status == "not_testable"
+    assert arm.reason.startswith("the limb looks intact without any one of 4 of the 4 views the right_wrist rests on")
+    assert "; with all of them: forearm" in arm.reason and arm.intra_ratio < 0.40  # what all the views say
+    assert {name: a.status for name, a in result.limbs.items() if name != "right_arm"} == {
+        "left_arm": "normal", "left_leg": "normal", "right_leg": "normal"}
+    c = casualty("supine", ("right_arm", "below"))
+    solid = assess_amputations(*projected_views(c, n=8))
+    assert solid.limbs["right_arm"].status == "amputation"
+    assert rests_on_these_views("right_arm", solid.skeleton, *projected_views(c, n=8), AmputationConfig(), 0) == ""
 
 
 def test_wrists_labelled_the_other_way_round_are_exchanged_back() -> None:

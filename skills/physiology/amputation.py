@@ -20,7 +20,9 @@ are exchanged back before the checks. A limb whose end joint lies too far from i
 segment is too long, for any stump is intact whatever its other joint says; an amputation needs the views
 themselves to tell the stump end from where an intact limb's end joint would be. A middle or end joint placed
 further from its parent than any adult's segment reaches was won by detections on another limb, and is
-triangulated again from the views that pass within reach.
+triangulated again from the views that pass within reach. Last, an amputation must survive losing a view
+its end joint rests on: when the limb looks intact without any one of most of them, it is not testable
+(:func:`rests_on_these_views`).
 
 This module holds the verdicts and the pipeline. The anatomy they compare with is
 :mod:`~skills.physiology.body_proportions`, the thresholds :mod:`~skills.physiology.amputation_config`, what
@@ -33,7 +35,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal, Sequence
 
 import numpy as np
@@ -365,6 +367,48 @@ def check_limbs(
     return out
 
 
+def _triangulate_and_check(
+    cameras: Sequence[Camera], keypoints: np.ndarray, config: AmputationConfig, seed: int,
+) -> tuple[SkeletonFit, list[str], list[str], dict[str, LimbAssessment]]:
+    """Triangulation, the skeleton's repairs and the limb checks, on one set of views."""
+    skeleton, exchanged = untangle_sides(
+        triangulate_skeleton(list(cameras), keypoints, config=config.ransac, mirror=COCO_LIMB_MIRROR, seed=seed),
+        cameras, config)
+    skeleton, reseated = reseat_out_of_reach(skeleton, cameras, keypoints, config, seed)
+    limbs = check_limbs(skeleton, cameras, keypoints=keypoints, reseated=reseated, config=config)
+    return skeleton, list(exchanged), list(reseated), limbs
+
+
+def rests_on_these_views(limb: str, skeleton: SkeletonFit, cameras: Sequence[Camera], keypoints: np.ndarray,
+                         config: AmputationConfig, seed: int) -> str:
+    """Why a limb called amputated is held back: it looks intact without any one of most of the views its
+    end joint rests on (``intact_without_one`` of them or more). Or '' when it is not.
+
+    The end joint's consensus can win by a view over the true wrist or ankle, which a few detections near
+    it, a detection on the elbow and a view along the forearm can pull to the stump's place. Then every one
+    of those views is needed for the stump: leave out any of them and the end joint moves to where an
+    intact limb has it. A stump's end is where most views put it; leaving out one of them leaves it
+    there. Each view is left out in turn and the whole pipeline runs again on the rest. A rule on fewer
+    of the views, or on one, costs more true amputations than it saves false ones.
+    """
+    end = LIMBS[limb][2]
+    views = skeleton.joints[COCO_KEYPOINTS.index(end)].supporting
+    needed = math.ceil(config.intact_without_one * len(views))
+    if not views.size or needed < 1:
+        return ""
+    intact: list[str] = []
+    for count, view in enumerate(views, start=1):
+        keep = np.arange(len(cameras)) != view
+        rest = [c for c, k in zip(cameras, keep) if k]
+        without = _triangulate_and_check(rest, keypoints[keep], config, seed)[3][limb]
+        if without.status == "normal":
+            intact.append(without.reason)
+        if len(intact) + len(views) - count < needed:
+            return ""
+    return (f"the limb looks intact without any one of {len(intact)} of the {len(views)} views the {end} rests on "
+            f"(e.g. {intact[0]})")
+
+
 def assess_amputations(
     cameras: Sequence[Camera],
     keypoints: np.ndarray,
@@ -372,17 +416,19 @@ def assess_amputations(
     config: AmputationConfig = AmputationConfig(),
     seed: int = 0,
 ) -> AmputationAssessment:
-    """The whole pipeline on calibrated views: RANSAC triangulation, segment lengths, limb checks.
+    """The whole pipeline on calibrated views: RANSAC triangulation, segment lengths, limb checks, and an
+    amputation held back when it rests on those exact views (:func:`rests_on_these_views`).
 
     ``keypoints`` is views x 17 x (u, v, confidence); a view without a detection is all-zero confidence.
     """
     kp = np.asarray(keypoints, dtype=float)
     if kp.ndim != 3 or kp.shape[1:] != (len(COCO_KEYPOINTS), 3) or kp.shape[0] != len(cameras):
         raise ValueError(f"keypoints must be {len(cameras)} views x 17 x 3, got {kp.shape}")
-    skeleton, exchanged = untangle_sides(
-        triangulate_skeleton(list(cameras), kp, config=config.ransac, mirror=COCO_LIMB_MIRROR, seed=seed), cameras, config)
-    skeleton, reseated = reseat_out_of_reach(skeleton, cameras, kp, config, seed)
-    limbs = check_limbs(skeleton, cameras, keypoints=kp, reseated=reseated, config=config)
+    skeleton, exchanged, reseated, limbs = _triangulate_and_check(cameras, kp, config, seed)
+    for name, a in limbs.items():
+        fragile = rests_on_these_views(name, skeleton, cameras, kp, config, seed) if a.status == "amputation" else ""
+        if fragile:
+            limbs[name] = replace(a, status="not_testable", reason=f"{fragile}; with all of them: {a.reason}")
     torso = torso_length(skeleton.points)
     segments: dict[str, dict[str, float | None]] = {}
     for name, a in limbs.items():

@@ -75,7 +75,9 @@ class AmputationConfig:
     intra-limb check, or under ``stump_reach`` on an upper segment at least ``whole_upper`` of the typical)
     rests on its end joint's place: when only one view tells that place from an intact limb's and it lies
     within the rays' tolerance of the middle joint, the end joint needs ``min_views`` views apart from other
-    joints.
+    joints. And when the limb looks intact without any one of ``intact_without_one`` of the views its end joint
+    rests on or more (:func:`rests_on_these_views`), the stump is the product of those exact views, and the
+    limb is not testable.
     """
 
     intra_ratio: float = 0.40
@@ -111,4 +113,5 @@ class AmputationConfig:
     intact_chord: tuple[float, float] = (0.85, 1.1)
     intact_lower: tuple[float, float] = (0.75, 1.25)
     intact_rival: tuple[float, float] = (0.65, 1.35)
+    intact_without_one: float = 0.75
     ransac: RansacConfig = field(default_factory=RansacConfig)
