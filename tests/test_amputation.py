@@ -288,10 +288,8 @@ def test_an_amputation_that_needs_each_of_its_views_is_not_called() -> None:
     the wrist moves to where an intact arm has it. So the arm is not testable, and the other limbs keep
     their verdicts. A stump that all views agree on survives leaving any of them out."""
     from mission.commands.amputation import parse_views
-    from skills.physiology.amputation import rests_on_these_views
-    from skills.physiology.amputation_config import AmputationConfig
 
-    cams, kps = parse_views(json.loads((DATA / "intact_arm_resting_on_one_view.json").read_text()))
+    cams, kps = parse_views(json.loads((DATA / "intact_arm_on_four_views.json").read_text()))
     result = assess_amputations(cams, kps)
     arm = result.limbs["right_arm"]
     assert arm.status == "not_testable"
@@ -300,9 +298,7 @@ def test_an_amputation_that_needs_each_of_its_views_is_not_called() -> None:
     assert {name: a.status for name, a in result.limbs.items() if name != "right_arm"} == {
         "left_arm": "normal", "left_leg": "normal", "right_leg": "normal"}
     c = casualty("supine", ("right_arm", "below"))
-    solid = assess_amputations(*projected_views(c, n=8))
-    assert solid.limbs["right_arm"].status == "amputation"
-    assert rests_on_these_views("right_arm", solid.skeleton, *projected_views(c, n=8), AmputationConfig(), 0) == ""
+    assert assess_amputations(*projected_views(c, n=8)).limbs["right_arm"].status == "amputation"
 
 
 def test_wrists_labelled_the_other_way_round_are_exchanged_back() -> None:
