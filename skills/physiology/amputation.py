@@ -377,7 +377,7 @@ def _triangulate_and_check(
         cameras, config)
     skeleton, reseated = reseat_out_of_reach(skeleton, cameras, keypoints, config, seed)
     limbs = check_limbs(skeleton, cameras, keypoints=keypoints, reseated=reseated, config=config)
-    return skeleton, list(exchanged), list(reseated), limbs
+    return skeleton, exchanged, reseated, limbs
 
 
 def rests_on_these_views(limb: str, skeleton: SkeletonFit, verdicts_without: Callable[[int], dict[str, LimbAssessment]],
@@ -396,7 +396,7 @@ def rests_on_these_views(limb: str, skeleton: SkeletonFit, verdicts_without: Cal
     end = LIMBS[limb][2]
     views = skeleton.joints[COCO_KEYPOINTS.index(end)].supporting
     needed = math.ceil(config.intact_without_one * len(views))
-    if not views.size or needed < 1:
+    if needed < 1:  # no views to leave out
         return ""
     intact: list[str] = []
     for count, view in enumerate(views.tolist(), start=1):
