@@ -22,7 +22,11 @@ The last line says what the sample can tell: a 95 % interval for the exact share
 the false-amputation rate. Zero false amputations in 1200 cases still allows 25 in 10 000; the rate this
 pipeline showed over 128 000 cases (seeds 501-680 and 701-842) is about 2 in 10 000, before an amputation was
 held back when it looks intact without any one of most of its stump's views (``intact_without_one``), which
-took those of seeds 863-922 (24 000 cases) from 11 to 8; on seeds 883-922 it changed no other verdict.
+took those of seeds 863-922 (24 000 cases) from 11 to 8; on seeds 883-922 it changed no other verdict. From
+one side, an amputation no run without one of those views calls again is held back too (``one_side_survivors``):
+on seeds 863-942 that took the one-sided false amputations from 2 to 0, and on seeds 903-942 (16 000 cases) it
+changed only one-sided verdicts, 50 of the 2559 stumps found there (not testable is right from one side, so the
+exact share stays; in DTC points each is a +1 lost, ``--set one_side_survivors=0`` to weigh that).
 ``--jobs 0`` spreads the cases over every core; the table is the same for any number of jobs.
 
 ``--set NAME=VALUE`` runs with one of :class:`AmputationConfig`'s thresholds changed (a pair as ``A,B``), to

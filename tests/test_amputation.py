@@ -301,6 +301,31 @@ def test_an_amputation_that_needs_each_of_its_views_is_not_called() -> None:
     assert assess_amputations(*projected_views(c, n=8)).limbs["right_arm"].status == "amputation"
 
 
+def test_a_stump_seen_from_one_side_must_survive_losing_a_view() -> None:
+    """Ten views from the right of a supine casualty with both legs whole, from the bench's generator (seed
+    899, case 149). The right ankle rests on five views, and their point makes a 15 cm shank: an amputation.
+    Without any one of them no run calls it so again, and from one side that holds the leg back. With the
+    rule off it is the false amputation it was. A clean stump seen from one side is found without any view."""
+    from mission.commands.amputation import parse_views
+    from skills.physiology.amputation_config import AmputationConfig
+
+    cams, kps = parse_views(json.loads((DATA / "intact_leg_from_one_side.json").read_text()))
+    leg = assess_amputations(cams, kps).limbs["right_leg"]
+    assert leg.status == "not_testable"
+    assert leg.reason.startswith("the views cover one side of the casualty only, and 0 of the 5 runs without one of "
+                                 "the views the right_ankle rests on call the limb amputated again, need 1")
+    assert "; with all of them: shank" in leg.reason and leg.intra_ratio < 0.40
+    off = dc_replace(AmputationConfig(), one_side_survivors=0)
+    assert assess_amputations(cams, kps, config=off).limbs["right_leg"].status == "amputation"
+    c = casualty("supine", ("left_leg", "below"))
+    body, rng = skeleton(c).points, np.random.default_rng(0)
+    arc = [Camera.from_pose(INTR.matrix(), pose)
+           for pose in arc_poses(c, 10, start=left_side_angle(c) - np.radians(60), arc=np.radians(120))]
+    seen = np.array([np.column_stack([[reproject(cam.projection[None], p)[0][0] for p in body]
+                                      + rng.normal(0, 1.5, (17, 2)), np.full(17, 0.9)]) for cam in arc])
+    assert assess_amputations(arc, seen).limbs["left_leg"].status == "amputation"
+
+
 def test_wrists_labelled_the_other_way_round_are_exchanged_back() -> None:
     """Both wrists triangulated on the other arm make two half-metre forearms; exchanging them is the fix."""
     from skills.physiology.amputation_config import AmputationConfig

@@ -21,8 +21,8 @@ segment is too long, for any stump is intact whatever its other joint says; an a
 themselves to tell the stump end from where an intact limb's end joint would be. A middle or end joint placed
 further from its parent than any adult's segment reaches was won by detections on another limb, and is
 triangulated again from the views that pass within reach. Last, an amputation must survive losing a view
-its end joint rests on: when the limb looks intact without any one of most of them, it is not testable
-(:func:`rests_on_these_views`).
+its end joint rests on: when the limb looks intact without any one of most of them, or from one side of the
+casualty no run without one of them calls it amputated again, it is not testable (:func:`rests_on_these_views`).
 
 This module holds the verdicts and the pipeline. The anatomy they compare with is
 :mod:`~skills.physiology.body_proportions`, the thresholds :mod:`~skills.physiology.amputation_config`, what
@@ -381,9 +381,11 @@ def _triangulate_and_check(
 
 
 def rests_on_these_views(limb: str, skeleton: SkeletonFit, verdicts_without: Callable[[int], dict[str, LimbAssessment]],
-                         config: AmputationConfig) -> str:
+                         config: AmputationConfig, *, one_side: bool = False) -> str:
     """Why a limb called amputated is held back: it looks intact without any one of most of the views its
-    end joint rests on (``intact_without_one`` of them or more). Or '' when it is not.
+    end joint rests on (``intact_without_one`` of them or more), or, from one side of the casualty only
+    (``one_side``), fewer than ``one_side_survivors`` of the runs without one of them still call it an
+    amputation. Or '' when it is not held back.
 
     The end joint's consensus can win by a view over the true wrist or ankle, which a few detections near
     it, a detection on the elbow and a view along the forearm can pull to the stump's place. Then every one
@@ -391,22 +393,32 @@ def rests_on_these_views(limb: str, skeleton: SkeletonFit, verdicts_without: Cal
     intact limb has it. A stump's end is where most views put it; leaving out one of them leaves it there.
     ``verdicts_without(view)`` is the whole pipeline run again without that view. Holding back when a
     single such view is enough cost 1.3 % of the true amputations seen all round (seeds 863-882); three in
-    four of them cost none.
+    four of them cost none. From one side of the casualty (the thesis' Fig. 2.16 situation), a stump that no
+    run without one of its end joint's views calls again rests on every one of them: on seeds 863-942 that
+    held back both one-sided false amputations and 2 % of the one-sided stumps (not testable is right there).
+    All round the same test would cost some 0.3 % of the cases, mostly stumps whose end joint three views
+    see, where any run without one of them leaves the joint untrusted.
     """
     end = LIMBS[limb][2]
     views = skeleton.joints[COCO_KEYPOINTS.index(end)].supporting
     needed = math.ceil(config.intact_without_one * len(views))
+    survivors_needed = config.one_side_survivors if one_side else 0
     if needed < 1:  # no views to leave out
         return ""
     intact: list[str] = []
+    survivors = 0
     for count, view in enumerate(views.tolist(), start=1):
         without = verdicts_without(view)[limb]
         if without.status == "normal":
             intact.append(without.reason)
-        if len(intact) + len(views) - count < needed:
+        survivors += without.status == "amputation"
+        if len(intact) + len(views) - count < needed and survivors >= survivors_needed:
             return ""
-    return (f"the limb looks intact without any one of {len(intact)} of the {len(views)} views the {end} rests on "
-            f"(e.g. {intact[0]})")
+    if len(intact) >= needed:
+        return (f"the limb looks intact without any one of {len(intact)} of the {len(views)} views the {end} rests on "
+                f"(e.g. {intact[0]})")
+    return (f"the views cover one side of the casualty only, and {survivors} of the {len(views)} runs without one "
+            f"of the views the {end} rests on call the limb amputated again, need {survivors_needed}")
 
 
 def assess_amputations(
@@ -431,8 +443,10 @@ def assess_amputations(
         keep = np.arange(len(cameras)) != view
         return _triangulate_and_check([c for c, k in zip(cameras, keep) if k], kp[keep], config, seed)[3]
 
+    one_side = one_sided_views(cameras, skeleton.points)
     for name, a in limbs.items():
-        fragile = rests_on_these_views(name, skeleton, verdicts_without, config) if a.status == "amputation" else ""
+        fragile = (rests_on_these_views(name, skeleton, verdicts_without, config, one_side=one_side)
+                   if a.status == "amputation" else "")
         if fragile:
             limbs[name] = replace(a, status="not_testable", reason=f"{fragile}; with all of them: {a.reason}")
     torso = torso_length(skeleton.points)

@@ -77,7 +77,8 @@ class AmputationConfig:
     within the rays' tolerance of the middle joint, the end joint needs ``min_views`` views apart from other
     joints. And when the limb looks intact without any one of ``intact_without_one`` of the views its end joint
     rests on or more (:func:`rests_on_these_views`), the stump is the product of those exact views, and the
-    limb is not testable.
+    limb is not testable; from one side of the casualty only, so it is when fewer than ``one_side_survivors``
+    of the runs without one of those views still call it an amputation (0 turns this off).
     """
 
     intra_ratio: float = 0.40
@@ -114,4 +115,5 @@ class AmputationConfig:
     intact_lower: tuple[float, float] = (0.75, 1.25)
     intact_rival: tuple[float, float] = (0.65, 1.35)
     intact_without_one: float = 0.75
+    one_side_survivors: int = 1
     ransac: RansacConfig = field(default_factory=RansacConfig)
