@@ -305,7 +305,7 @@ def test_a_stump_seen_from_one_side_must_survive_losing_a_view() -> None:
     """Ten views from the right of a supine casualty with both legs whole, from the bench's generator (seed
     899, case 149). The right ankle rests on five views, and their point makes a 15 cm shank: an amputation.
     Without any one of them no run calls it so again, and from one side that holds the leg back. With the
-    rule off it is the false amputation it was. A clean stump seen from one side is found without any view."""
+    rule off it is the false amputation it was. A clean stump seen from one side survives losing any view."""
     from mission.commands.amputation import parse_views
     from skills.physiology.amputation_config import AmputationConfig
 
