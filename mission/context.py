@@ -14,7 +14,9 @@ from hardware.clock import Clock
 from hardware.devices import Devices
 from hardware.frames import CameraFrame
 from mission.analysis import PendingAnalysis
+from mission.events import RecentEvents
 from mission.exploration import Exploration
+from mission.faults import FaultLog
 from mission.georeferencing import LiveGeoreference
 from mission.mapping import LiveMap
 from mission.mission_config import MissionParams, SiteConfig
@@ -86,6 +88,20 @@ class MissionContext:
     exploration_done: bool = False
     paused: str = ""  # why the health guard holds the mission, or "" while it runs
     live_map: LiveMap | None = None
+    faults: FaultLog = field(default_factory=FaultLog)
+    recent: RecentEvents | None = None  # the journal's last few events the operator should see
+
+    def fault(self, device: str, kind: str, reason: str) -> None:
+        """A fault the mission noticed: into the fault log and, the first time, the journal."""
+        event = self.faults.open(self.clock.now(), device, kind, reason)
+        if event is not None:
+            self.journal(event)
+
+    def fault_cleared(self, device: str, kind: str) -> None:
+        """The fault is over: closed in the log and journalled (nothing when it was not open)."""
+        event = self.faults.clear(self.clock.now(), device, kind)
+        if event is not None:
+            self.journal(event)
 
     def locate(self, x: float, y: float) -> tuple[float, float]:
         """An odometry position as (latitude, longitude), through the newest georeference."""

@@ -137,6 +137,10 @@ SNAPSHOT_FIELDS: dict[str, tuple[Check, str]] = {
     "reports": (_whole, "a whole number"),
     "outbox": (lambda v: v is _MISSING or _mapping(queued=_optional(_whole), oldest_s=_optional(_number))(v),
                "absent (no server) or {queued, oldest_s}"),
+    # Absent in journals written before the site map and the recent-events line.
+    "site": (lambda v: v is _MISSING or _mapping(fence=_each(_row(_number, _number)))(v),
+             "absent or {fence: [[x, y], ...]}"),
+    "events": (lambda v: v is _MISSING or _each(_row(_number, _text, _text))(v), "absent or a list of [t, text, kind]"),
 }
 
 

@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.live import Live
 
 from hardware.clock import WallClock
+from mission.faults import FaultLog
 from mission.file_lock import FileBusy, LockBeside, lock_open_file
 from mission.files import is_special, write_json_atomic
 from mission.journal import Journal
@@ -21,6 +22,9 @@ from mission.terminal import HeadlessPrinter, print_score, render
 
 #: The most redraws of the live view a wall second; a snapshot between two only updates what the next one shows.
 REDRAW_HZ = 12.0
+#: ``triage run``'s live view pace, in multiples of real time: slow enough to read on a first look (the one-casualty
+#: demo takes about 40 s, a 20-minute site_12 about 4 minutes); ``--speed`` changes it, ``--headless`` is not paced.
+DEFAULT_RUN_SPEED = 5.0
 
 
 class _LiveView:
@@ -72,6 +76,7 @@ class MissionOutputs:
         self._journal_event = self.journal_guard.wrap(self.journal.event) if self.journal else None
         self.live: Live | None = None
         self._sent: list[dict[str, Any]] = []
+        self._faults = FaultLog()  # from the event stream, for the report file a killed run leaves
         self._report_failed = ""
         self.view_guard = ObserverGuard("headless output" if args.headless else "live view", self._view_dropped)
         if args.headless:
@@ -129,13 +134,17 @@ class MissionOutputs:
         self.notes.append(note)
         _say(f"warning: {note}; the mission goes on without it", sys.stderr)
         if self.args.report:
-            self._write_report({"reports": self._sent, "score": None, "casualties": []})
+            self._write_report(self._partial())
 
     def _view_dropped(self, note: str) -> None:
         """The terminal failed: silence it (an exit that flushes into a dead terminal fails too), then as any."""
         if isinstance(self.view_guard.error, OSError):
             _silence_stdout()
         self._dropped(note)
+
+    def _partial(self) -> dict[str, Any]:
+        """The report file before the run's end: the reports and faults so far, no score yet."""
+        return {"reports": self._sent, "score": None, "casualties": [], "faults": self._faults.to_json()}
 
     def _write_report(self, payload: dict[str, Any]) -> bool:
         """Write the report file with the notes so far; the first failure is told, later ones only counted."""
@@ -152,9 +161,13 @@ class MissionOutputs:
         """The mission's event stream, to the journal if there is one; each report also rewrites the report file,
         so a run killed later still leaves every report it made (``score`` null until the run ends). The report
         file is written first: a report the journal shows is in the report file too, whenever the run is killed."""
+        if event.get("event") == "fault":
+            self._faults.open(event["t"], event["device"], event["kind"], event["reason"])
+        elif event.get("event") == "fault_cleared":
+            self._faults.clear(event["t"], event["device"], event["kind"])
         if event.get("event") == "report" and self.args.report:
             self._sent.append(event["body"])
-            self._write_report({"reports": self._sent, "score": None, "casualties": []})
+            self._write_report(self._partial())
         if self._journal_event:
             self._journal_event(event)
 

@@ -23,10 +23,11 @@ class MissionResult:
     status: str = ""
     ticks: dict[str, Any] = field(default_factory=dict)
     safe_stop: list[dict[str, Any]] = field(default_factory=list)
+    faults: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """The ``--report`` file's content (``score`` is null when nobody knows the truth, as on a robot)."""
-        return {"reports": self.reports, "score": self.score, "casualties": self.casualties}
+        return {"reports": self.reports, "score": self.score, "casualties": self.casualties, "faults": self.faults}
 
 
 def casualty_notes(ctx: MissionContext) -> list[dict[str, Any]]:
@@ -49,4 +50,4 @@ def mission_result(ctx: MissionContext, outcome: LoopOutcome, truth: Sequence[Tr
     score = score_run(reports, truth, origin) if truth is not None else None
     return MissionResult(reports=reports, casualties=casualty_notes(ctx), score=score, transitions=outcome.transitions,
                          end_time_s=round(ctx.clock.now(), 3), status=outcome.status, ticks=outcome.stats.summary(),
-                         safe_stop=outcome.safe_stop)
+                         safe_stop=outcome.safe_stop, faults=ctx.faults.to_json())

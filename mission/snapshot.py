@@ -23,6 +23,12 @@ def tree_nodes(root: py_trees.behaviour.Behaviour) -> list[list[Any]]:
     return out
 
 
+def site_fence_odom(ctx: MissionContext) -> list[list[float]]:
+    """The geofence in the odometry frame the robot and the casualties are drawn in (the site map's outline)."""
+    to_odom = ctx.georeference.site_from_odom
+    return [[round(x, 2), round(y, 2)] for x, y in (to_odom.to_local(px, py) for px, py in ctx.site.fence)]
+
+
 def take_snapshot(ctx: MissionContext, nodes: list[list[Any]]) -> dict[str, Any]:
     """Everything the operator view shows at this instant (``nodes`` from ``tree_nodes``), JSON-serialisable."""
     pose = ctx.devices.base.odom_pose()
@@ -34,7 +40,7 @@ def take_snapshot(ctx: MissionContext, nodes: list[list[Any]]) -> dict[str, Any]
         rec = t.record
         casualties.append({
             "track": t.track_id, "state": t.state, "odom": [round(t.x, 2), round(t.y, 2)],
-            "casualty_id": rec.casualty_id if rec else None,
+            "casualty_id": rec.casualty_id if rec else None, "id_source": rec.id_source if rec else "",
             "fields": {k: v[0] for k, v in sorted(rec.fields.items())} if rec else {},
         })
     snap = {
@@ -48,6 +54,9 @@ def take_snapshot(ctx: MissionContext, nodes: list[list[Any]]) -> dict[str, Any]
         "casualties": casualties,
         "reports": len(ctx.registry.reports),
         "paused": ctx.paused,
+        "site": {"fence": site_fence_odom(ctx)},
+        "events": ctx.recent.lines() if ctx.recent is not None else [],
+        "faults": sum(1 for f in ctx.faults.records if f.cleared_t is None),  # open now
     }
     queue = getattr(ctx.reporter, "queue_status", None)  # an outbox: its queue length and oldest report's age
     if queue is not None:

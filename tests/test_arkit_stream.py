@@ -232,6 +232,7 @@ def test_frames_arrive_with_the_simulators_timestamps_pose_intrinsics_and_joints
 
 def test_a_dropped_stream_is_a_fault_and_a_gap_in_the_capture_window_then_frames_flow_again(phone):
     ctx = SimpleNamespace(clock=phone.clock, skills={"face": object()}, evidence={},
+                          fault=lambda device, kind, reason: None, fault_cleared=lambda device, kind: None,
                           devices=SimpleNamespace(gimbal_camera=phone.camera,
                                                   named=lambda: {"gimbal_camera": phone.camera, "arkit": phone.arkit}))
     capture = CaptureFrames("Capture face", "face", ("gimbal_camera",), fps=15.0)

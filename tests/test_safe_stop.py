@@ -63,7 +63,7 @@ def test_a_signal_during_a_field_run_stops_it_safely(tmp_path, sig):
     assert steps["stop base"] == steps["stow arm"] == steps["home gimbal"] == "succeeded", steps
     assert steps["power off and release"] == "succeeded"
     body = json.loads(report.read_text())
-    assert set(body) == {"reports", "score", "casualties", "notes"} and body["notes"] == []
+    assert set(body) == {"reports", "score", "casualties", "faults", "notes"} and body["notes"] == []
     assert f"{signal.Signals(sig).name}: stopping safely" in err
 
 

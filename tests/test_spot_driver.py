@@ -82,7 +82,8 @@ def guarded(spot):
         device.lifecycle.go("connect")
     devices = Devices(base=spot.base, arm=spot.arm, gimbal=sim.gimbal, gimbal_camera=sim.gimbal_camera,
                       hand_camera=spot.camera, arkit=sim.arkit, speaker=sim.speaker)
-    ctx = types.SimpleNamespace(devices=devices, clock=clock, paused="", journal=lambda event: None)
+    ctx = types.SimpleNamespace(devices=devices, clock=clock, paused="", journal=lambda event: None,
+                                fault=lambda device, kind, reason: None, fault_cleared=lambda device, kind: None)
     child = py_trees.behaviours.Running(name="mission")
     guard = HealthGuard("guard", child)
     guard.setup(context=ctx)

@@ -19,13 +19,21 @@ from mission.context import MissionContext
 DOWN_STATES = ("fault", "estopped", "disconnected")
 
 
-def health_problem(ctx: MissionContext) -> str:
-    """Why the mission cannot go on now ("" when every device is live)."""
+def down_devices(ctx: MissionContext) -> list[tuple[str, str, str]]:
+    """(device, lifecycle state, why) for every device that cannot serve the mission now."""
+    down = []
     for name, device in ctx.devices.named().items():
         life = device.lifecycle
         if life.state in DOWN_STATES:
-            return f"{name} {life.state}" + (f": {life.reason}" if life.reason and life.reason != life.state else "")
-    return ""
+            why = f"{name} {life.state}" + (f": {life.reason}" if life.reason and life.reason != life.state else "")
+            down.append((name, life.state, why))
+    return down
+
+
+def health_problem(ctx: MissionContext) -> str:
+    """Why the mission cannot go on now ("" when every device is live)."""
+    down = down_devices(ctx)
+    return down[0][2] if down else ""
 
 
 class HealthGuard(py_trees.decorators.Decorator):
@@ -36,6 +44,7 @@ class HealthGuard(py_trees.decorators.Decorator):
         self.ctx: MissionContext
         self._paused: list[py_trees.behaviour.Behaviour] = []
         self._recovery: CommandHandle | None = None
+        self._down: set[tuple[str, str]] = set()  # (device, state) faults open in the fault log
         self.pauses = 0
 
     def setup(self, **kwargs) -> None:
@@ -69,6 +78,16 @@ class HealthGuard(py_trees.decorators.Decorator):
         self._recovery = base.power_on() if base.lifecycle.state == "connected" else base.stand()
         return f"recovering: {self._recovery.name}"
 
+    def _log_faults(self, down: list[tuple[str, str, str]]) -> None:
+        """Each device that went down opens a fault in the run's fault log; one that is back closes it."""
+        now = {(name, state) for name, state, _ in down}
+        for name, state, why in down:
+            if (name, state) not in self._down:
+                self.ctx.fault(name, state, why)
+        for name, state in sorted(self._down - now):
+            self.ctx.fault_cleared(name, state)
+        self._down = now
+
     def _resume(self) -> None:
         self.ctx.journal({"t": round(self.ctx.clock.now(), 3), "event": "resumed", "after": self.ctx.paused,
                           "resuming": [n.name for n in self._paused]})
@@ -80,7 +99,9 @@ class HealthGuard(py_trees.decorators.Decorator):
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
         if self.status is not Status.RUNNING:
             self.initialise()
-        problem = health_problem(self.ctx) or (self._recover_base() if self.ctx.paused else "")
+        down = down_devices(self.ctx)
+        self._log_faults(down)
+        problem = (down[0][2] if down else "") or (self._recover_base() if self.ctx.paused else "")
         if not problem and self.ctx.devices.base.lifecycle.state != "standing":
             problem = self._recover_base()
         if problem:

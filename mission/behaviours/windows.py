@@ -8,15 +8,17 @@ none, into the record before the report goes out.
 
 from __future__ import annotations
 
-from typing import Callable
+import math
+from typing import Any, Callable
 
 import numpy as np
 from py_trees.common import Status
 
 from hardware.command import CommandHandle, CommandStatus
+from hardware.geometry import SE2, wrap_angle
 from mission.analysis import PendingAnalysis, collect
 from mission.behaviours.base import MissionBehaviour
-from mission.behaviours.motion import MoveQueue, Plan
+from mission.behaviours.motion import Move, MoveQueue, Plan
 from mission.behaviours.perception import aim_gimbal, release_gimbal
 from skills.navigation.gimbal_tracking import HipTracker
 from skills.navigation.planning import astar
@@ -94,8 +96,17 @@ class TrackJoint(MissionBehaviour):
         release_gimbal(self.ctx)
 
 
+#: Mission seconds without a frame from a camera in a capture window (at least three frame periods) that make a
+#: fault: a camera dropout that empties a window then shows in the journal, the report and the operator view.
+NO_FRAMES_S = 1.0
+
+
 class CaptureFrames(MissionBehaviour):
-    """Keep the frames of a window (after a settling time) at ``fps``; skipped when no skill would use them."""
+    """Keep the frames of a window (after a settling time) at ``fps``; skipped when no skill would use them.
+
+    A camera that sends nothing for ``NO_FRAMES_S`` (or three frame periods, if longer) is a ``no_frames``
+    fault in the run's fault log until its frames come back.
+    """
 
     def __init__(self, name: str, window: str, cameras: tuple[str, ...], fps: float, settle_s: float = 0.0) -> None:
         super().__init__(name)
@@ -104,6 +115,7 @@ class CaptureFrames(MissionBehaviour):
     def initialise(self) -> None:
         self._start = self.now
         self._last: dict[str, float] = {}
+        self._seen = {name: self.now for name in self.cameras}  # when each camera last sent a frame
         self.ctx.evidence[self.window] = []
         for name in self.cameras:
             getattr(self.ctx.devices, name).read_new(max_frames=0, consumer="capture")
@@ -125,8 +137,17 @@ class CaptureFrames(MissionBehaviour):
                 if frame.stamp >= self._start + self.settle_s:
                     frames.append(frame)
                     self._last[name] = frame.stamp
+            self._watch(name, bool(new), min(self.fps, camera.fps))
         self.feedback_message = f"{len(frames)} frames"
         return Status.RUNNING
+
+    def _watch(self, name: str, got: bool, fps: float) -> None:
+        """Open a ``no_frames`` fault for a camera silent too long, close it when it sends again."""
+        if got:
+            self._seen[name] = self.now
+            self.ctx.fault_cleared(name, "no_frames")
+        elif self.now - self._seen[name] >= max(NO_FRAMES_S, 3.0 / fps) - 1e-9:
+            self.ctx.fault(name, "no_frames", f"no frames for {self.now - self._seen[name]:.1f} s in the {self.window} window")
 
 
 class ArmGaze(MissionBehaviour):
@@ -162,11 +183,48 @@ class ArmGaze(MissionBehaviour):
 class PolygonWalk(MoveQueue):
     """N sides of forward c, rotate theta (thesis 3.4), at the pace the gimbal tracker can follow.
 
-    Viewpoints inside obstacles are skipped; the window's record says which were lost and why.
+    Viewpoints inside obstacles are skipped; the window's record says which were lost and why. The walk is
+    the multi-view window's clock, so it publishes the window as the timers do: the instruction, the
+    viewpoints reached and the time its remaining moves take at the walk's pace (an estimate).
     """
 
     READS = ("target",)
+    WRITES = ("window",)
     KEEP_OUT_M = 1.2  # never cut across the casualty: a lying body reaches about 1 m from its hips
+
+    def update(self) -> Status:
+        status = super().update()
+        self.bb.set("window", self._window() if status is Status.RUNNING else None)
+        return status
+
+    def terminate(self, new_status: Status) -> None:
+        super().terminate(new_status)
+        self.bb.set("window", None)
+
+    def _window(self) -> dict[str, Any]:
+        """The multi-view window as the operator view draws it."""
+        instruction = INSTRUCTIONS["multiview"]
+        if not self.moves:
+            return {"name": "multiview", "remaining_s": 0.0, "instruction": instruction,
+                    "progress": "planning"}
+        stops = [i for i, m in enumerate(self.moves) if _is_turn(m)]  # each viewpoint ends in a turn on the spot
+        reached = sum(1 for i in stops if i < self._index)
+        return {"name": "multiview", "remaining_s": round(self._time_left(), 1), "instruction": instruction,
+                "progress": f"viewpoint {min(reached + 1, len(stops))} of {len(stops)}", "estimated": True}
+
+    def _time_left(self) -> float:
+        """Seconds the current move's rest and the moves after it take at the walk's speed and turn rate."""
+        speed, turn = self.max_speed_mps, self.max_yaw_rate_rps  # set by ``plan`` before the first update
+        assert speed and turn
+        pose = self.ctx.devices.base.odom_pose()
+        left = 0.0
+        if self._target is not None:
+            left += max(math.hypot(self._target.x - pose.x, self._target.y - pose.y) / speed,
+                        abs(wrap_angle(self._target.yaw - pose.yaw)) / turn)
+        for move in self.moves[self._index + (self._target is not None):]:
+            if isinstance(move, SE2):  # the polygon walk plans relative moves only
+                left += max(math.hypot(move.x, move.y) / speed, abs(move.yaw) / turn)
+        return left
 
     def plan(self) -> Callable[[], Plan]:
         p = self.ctx.params
@@ -192,6 +250,11 @@ class PolygonWalk(MoveQueue):
         if info["lost"]:
             self.ctx.journal({"t": round(self.now, 3), "event": "viewpoints_lost", "track": info["track"],
                               "lost": info["lost"]})
+
+
+def _is_turn(move: Move) -> bool:
+    """A turn on the spot: how the polygon walk ends at each viewpoint."""
+    return isinstance(move, SE2) and math.hypot(move.x, move.y) < 1e-6
 
 
 class AnalyseWindow(MissionBehaviour):

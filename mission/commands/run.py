@@ -12,7 +12,7 @@ import sys
 from hardware.clock import WallClock
 from mission.backends import load_backend
 from mission.scenario_schema import ScenarioError, check_size
-from mission.outputs import MissionOutputs, verdict
+from mission.outputs import DEFAULT_RUN_SPEED, MissionOutputs, verdict
 from mission.overrides import OverrideError, one_value_each, parse_set
 from mission.loop import StopRequest
 from mission.keys import quit_key
@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run a scenario end to end in the simulator and print its score")
     p.add_argument("scenario", help="scenario YAML file")
     add_override_arguments(p)
-    MissionOutputs.add_arguments(p, default_speed=20.0)
+    MissionOutputs.add_arguments(p, default_speed=DEFAULT_RUN_SPEED)
     add_server_arguments(p)
     p.set_defaults(handler=run)
 
