@@ -202,7 +202,8 @@ def screen(snap: dict[str, Any], width: int, height: int) -> Layout:
     wide = left_w >= 70
     tree = Text("\n").join(tree_lines(snap["nodes"], tree_h - 2, left_w - 4))
     map_text, frame = site_map(snap, right_w - 4, map_h - 2)
-    map_note = f"1 cell ≈ {frame.scale:.1f} m · arrow: robot" if frame else "no site in this snapshot"
+    fenced = bool((snap.get("site") or {}).get("fence"))  # journals from before the site map have no fence
+    map_note = (f"1 cell ≈ {frame.scale:.1f} m · arrow: robot" if fenced else "no geofence in this journal") if frame else ""
     right = [Layout(Panel(_window_text(snap.get("window")), title="window"), size=window_h),
              Layout(Panel(map_text, title="site map", subtitle=map_note), size=map_h)]
     if dial:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
+
 from backends.sim import Scenario, SimBackend
 from hardware.clock import SimClock
 from hardware.geodesy import GeoOrigin
@@ -64,6 +66,11 @@ def test_an_estop_pauses_the_mission_keeps_its_goals_and_resumes():
     positions = {tuple(round(v, 3) for v in s[3]) for s in paused}
     assert len(positions) == 1, "the base moved while paused"
     assert [e["event"] for e in events if e["event"] in ("paused", "resumed")] == ["paused", "resumed"]
+    # The e-stop is one fault of the base in the run's log (and the report), closed at its release.
+    (estop,) = ctx.faults.to_json()
+    assert (estop["device"], estop["kind"]) == ("base", "estopped") and "e-stop pressed" in estop["reason"]
+    assert estop["t"] == pytest.approx(ESTOP_AT, abs=0.11) and estop["cleared_t"] == pytest.approx(ESTOP_AT + ESTOP_S, abs=0.11)
+    assert [e["event"] for e in events if e["event"].startswith("fault")] == ["fault", "fault_cleared"]
     # ... and the mission went on afterwards to report both casualties.
     assert outcome.status == "SUCCESS"
     assert sorted(r["casualty_id"] for r in ctx.registry.reports) == [4, 5]
