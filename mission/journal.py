@@ -127,8 +127,9 @@ SNAPSHOT_FIELDS: dict[str, tuple[Check, str]] = {
     "changes": (lambda v: v is _MISSING or _each(_row(_text, _text, _text))(v),  # absent when nothing changed
                 "a list of [name, status, feedback] strings"),
     "nodes": (_each(_row(_depth, _text, _text, _text)), "a list of [depth, name, status, feedback]"),
-    "window": (_optional(_mapping(name=_text, remaining_s=_number, instruction=_text)),
-               "null or {name, remaining_s, instruction}"),
+    "window": (_optional(_mapping(name=_text, remaining_s=_number, instruction=_text,
+                                  progress=lambda v: v is _MISSING or _text(v))),
+               "null or {name, remaining_s, instruction[, progress]}"),
     "gimbal": (_mapping(yaw_deg=_number, limit_deg=_number), "{yaw_deg, limit_deg} in degrees"),
     "robot": (_mapping(x=_number, y=_number, yaw_deg=_number, state=_text), "{x, y, yaw_deg, state}"),
     "casualties": (_each(_mapping(track=_present, casualty_id=_present, state=_text, odom=_row(_number, _number),
@@ -141,6 +142,7 @@ SNAPSHOT_FIELDS: dict[str, tuple[Check, str]] = {
     "site": (lambda v: v is _MISSING or _mapping(fence=_each(_row(_number, _number)))(v),
              "absent or {fence: [[x, y], ...]}"),
     "events": (lambda v: v is _MISSING or _each(_row(_number, _text, _text))(v), "absent or a list of [t, text, kind]"),
+    "faults": (lambda v: v is _MISSING or (_whole(v) and v >= 0), "absent or the number of faults open"),
 }
 
 

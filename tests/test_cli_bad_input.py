@@ -96,6 +96,8 @@ def _snapshot(**changes) -> dict:
     ("robot", {"x": 1.0, "y": 2.0, "state": "standing"}), ("gimbal", {"yaw_deg": float("inf"), "limit_deg": 170.0}),
     ("casualties", [{"track": 1, "casualty_id": None, "state": "approach", "odom": [3.0], "fields": {}}]),
     ("window", {"name": "face"}), ("reports", True),
+    ("window", {"name": "multiview", "remaining_s": 4.0, "instruction": "walk", "progress": 3}),
+    ("site", {"fence": [[0.0, "north"]]}), ("events", [[1.0, "FAULT camera"]]), ("faults", -1),
 ])
 @pytest.mark.parametrize("mode", [["--headless"], ["--speed", "0"]])
 def test_a_snapshot_the_view_cannot_draw_is_one_message_naming_line_and_field(tmp_path, capsys, field, value, mode):
