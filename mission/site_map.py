@@ -80,11 +80,13 @@ def site_map(snap: dict[str, Any], cols: int, rows: int) -> tuple[Text, MapFrame
     glyphs[frame.cell(robot["x"], robot["y"])] = (robot_glyph(robot["yaw_deg"]), "bold magenta")
     text = Text(no_wrap=True, overflow="crop")
     for r in range(frame.rows):
+        run = ""  # fence dots and blanks between two glyphs, appended as one span (a redraw is 12 a second)
         for c in range(frame.cols):
             if (c, r) in glyphs:
+                text.append(run, "blue")
                 text.append(*glyphs[(c, r)])
+                run = ""
             else:
-                text.append(chr(0x2800 + bits[r][c]) if bits[r][c] else " ", "blue")
-        if r < frame.rows - 1:
-            text.append("\n")
+                run += chr(0x2800 + bits[r][c]) if bits[r][c] else " "
+        text.append(run + ("\n" if r < frame.rows - 1 else ""), "blue")
     return text, frame
