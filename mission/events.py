@@ -14,7 +14,8 @@ def event_text(event: dict[str, Any]) -> tuple[str, str] | None:
     """(text, kind) for an event the operator should see, kind one of fault/warn/info; None for the others."""
     kind = event.get("event")
     if kind == "fault":
-        return f"FAULT {event.get('device', '?')}: {event.get('reason', '')}", "fault"
+        device, reason = str(event.get("device", "?")), str(event.get("reason", ""))
+        return f"FAULT {reason if reason.startswith(device) else f'{device}: {reason}'}", "fault"
     if kind == "fault_cleared":
         return f"{event.get('device', '?')} back after {float(event.get('after_s', 0.0)):.0f} s", "info"
     if kind == "paused":
