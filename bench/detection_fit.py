@@ -1,22 +1,23 @@
-"""Fit the body likelihood of the classical people detector and write ``skills/navigation/body_likelihood.py``.
+"""Fit the body classifier of the classical people detector and write ``skills/navigation/body_trees.json``.
 
 Training data, and nothing else: a TRAINING draw of the out-of-family generator (``hardware.sim.ood_lidar``),
-80 scenes with seeds from 300000 (half of them at night; the last 20 seen by a sensor mounted 1.1-2.0 m up,
-as on the real OS-1 recording, the others at the generator's default 0.45-1.1 m), plus 60 scenes of the
+640 scenes with seeds from 300000 (half of them at night; the last 160 seen by a sensor mounted 1.1-2.0 m up,
+as on the real OS-1 recording, the others at the generator's default 0.45-1.1 m), plus 120 scenes of the
 project's own renderer drawn from seeds its evaluation bench does not use. Frozen sets A ("before") and B
 ("after") are never fitted on, neither is anything chosen by looking at them: the script reads only their
 seeds from the manifest and refuses to run if any training seed is one of them.
 A piece is a body if most of its pixels are one person's and it holds at least half of that person's pixels;
-a look-alike if most of its pixels are not a person's; fragments of a person are left out. The model is a
-Gaussian likelihood per class and posture group (upright, lying) on standardised features, with a ridge on
-each covariance. Prints 5-fold (by scene) cross-validated hit and false-alarm rates at a few log-odds
-thresholds, then writes the module.
-Run: ``python bench/detection_fit.py [--write]``.
+a look-alike if most of its pixels are not a person's; fragments of a person are left out. The model is
+gradient-boosted trees (scikit-learn's ``HistGradientBoostingClassifier``, needed only here: ``pip install
+".[fit]"``) on the features of ``body_shape``, NaN where a piece could not show one. Prints 5-fold (by scene)
+cross-validated hit and false-alarm rates at a few log-odds thresholds, then writes the model.
+Run: ``python bench/detection_fit.py [--write] [--jobs 2] [--dump FILE | --load FILE]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -30,13 +31,14 @@ from detection_eval import MANIFEST, random_scene, truth_points  # noqa: E402
 from hardware.sim.lidar import SimLidar  # noqa: E402
 from hardware.sim.ood_lidar.frozen import read_manifest  # noqa: E402
 from hardware.sim.ood_lidar.scenes import SceneSpec, render_scene  # noqa: E402
-from skills.navigation.body_shape import FEATURES, BodyLikelihood  # noqa: E402
+from skills.navigation.body_classifier import DEFAULT_TREES, BoostedTrees  # noqa: E402
+from skills.navigation.body_shape import FEATURES  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector, localise  # noqa: E402
 
-OUT = Path(__file__).resolve().parents[1] / "skills" / "navigation" / "body_likelihood.py"
-RIDGE = 0.05
-OWN_SCENES, OWN_SEED = 60, 4242
-TRAIN_SCENES, TRAIN_SEED, TRAIN_HIGH = 80, 300_000, 20
+OUT = DEFAULT_TREES
+OWN_SCENES, OWN_SEED = 120, 4242
+TRAIN_SCENES, TRAIN_SEED, TRAIN_HIGH = 640, 300_000, 160
+TREES = {"max_iter": 200, "learning_rate": 0.08, "max_leaf_nodes": 8, "min_samples_leaf": 15, "l2_regularization": 1.0}
 HIGH_MOUNT_M = (1.1, 2.0)
 
 
@@ -65,37 +67,82 @@ def _pieces(detector: ClassicalPeopleDetector, frame):
     return [c for c in candidates if c.envelope is not None and c.features is not None], plane
 
 
-def collect(detector: ClassicalPeopleDetector) -> list[tuple[int, str, np.ndarray, int]]:
-    """(scene key, group, feature vector, label) for every labelled piece."""
+def _detector() -> ClassicalPeopleDetector:
+    """A detector whose verdicts do not matter (features only): a constant model, so every part is judged."""
+    constant = BoostedTrees(features=FEATURES, feature=np.zeros((0, 1), np.int64), threshold=np.zeros((0, 1)),
+                            missing_left=np.zeros((0, 1), bool), left=np.zeros((0, 1), np.int64),
+                            right=np.zeros((0, 1), np.int64), value=np.zeros((0, 1)), bias=0.0, depth=0)
+    return ClassicalPeopleDetector(classifier=constant)
+
+
+def _ood_rows(spec: SceneSpec) -> list[tuple[int, np.ndarray, int]]:
+    """Labelled pieces of one out-of-family training scene."""
+    scene = render_scene(spec)
+    owner = scene.owner.reshape(-1)
+    n_people = len(scene.people)
     rows = []
+    for c in _pieces(_detector(), scene.frame)[0]:
+        ids, counts = np.unique(owner[c.pixels], return_counts=True)
+        top = ids[np.argmax(counts)]
+        if 0 <= top < n_people:
+            if counts.max() < 0.5 * np.sum(owner == top) or counts.max() < 0.6 * c.pixels.size:
+                continue
+            label = 1
+        else:
+            label = 0
+        rows.append((spec.seed, c.features.vector(), label))
+    return rows
+
+
+def _own_rows(job: tuple) -> list[tuple[int, np.ndarray, int]]:
+    """Labelled pieces of one scene of the project's own renderer."""
+    i, world, pose = job
+    frame = SimLidar(world, seed=5000 + i).scan(pose, float(i))
+    hips = [truth_points(c)[0] for c in world.casualties]
+    pieces, plane = _pieces(_detector(), frame)
+    rows = []
+    for c in pieces:
+        centre = localise(frame.xyz.reshape(-1, 3)[c.pixels].astype(float), plane)
+        w = pose[:3, :3] @ centre + pose[:3, 3]
+        near = min((math.hypot(w[0] - h[0], w[1] - h[1]) for h in hips), default=np.inf)
+        rows.append((-1 - i, c.features.vector(), int(near < 0.6)))
+    return rows
+
+
+def collect(jobs: int = 1) -> list[tuple[int, np.ndarray, int]]:
+    """(scene key, feature vector, label) for every labelled piece; ``jobs`` worker processes (same rows)."""
     specs = training_specs()
     refuse_frozen_seeds(specs)
-    for scene in map(render_scene, specs):
-        owner = scene.owner.reshape(-1)
-        n_people = len(scene.people)
-        pieces, _ = _pieces(detector, scene.frame)
-        for c in pieces:
-            ids, counts = np.unique(owner[c.pixels], return_counts=True)
-            top = ids[np.argmax(counts)]
-            if 0 <= top < n_people:
-                if counts.max() < 0.5 * np.sum(owner == top) or counts.max() < 0.6 * c.pixels.size:
-                    continue
-                label = 1
-            else:
-                label = 0
-            rows.append((scene.spec.seed, "lying" if c.envelope.posture == "lying" else "upright", c.features, label))
     rng = np.random.default_rng(OWN_SEED)
-    for i in range(OWN_SCENES):
-        world, pose = random_scene(rng, night=bool(i % 2))
-        frame = SimLidar(world, seed=5000 + i).scan(pose, float(i))
-        hips = [truth_points(c)[0] for c in world.casualties]
-        pieces, plane = _pieces(detector, frame)
-        for c in pieces:
-            centre = localise(frame.xyz.reshape(-1, 3)[c.pixels].astype(float), plane)
-            w = pose[:3, :3] @ centre + pose[:3, 3]
-            near = min((math.hypot(w[0] - h[0], w[1] - h[1]) for h in hips), default=np.inf)
-            rows.append((-1 - i, "lying" if c.envelope.posture == "lying" else "upright", c.features, int(near < 0.6)))
-    return rows
+    own = [(i, *random_scene(rng, night=bool(i % 2))) for i in range(OWN_SCENES)]
+    if jobs <= 1:
+        per_scene = list(map(_ood_rows, specs)) + list(map(_own_rows, own))
+    else:
+        import multiprocessing
+        with multiprocessing.get_context("fork").Pool(jobs) as pool:
+            per_scene = pool.map(_ood_rows, specs, chunksize=4) + pool.map(_own_rows, own, chunksize=4)
+    return [row for rows in per_scene for row in rows]
+
+
+def fit_trees(x: np.ndarray, y: np.ndarray) -> BoostedTrees:
+    """Boosted trees on features ``x`` (n x d, NaN = unmeasured) labelled ``y`` (1 body, 0 look-alike)."""
+    from sklearn.ensemble import HistGradientBoostingClassifier
+    model = HistGradientBoostingClassifier(random_state=0, early_stopping=False, **TREES).fit(x, y)
+    trees = [p[0].nodes for p in model._predictors]
+    n = max(t.shape[0] for t in trees)
+
+    def pad(field: str, fill, dtype) -> np.ndarray:
+        out = np.full((len(trees), n), fill, dtype=dtype)
+        for i, t in enumerate(trees):
+            out[i, :t.shape[0]] = t[field]
+        return out
+    leaf = pad("is_leaf", 1, np.int64).astype(bool)
+    feature = np.where(leaf, -1, pad("feature_idx", 0, np.int64))
+    return BoostedTrees(features=FEATURES, feature=feature, threshold=np.where(leaf, 0.0, pad("num_threshold", 0.0, float)),
+                        missing_left=pad("missing_go_to_left", 0, np.int64).astype(bool) & ~leaf,
+                        left=np.where(leaf, 0, pad("left", 0, np.int64)), right=np.where(leaf, 0, pad("right", 0, np.int64)),
+                        value=np.where(leaf, pad("value", 0.0, float), 0.0), bias=float(np.ravel(model._baseline_prediction)[0]),
+                        depth=int(max(t["depth"].max() for t in trees)) + 1)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -103,58 +150,35 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--write", action="store_true", help=f"write {OUT.name}")
     parser.add_argument("--dump", help="also save the labelled features (pickle) to this file")
     parser.add_argument("--load", help="fit on labelled features saved by --dump instead of collecting them")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes for rendering and measuring the scenes")
     args = parser.parse_args(argv)
-    d = len(FEATURES)
-    flat = BodyLikelihood(mean=np.zeros(d), scale=np.ones(d), means=np.zeros((2, d)), covariances=np.array([np.eye(d)] * 2))
     if args.load:
         import pickle
         rows = pickle.loads(Path(args.load).read_bytes())
     else:
-        rows = collect(ClassicalPeopleDetector(likelihood={"upright": flat, "lying": flat}))  # features only: any model will do
+        rows = collect(args.jobs)
     if args.dump:
         import pickle
         Path(args.dump).write_bytes(pickle.dumps(rows))
-    fitted = {}
-    for group in ("upright", "lying"):
-        sel = [r for r in rows if r[1] == group]
-        keys = np.array([r[0] for r in sel])
-        feats = [r[2] for r in sel]
-        x = np.array([f.vector() for f in feats])
-        y = np.array([r[3] for r in sel])
-        folds = np.array_split(np.random.default_rng(0).permutation(np.unique(keys)), 5)
-        score = np.zeros(len(y))
-        for f in folds:
-            test = np.isin(keys, f)
-            model = BodyLikelihood.fit(x[~test], y[~test], RIDGE)
-            score[test] = [model.log_odds(f) for f, t in zip(feats, test) if t]
-        print(f"{group}: {int(y.sum())} bodies, {int((1 - y).sum())} look-alikes; cross-validated")
-        for t in (-1.0, 0.0, 1.0):
-            print(f"  log-odds >= {t:+.0f}: bodies kept {np.mean(score[y == 1] >= t):.3f}, look-alikes kept {np.mean(score[y == 0] >= t):.3f}")
-        fitted[group] = BodyLikelihood.fit(x, y, RIDGE)
+    keys = np.array([r[0] for r in rows])
+    x = np.array([r[1] for r in rows])
+    y = np.array([r[2] for r in rows])
+    folds = np.array_split(np.random.default_rng(0).permutation(np.unique(keys)), 5)
+    score = np.zeros(len(y))
+    for f in folds:
+        test = np.isin(keys, f)
+        score[test] = fit_trees(x[~test], y[~test]).log_odds(x[test])
+    print(f"{int(y.sum())} bodies, {int((1 - y).sum())} look-alikes; cross-validated by scene")
+    for t in (-1.0, 0.0, 1.0, 2.0):
+        print(f"  log-odds >= {t:+.0f}: bodies kept {np.mean(score[y == 1] >= t):.3f}, look-alikes kept {np.mean(score[y == 0] >= t):.3f}")
+    model = fit_trees(x, y)
     if args.write:
-        def arr(v: np.ndarray) -> str:
-            return "np.array([" + ", ".join(f"{float(a):.6g}" for a in v) + "])"
-        def mat(v: np.ndarray) -> str:
-            return "np.array([" + ", ".join((arr(r)[9:-1] if r.ndim == 1 else mat(r)[9:-1]) for r in v) + "])"
-        body = "\n".join(f'    "{g}": BodyLikelihood(\n        mean={arr(m.mean)},\n        scale={arr(m.scale)},\n'
-                         f'        means={mat(m.means)},\n        covariances={mat(m.covariances)}),'
-                         for g, m in fitted.items())
-        OUT.write_text(f'''"""Fitted parameters of the body likelihood (``body_shape.BodyLikelihood``), one model per posture group.
-
-Written by ``python bench/detection_fit.py --write`` (Gaussian classes, ridge {RIDGE}) from a training draw of
-{TRAIN_SCENES} out-of-family scenes (seeds {TRAIN_SEED}+, {TRAIN_HIGH} of them with the sensor {HIGH_MOUNT_M[0]}-{HIGH_MOUNT_M[1]} m up) and
-{OWN_SCENES} scenes of the project's own renderer; never from frozen set A or B. Feature order: {", ".join(FEATURES)}.
-"""
-
-import numpy as np
-
-from skills.navigation.body_shape import BodyLikelihood
-
-DEFAULT_LIKELIHOOD: dict[str, BodyLikelihood] = {{
-{body}
-}}
-''')
-        print(f"wrote {OUT}")
+        doc = {"about": f"written by python bench/detection_fit.py --write: boosted trees {TREES} on {TRAIN_SCENES} "
+                        f"out-of-family training scenes (seeds {TRAIN_SEED}+, {TRAIN_HIGH} with the sensor "
+                        f"{HIGH_MOUNT_M[0]}-{HIGH_MOUNT_M[1]} m up) and {OWN_SCENES} scenes of the project's own renderer; "
+                        f"never frozen set A or B", **model.to_json()}
+        OUT.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
+        print(f"wrote {OUT} ({OUT.stat().st_size // 1024} kB)")
     return 0
 
 

@@ -22,9 +22,13 @@ material, and a LiDAR panorama shows both:
 - ``flat_top`` and ``top_relief`` (measured by the detector): the share of the top at the top height, and
   how far column tops provably differ beyond the beam spacing (a box has one top height, a body does not).
 
-The likelihood is the log ratio of two Gaussian class densities (body, look-alike) over the standardised
-features, one pair per posture group (upright, lying): a quadratic discriminant, fitted once by
-``bench/detection_fit.py`` and stored in ``body_likelihood.py``.
+- ``refl_spread``: the spread (interquartile range) of log reflectivity over the piece: skin, hair, cloth
+  and shoes on one body against one plastic, metal or canvas surface.
+- ``range`` and ``upright``: not evidence themselves, but every feature above is coarser far away and
+  reads differently for a standing and a lying body, so the classifier is told both.
+
+Features are scored by boosted trees (``body_classifier``), fitted by ``bench/detection_fit.py`` on its
+own training scenes and shipped as data.
 """
 
 from __future__ import annotations
@@ -36,9 +40,10 @@ import numpy as np
 COARSE_ROWS = 4  # below this many beams on a piece, its silhouette and surface are not measurable
 SILHOUETTE: frozenset = frozenset({"fill", "outline", "plane_share", "kinks", "profile", "head"})
 TOP: frozenset = frozenset({"flat_top", "top_relief", "top"})
-MAX_POINTS = 400  # surface statistics are measured on at most this many points of a cluster
+MAX_POINTS = 250  # surface statistics are measured on at most this many points of a cluster
 FEATURES: tuple[str, ...] = ("fill", "outline", "surface_rms", "profile", "parts", "refl", "kinks", "head", "flat_top",
-                             "top_relief", "long", "top", "short", "plane_share", "log_points")
+                             "top_relief", "long", "top", "short", "plane_share", "log_points", "refl_spread", "range",
+                             "upright")
 
 
 @dataclass(frozen=True)
@@ -60,11 +65,14 @@ class ShapeFeatures:
     short: float = 0.0
     plane_share: float = 0.0
     log_points: float = 0.0
-    unmeasured: frozenset = frozenset()  # features the sampling could not measure (marginalised out)
+    refl_spread: float = 0.0
+    range: float = 0.0
+    upright: float = 0.0
+    unmeasured: frozenset = frozenset()  # features the sampling could not measure (NaN for the classifier)
 
     def vector(self) -> np.ndarray:
-        """The features in ``FEATURES`` order."""
-        return np.array([getattr(self, n) for n in FEATURES], dtype=float)
+        """The features in ``FEATURES`` order, NaN where unmeasured."""
+        return np.array([np.nan if n in self.unmeasured else getattr(self, n) for n in FEATURES], dtype=float)
 
 
 def _silhouette(rows: np.ndarray, cols: np.ndarray) -> tuple[float, float]:
@@ -86,8 +94,8 @@ def _circle_rms(d: np.ndarray) -> float:
     """RMS radial residual of the best (Kasa) circle through 2D points, inf if its radius is not 3-80 cm."""
     a_mat = np.column_stack([d, np.ones(len(d))])
     rhs = -(d ** 2).sum(axis=1)
-    try:
-        sol, *_ = np.linalg.lstsq(a_mat, rhs, rcond=None)
+    try:  # normal equations: a 3 x 3 solve, much cheaper than an SVD for a few hundred points
+        sol = np.linalg.solve(a_mat.T @ a_mat, a_mat.T @ rhs)
     except np.linalg.LinAlgError:
         return np.inf
     cx, cy = -sol[0] / 2.0, -sol[1] / 2.0
@@ -123,7 +131,11 @@ def _profile(along: np.ndarray, top: np.ndarray, step_m: float) -> float:
     if ok.sum() < 3:
         return 0.0
     x = (np.arange(n_bins)[ok] + 0.5) / n_bins
-    fit = np.polyval(np.polyfit(x, tops[ok], 2), x)
+    basis = np.column_stack([np.ones_like(x), x, x * x])
+    try:
+        fit = basis @ np.linalg.solve(basis.T @ basis + 1e-9 * np.eye(3), basis.T @ tops[ok])
+    except np.linalg.LinAlgError:
+        return 0.0
     return float(np.sqrt(np.mean((tops[ok] - fit) ** 2)) / max(step_m, 0.02))
 
 
@@ -222,22 +234,23 @@ def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl:
     section = None if upright else np.column_stack([d @ vecs[:, 0], ground[:, 2]])
     surface = _surface_rms(xy, noise, section)
     step = max(range_m * beam_step_rad, 0.03)
+    lateral = _lateral(xy) if upright else None
     if upright:
-        along, top = ground[:, 2], _lateral(xy)
-        profile = _profile(along, np.abs(top - np.median(top)), step)
+        along = ground[:, 2]
+        profile = _profile(along, np.abs(lateral - np.median(lateral)), step)
     else:
-        d = xy - xy.mean(axis=0)
-        _, vecs = np.linalg.eigh(d.T @ d)
-        profile = _profile(d @ vecs[:, 1], ground[:, 2], step)
         along = d @ vecs[:, 1]
+        profile = _profile(along, ground[:, 2], step)
     parts = _parts(along, refl)
     top_m = float(ground[:, 2].max())
-    head = _head(ground[:, 2], _lateral(xy), top_m, step) if upright else 1.0
+    head = _head(ground[:, 2], lateral, top_m, step) if upright else 1.0
     plane_share = _plane_share(ground, max(0.025, 2.5 * noise))
+    lr = np.sort(np.log(np.maximum(refl, 1.0)))
+    q25, q50, q75 = (float(lr[min(int(q * lr.size), lr.size - 1)]) for q in (0.25, 0.5, 0.75))
     return ShapeFeatures(fill=fill, outline=outline, surface_rms=float(np.log1p(min(surface, 1e3))), profile=profile, parts=parts,
-                         refl=float(np.log(max(float(np.median(refl)), 1.0))), kinks=kinks, head=head, long=long_m, top=top_m,
-                         short=short_m, plane_share=plane_share,
-                         log_points=log_points, unmeasured=unmeasured)
+                         refl=float(q50), kinks=kinks, head=head, long=long_m, top=top_m,
+                         short=short_m, plane_share=plane_share, log_points=log_points, refl_spread=float(q75 - q25),
+                         range=float(range_m), upright=float(upright), unmeasured=unmeasured)
 
 
 def _lateral(xy: np.ndarray) -> np.ndarray:
@@ -246,40 +259,3 @@ def _lateral(xy: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(c)
     u = np.array([-c[1], c[0]]) / max(float(n), 1e-6)
     return xy @ u
-
-
-@dataclass(frozen=True)
-class BodyLikelihood:
-    """Gaussian class likelihoods (body, look-alike) over standardised features: the log-odds is their log ratio.
-
-    ``means`` is 2 x d (look-alike, body), ``covariances`` 2 x d x d (ridged). Full covariances (quadratic
-    discriminant analysis) because a body's features move together with its posture and range. Features a
-    piece could not show (the silhouette of a body 15 m away on two beams, the head of one 2 m away above
-    the field of view) are marginalised out: the Gaussians' marginals over the rest are used instead.
-    """
-
-    mean: np.ndarray
-    scale: np.ndarray
-    means: np.ndarray
-    covariances: np.ndarray
-    bias: float = 0.0
-
-    def log_odds(self, f: ShapeFeatures) -> float:
-        """Log-likelihood ratio of body against look-alike (plus ``bias``, the log prior ratio)."""
-        z = (f.vector() - self.mean) / self.scale
-        keep = np.array([n not in f.unmeasured for n in FEATURES])
-        ll = []
-        for m, cov in zip(self.means, self.covariances):
-            d = (z - m)[keep]
-            sub = cov[np.ix_(keep, keep)]
-            ll.append(-0.5 * float(d @ np.linalg.solve(sub, d)) - 0.5 * float(np.linalg.slogdet(sub)[1]))
-        return ll[1] - ll[0] + self.bias
-
-    @staticmethod
-    def fit(x: np.ndarray, y: np.ndarray, ridge: float = 0.05) -> "BodyLikelihood":
-        """Fit both classes to features ``x`` (n x d) labelled ``y`` (1 body, 0 look-alike)."""
-        mean, scale = x.mean(axis=0), x.std(axis=0) + 1e-9
-        z = (x - mean) / scale
-        means = np.array([z[y == c].mean(axis=0) for c in (0, 1)])
-        covs = np.array([np.cov(z[y == c].T) + ridge * np.eye(x.shape[1]) for c in (0, 1)])
-        return BodyLikelihood(mean=mean, scale=scale, means=means, covariances=covs)

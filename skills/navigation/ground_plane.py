@@ -70,20 +70,26 @@ def fit_ground_plane(xyz: np.ndarray, valid: np.ndarray, *, max_tilt_deg: float 
     if not np.any(upright):
         return None
     normals, offsets = normals[upright], offsets[upright]
-    residual = np.abs(cand @ normals.T + offsets)
+    # Products written out, not matrix calls: a threaded BLAS on a busy machine takes milliseconds for these.
+    cx, cy, cz = cand[:, 0:1], cand[:, 1:2], cand[:, 2:3]
+    residual = np.abs(cx * normals[:, 0] + cy * normals[:, 1] + cz * normals[:, 2] + offsets)
     counts = (residual < inlier_m).sum(axis=0)
     best = int(np.argmax(counts))
     normal, offset = normals[best], offsets[best]
+    bx, by, bz = (below[:, k].astype(np.float64) for k in range(3))
     for _ in range(2):
-        inl = below[np.abs(below @ normal + offset) < inlier_m].astype(np.float64)
-        if inl.shape[0] < min_inliers // stride**2:
+        near = np.abs(bx * normal[0] + by * normal[1] + bz * normal[2] + offset) < inlier_m
+        if int(near.sum()) < min_inliers // stride**2:
             return None
+        inl = below[near][:: max(1, int(near.sum()) // sample)].astype(np.float64)  # thousands fix a plane
         centre = inl.mean(axis=0)
-        _, vecs = np.linalg.eigh(np.cov((inl - centre).T))
+        d = inl - centre
+        cov = np.array([[np.mean(d[:, i] * d[:, j]) for j in range(3)] for i in range(3)])
+        _, vecs = np.linalg.eigh(cov)
         normal = vecs[:, 0] * np.sign(vecs[2, 0] + 1e-12)
         offset = -float(normal @ centre)
     if normal[2] < np.cos(np.radians(max_tilt_deg)) or offset <= 0.0:
         return None
-    res = inl @ normal + offset
-    return GroundPlane(normal=normal, offset=offset, inliers=int(inl.shape[0]), rmse_m=float(np.sqrt(np.mean(res**2))),
+    res = d @ normal
+    return GroundPlane(normal=normal, offset=offset, inliers=int(near.sum()), rmse_m=float(np.sqrt(np.mean(res**2))),
                        diagnostics={"candidates": int(below.shape[0]), "tilt_deg": float(np.degrees(np.arccos(normal[2])))})

@@ -9,9 +9,11 @@ clusters them on the range image twice: loosely into objects and tightly into pa
 half a metre of a barrel is one object of two parts. Each object, and each sizeable part of an object
 made of several, is sized against three body envelopes (lying, seated, standing); what fits is judged by
 its shape and material (``body_shape``: silhouette gaps and outline, departure from planes and cylinders,
-self-occlusion, head over shoulders, top relief, reflectivity of the parts), through a two-class Gaussian
-likelihood per posture group (``body_likelihood``, fitted by ``bench/detection_fit.py``). Per object the
-whole is kept if it is the likelier body, else the parts that are bodies.
+self-occlusion, head over shoulders, top relief, reflectivity of the parts and its spread), scored by boosted
+trees (``body_classifier``, fitted by ``bench/detection_fit.py`` and shipped as ``body_trees.json``). The
+envelopes only bound what is worth scoring, loosely (a body lying on its side propped on an arm reaches as
+high as a standing one); the shape decides. Per object the whole is kept if it is the likelier body, else
+the parts that are bodies.
 
 Position: the median of the person's points in the horizontal plane, pushed half a torso depth away
 from the sensor (a LiDAR sees only the near surface), at the median height of those points. The
@@ -22,14 +24,16 @@ a report locates); heights are reported but judged loosely, since the hip of a l
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
+from pathlib import Path
 from typing import Iterator, Literal, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
 from hardware.frames import LidarFrame
 from skills.navigation.ground_plane import GroundPlane, fit_ground_plane
-from skills.navigation.body_likelihood import DEFAULT_LIKELIHOOD
-from skills.navigation.body_shape import FEATURES, BodyLikelihood, ShapeFeatures, shape_features
+from skills.navigation.body_classifier import DEFAULT_TREES, BoostedTrees
+from skills.navigation.body_shape import FEATURES, ShapeFeatures, shape_features
 from skills.navigation.range_clusters import cluster_range_image_levels
 
 PostureHint = Literal["lying", "seated", "standing", "unknown"]
@@ -150,7 +154,7 @@ def to_world(frame: LidarFrame, p: np.ndarray) -> np.ndarray:
 def row_step(xyz: np.ndarray, range_m: np.ndarray, *, fallback: float) -> float:
     """Median elevation step between beams (radians), measured on the frame's own points (an OS-2 has
     22.5 degrees of field, an OS-1 45), or ``fallback`` when too few rows have returns."""
-    cols = slice(None, None, 16)
+    cols = slice(None, None, 32)
     p = xyz[:, cols]
     hit = range_m[:, cols] > 0
     el = np.arctan2(p[..., 2], np.hypot(p[..., 0], p[..., 1]))
@@ -160,6 +164,15 @@ def row_step(xyz: np.ndarray, range_m: np.ndarray, *, fallback: float) -> float:
     med = np.nanmedian(np.where(hit[rows], el[rows], np.nan), axis=1)
     steps = np.abs(np.diff(med)) / np.diff(rows)
     return float(np.median(steps)) if steps.size else fallback
+
+
+def percentile(x: np.ndarray, q: float) -> float:
+    """``np.percentile(x, q)`` (linear interpolation) of a small 1-D array, without its per-call overhead."""
+    v = np.sort(x)
+    pos = q / 100.0 * (v.size - 1)
+    i = int(pos)
+    j = min(i + 1, v.size - 1)
+    return float(v[i] + (pos - i) * (v[j] - v[i]))
 
 
 def posture_from_height(top_m: float) -> PostureHint:
@@ -184,9 +197,15 @@ class BodyEnvelope:
 
 DEFAULT_ENVELOPES: tuple[BodyEnvelope, ...] = (
     BodyEnvelope("lying", (0.12, 0.75), (0.45, 2.5), 2.1),
-    BodyEnvelope("seated", (0.5, 1.35), (0.25, 1.95), 1.4),
-    BodyEnvelope("standing", (1.3, 2.5), (0.15, 1.3), 1.1),
+    BodyEnvelope("seated", (0.5, 1.35), (0.25, 2.3), 1.7),
+    BodyEnvelope("standing", (1.3, 2.5), (0.15, 2.3), 1.6),
 )
+MIN_PART_POINTS = 30  # a part this large is judged on its own even beside a much larger object (a wall)
+
+
+@lru_cache(maxsize=4)
+def _trees(path: str) -> BoostedTrees:
+    return BoostedTrees.load(Path(path))
 
 
 @dataclass(frozen=True)
@@ -224,8 +243,8 @@ class ClassicalPeopleDetector:
                  max_object_height_m: float = 3.0, min_points: int = 6, link_m: float = 0.3, link_per_m: float = 0.02,
                  max_bottom_m: float = 0.3, envelopes: Sequence[BodyEnvelope] = DEFAULT_ENVELOPES,
                  vertical_fov_deg: float = 45.0, surface_depth_m: float = 0.1, part_link_m: float = 0.1,
-                 part_link_per_m: float = 0.012, likelihood: dict[str, BodyLikelihood] | None = None,
-                 min_log_odds: float = 0.0, min_log_odds_unmeasured: float = -1.5, confident_log_odds: float = 4.0) -> None:
+                 part_link_per_m: float = 0.012, classifier: BoostedTrees | None = None,
+                 min_log_odds: float = 0.0, min_log_odds_unmeasured: float = 0.0, confident_log_odds: float = 4.0) -> None:
         self.min_range_m, self.max_range_m = min_range_m, max_range_m
         self.ground_clearance_m, self.max_object_height_m = ground_clearance_m, max_object_height_m
         self.min_points, self.link_m, self.link_per_m = min_points, link_m, link_per_m
@@ -234,7 +253,7 @@ class ClassicalPeopleDetector:
         self.vertical_fov_rad = np.radians(vertical_fov_deg)
         self.surface_depth_m = surface_depth_m
         self.part_link_m, self.part_link_per_m = part_link_m, part_link_per_m
-        self.likelihood = dict(DEFAULT_LIKELIHOOD if likelihood is None else likelihood)
+        self.classifier = _trees(str(DEFAULT_TREES)) if classifier is None else classifier
         # A piece whose silhouette could not be seen (far, or cut by the field of view) is kept on weaker
         # evidence: a miss costs a casualty, a false alarm a look from closer, where the judgement is redone.
         self.min_log_odds, self.min_log_odds_unmeasured = min_log_odds, min_log_odds_unmeasured
@@ -259,7 +278,7 @@ class ClassicalPeopleDetector:
             mask = mask.reshape(r.shape)
             centre = localise(xyz.reshape(-1, 3)[c.pixels].astype(np.float64), plane, surface_depth_m=self.surface_depth_m)
             diagnostics = {k: round(float(v), 3) for k, v in vars(c.shape).items()}
-            diagnostics.update({f"f_{k}": round(float(v), 3) for k, v in zip(FEATURES, c.features.vector())})
+            diagnostics.update({f"f_{k}": round(float(getattr(c.features, k)), 3) for k in FEATURES})
             diagnostics["unmeasured"] = sorted(c.features.unmeasured)
             diagnostics["log_odds"] = round(c.log_odds, 3)
             people.append(PersonDetection(
@@ -281,7 +300,7 @@ class ClassicalPeopleDetector:
         xyz = np.asarray(frame.xyz, dtype=np.float32)
         r = np.asarray(frame.range_m, dtype=np.float32)
         valid = (r > self.min_range_m) & (r < max(self.max_range_m * 1.5, 30.0))
-        plane = fit_ground_plane(xyz, valid)
+        plane = fit_ground_plane(xyz, valid, sample=1000)  # a thousand points fix a plane to millimetres
         if plane is None:
             return "no ground plane found (too few returns below the sensor)"
         height = (xyz @ plane.normal.astype(np.float32)) + np.float32(plane.offset)
@@ -385,7 +404,7 @@ class ClassicalPeopleDetector:
                     continue  # a clear body as a whole: its parts cannot be likelier bodies
             part_of = part_lab[members]
             ids, n = np.unique(part_of, return_counts=True)
-            big = ids[(n >= self.min_points) & (n >= 0.1 * pix.size)]
+            big = ids[(n >= self.min_points) & ((n >= 0.1 * pix.size) | (n >= MIN_PART_POINTS))]
             if big.size >= 2 or not obj_ok[k]:
                 out += [self._judge_piece(frame, int(k), False, pix[part_of == b], xyz, r, height, rot, pixel_step, plane)
                         for b in big if part_ok[b]]
@@ -396,7 +415,7 @@ class ClassicalPeopleDetector:
         """One object or part: its shape, the body envelope it fits, its features and log-odds of being a body."""
         g = xyz.reshape(-1, 3)[pix] @ rot.T
         h = height.reshape(-1)[pix]
-        k = max(1, pix.size // 1200)  # a close body has thousands of returns; its extents need far fewer
+        k = max(1, pix.size // 400)  # a close body has thousands of returns; its extents need far fewer
         shape = replace(self._shape(g[::k, :2], h[::k], pix[::k], r, pixel_step), points=int(pix.size))
         verdict, envelope = self._judge(shape)
         if shape.range_m > self.max_range_m:
@@ -410,7 +429,7 @@ class ClassicalPeopleDetector:
         f = shape_features(np.column_stack([g[:, :2], h]), rows, cols, np.asarray(frame.reflectivity).reshape(-1)[pix],
                            shape.range_m, upright, 2.0 * np.pi / r.shape[1], r.reshape(-1)[pix])
         f = replace(f, flat_top=shape.flat_top, top_relief=shape.top_relief_m)
-        log_odds = self.likelihood["upright" if upright else "lying"].log_odds(f)
+        log_odds = float(self.classifier.log_odds(f.vector()[None])[0])
         threshold = self.min_log_odds_unmeasured if f.unmeasured else self.min_log_odds
         verdict = "person" if log_odds >= threshold else f"not_a_body_{'upright' if upright else 'lying'}"
         return Candidate(pix, object_id, whole, shape, envelope, verdict, f, log_odds)
@@ -436,7 +455,7 @@ class ClassicalPeopleDetector:
         hi = lo + rho[top] * pixel_step
         if lo.size < 2 or not np.any(open_above):
             return 0.0
-        return float(np.percentile(lo, 90) - np.percentile(hi[open_above], 10))
+        return percentile(lo, 90.0) - percentile(hi[open_above], 10.0)
 
     def _shape(self, ground_xy: np.ndarray, h: np.ndarray, pix: np.ndarray, range_img: np.ndarray,
                pixel_step: float) -> ClusterShape:

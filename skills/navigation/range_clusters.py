@@ -48,14 +48,16 @@ def cluster_range_image_levels(xyz: np.ndarray, range_m: np.ndarray, candidate: 
         other = nb[has]
         src.append(has)
         dst.append(other)
-        gaps.append(np.linalg.norm(pts[has] - pts[other], axis=1))
+        diff = pts[has] - pts[other]
+        gaps.append(np.einsum("ij,ij->i", diff, diff))  # squared: no square root per edge
     s = np.concatenate(src)
     d = np.concatenate(dst)
-    gap = np.concatenate(gaps)
+    gap2 = np.concatenate(gaps)
     r_src = rng[s]
     out = []
     for link_m, link_per_m in links:
-        linked = gap < link_m + link_per_m * r_src
+        limit = np.float32(link_m) + np.float32(link_per_m) * r_src
+        linked = gap2 < limit * limit
         graph = coo_matrix((np.ones(int(linked.sum()), dtype=np.int8), (s[linked], d[linked])), shape=(idx.size, idx.size))
         _, comp = connected_components(graph, directed=False)
         labels = np.full((h, w), -1, dtype=np.int32)
