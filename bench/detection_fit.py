@@ -1,7 +1,7 @@
 """Fit the body classifier of the classical people detector and write ``skills/navigation/body_trees.json``.
 
 Training data, and nothing else: a TRAINING draw of the out-of-family generator (``hardware.sim.ood_lidar``),
-640 scenes with seeds from 300000 (half of them at night; the last 160 seen by a sensor mounted 1.1-2.0 m up,
+320 scenes with seeds from 300000 (half of them at night; the last 80 seen by a sensor mounted 1.1-2.0 m up,
 as on the real OS-1 recording, the others at the generator's default 0.45-1.1 m), plus 120 scenes of the
 project's own renderer drawn from seeds its evaluation bench does not use. Frozen sets A ("before") and B
 ("after") are never fitted on, neither is anything chosen by looking at them: the script reads only their
@@ -37,7 +37,7 @@ from skills.navigation.people_detection import ClassicalPeopleDetector, localise
 
 OUT = DEFAULT_TREES
 OWN_SCENES, OWN_SEED = 120, 4242
-TRAIN_SCENES, TRAIN_SEED, TRAIN_HIGH = 640, 300_000, 160
+TRAIN_SCENES, TRAIN_SEED, TRAIN_HIGH = 320, 300_000, 80
 TREES = {"max_iter": 200, "learning_rate": 0.08, "max_leaf_nodes": 8, "min_samples_leaf": 15, "l2_regularization": 1.0}
 HIGH_MOUNT_M = (1.1, 2.0)
 

@@ -1,4 +1,4 @@
-"""Shape features of one range-image cluster that tell a body from person-sized things, and their likelihood.
+"""Shape features of one range-image cluster that tell a body from person-sized things.
 
 Size alone cannot tell a person from a barrel, a bag or a stack of boxes. What differs is shape and
 material, and a LiDAR panorama shows both:

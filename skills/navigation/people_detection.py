@@ -244,7 +244,7 @@ class ClassicalPeopleDetector:
                  max_bottom_m: float = 0.3, envelopes: Sequence[BodyEnvelope] = DEFAULT_ENVELOPES,
                  vertical_fov_deg: float = 45.0, surface_depth_m: float = 0.1, part_link_m: float = 0.1,
                  part_link_per_m: float = 0.012, classifier: BoostedTrees | None = None,
-                 min_log_odds: float = 0.0, min_log_odds_unmeasured: float = 0.0, confident_log_odds: float = 4.0) -> None:
+                 min_log_odds: float = 0.5, min_log_odds_unmeasured: float = 0.5, confident_log_odds: float = 4.0) -> None:
         self.min_range_m, self.max_range_m = min_range_m, max_range_m
         self.ground_clearance_m, self.max_object_height_m = ground_clearance_m, max_object_height_m
         self.min_points, self.link_m, self.link_per_m = min_points, link_m, link_per_m
@@ -254,8 +254,9 @@ class ClassicalPeopleDetector:
         self.surface_depth_m = surface_depth_m
         self.part_link_m, self.part_link_per_m = part_link_m, part_link_per_m
         self.classifier = _trees(str(DEFAULT_TREES)) if classifier is None else classifier
-        # A piece whose silhouette could not be seen (far, or cut by the field of view) is kept on weaker
-        # evidence: a miss costs a casualty, a false alarm a look from closer, where the judgement is redone.
+        # The threshold (0.5) gave the fewest misses plus false alarms on a development draw of the
+        # out-of-family generator (seeds 400000+, apart from training and from frozen sets A and B). A piece
+        # whose silhouette could not be seen (far, or cut by the field of view) may be given a lower one.
         self.min_log_odds, self.min_log_odds_unmeasured = min_log_odds, min_log_odds_unmeasured
         self.confident_log_odds = confident_log_odds  # above this the whole object is kept without judging its parts
 
