@@ -34,6 +34,7 @@ own training scenes and shipped as data.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -125,7 +126,7 @@ def _profile(along: np.ndarray, top: np.ndarray, step_m: float) -> float:
     if along.size < 2 * n_bins:
         return 0.0
     b = np.minimum(((along - along.min()) / max(span, 1e-6) * n_bins).astype(np.int64), n_bins - 1)
-    tops = np.full(n_bins, -np.inf)
+    tops = np.full(n_bins, -np.inf, dtype=top.dtype)  # the values' dtype: ufunc.at's fast path
     np.maximum.at(tops, b, top)
     ok = np.isfinite(tops)
     if ok.sum() < 3:
@@ -178,15 +179,23 @@ def _kinks(rows: np.ndarray, cols: np.ndarray, rng: np.ndarray, noise_m: float) 
     return float(kinked.sum() / max(interior.sum(), 1))
 
 
+@lru_cache(maxsize=4096)
+def _triples(n: int, trials: int) -> np.ndarray:
+    """The deterministic RANSAC sample of ``trials`` point triples out of ``n`` (a generator per call is slow)."""
+    return np.random.default_rng(0).integers(0, n, size=(trials, 3))
+
+
 def _plane_share(points: np.ndarray, tol_m: float, trials: int = 24) -> float:
     """Largest share of ``points`` (N x 3) within ``tol_m`` of one plane through three of them (RANSAC,
     deterministic sample)."""
     n = points.shape[0]
     if n < 6:
         return 1.0
-    pick = np.random.default_rng(0).integers(0, n, size=(trials, 3))
+    pick = _triples(n, trials)
     a, b, c = points[pick[:, 0]], points[pick[:, 1]], points[pick[:, 2]]
-    normal = np.cross(b - a, c - a)
+    u, v = b - a, c - a
+    normal = np.column_stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+                              u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]])
     norm = np.linalg.norm(normal, axis=1)
     ok = norm > 1e-6
     if not np.any(ok):

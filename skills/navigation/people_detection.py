@@ -341,8 +341,8 @@ class ClassicalPeopleDetector:
         g = xyz.reshape(-1, 3)[sel] @ plane.to_ground_frame()[:2].T.astype(np.float32)
         cx, cy = np.bincount(lab, g[:, 0]) / np.maximum(n, 1), np.bincount(lab, g[:, 1]) / np.maximum(n, 1)
         hs = height.reshape(-1)[sel]
-        bottom = np.full(n.size, np.inf)
-        top = np.full(n.size, -np.inf)
+        bottom = np.full(n.size, np.inf, dtype=hs.dtype)  # same dtype as the values: ufunc.at's fast path
+        top = np.full(n.size, -np.inf, dtype=hs.dtype)
         np.minimum.at(bottom, lab, hs)
         np.maximum.at(top, lab, hs)
         floating = np.flatnonzero((n >= 3) & (bottom > self.max_bottom_m) & (bottom < 2.2))
@@ -474,7 +474,7 @@ class ClassicalPeopleDetector:
         keys = np.floor(ground_xy / cell).astype(np.int64)
         key = (keys[:, 0] - keys[:, 0].min()) * 100_003 + (keys[:, 1] - keys[:, 1].min())
         uniq, inv = np.unique(key, return_inverse=True)
-        cell_top = np.full(uniq.size, -np.inf)
+        cell_top = np.full(uniq.size, -np.inf, dtype=h.dtype)
         np.maximum.at(cell_top, inv, h)
         tol = 0.04 + 0.7 * rng_m * pixel_step * min(1.0, max(0.0, top - 0.4) / 0.4)
         flat = float(np.mean(cell_top >= top - tol))
