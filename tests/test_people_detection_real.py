@@ -2,9 +2,12 @@
 
 Frame 0 of the OS-1 low-data-rate recording has a pedestrian 13 m out at (11.1, -7.2) m in the sensor
 frame: in a side view of its points, two legs in stride under a torso, 1.4 m tall, alone on the road.
-The other reports on these recordings were looked at too and are false alarms (a sign or small tree by a
-truck, the back and front of parked cars, a pole at a facade corner, hedge pieces), so nothing is pinned
-there except that the detector runs and fits the ground (see ``bench/detection_real_scans.py``).
+The same pedestrian is in frames 1 and 2 (legs closer together, 1.36-1.5 m of points, no head return)
+and is still missed there (log-odds -2.4 and -0.5: the trees want a head above the shoulders at that
+range). The other reports on these recordings were looked at too and are false alarms (a small tree or
+sign on a post by a truck, the back and front of parked cars, hedge and bush pieces; see
+``bench/detection_real_scans.py --png``), so nothing is pinned there except that the detector runs and
+fits the ground.
 """
 
 from __future__ import annotations
