@@ -18,8 +18,13 @@ BUILTIN = {
     "spot": "backends.drivers.spot",
     "simplebgc": "backends.drivers.simplebgc",
     "arkit": "backends.drivers.arkit",
+    "loopback": "backends.loopback",
 }
 GROUP = "triage.backends"
+
+
+class BackendError(RuntimeError):
+    """A backend cannot start its devices (a fake's port in use, say); the message says which and why."""
 
 
 def known_backends() -> dict[str, str]:

@@ -15,10 +15,13 @@ import threading
 from typing import AsyncIterator, Callable
 
 import cv2
+import numpy as np
 
+from hardware.arkit.alignment import level_pose
 from hardware.arkit.conventions import JOINTS, point_to_arkit, pose_to_arkit
 from hardware.arkit.protocol import encode_message, header_dict
 from hardware.arkit.recording import RecordedFrame, iter_messages
+from hardware.clock import Clock
 from hardware.frames import CameraFrame
 from hardware.interfaces import Arkit, ArkitReading, Camera
 
@@ -178,20 +181,49 @@ class SimPhone:
     ``phone_epoch_s`` is the phone clock's reading at simulated time 0 (a phone's uptime is unrelated to the
     mission's clock, and the receiver must estimate the offset). ``poll_s`` is how often (wall seconds) the
     camera is asked for new frames.
+
+    ARKit's world is not the robot's odometry: ``world_from_odom`` (4x4, project axes) places odometry in the
+    phone's world; ``session_at_first_frame`` makes the phone's world begin where its camera is at the first
+    frame, level, facing the camera's heading, as an ARKit session does. By default the phone's world is odometry.
+
+    ``backlog`` is how many exposed frames one poll may render and send: a phone that fell behind (rendering is
+    slow on a loaded machine) sends only the newest ``backlog`` frames and drops the rest, as a phone app does,
+    rather than streaming ever older frames. ``wide_fps`` (mission frames per second on ``clock``) caps the rate
+    of wide views (zoom 1): each is a full scene render, which only the tag reader and the 1 Hz multi-view window
+    use, while a capture window zooms in and gets every frame. None streams every frame at every zoom.
     """
 
     def __init__(self, camera: Camera, arkit: Arkit, *, phone_epoch_s: float = 5000.0, poll_s: float = 0.01,
-                 jpeg_quality: int = 90) -> None:
+                 jpeg_quality: int = 90, world_from_odom: np.ndarray | None = None,
+                 session_at_first_frame: bool = False, backlog: int = 64, wide_fps: float | None = None,
+                 clock: Clock | None = None) -> None:
         self.camera, self.arkit = camera, arkit
         self.phone_epoch_s, self.poll_s, self.jpeg_quality = phone_epoch_s, poll_s, jpeg_quality
+        self.world_from_odom = None if world_from_odom is None else np.asarray(world_from_odom, dtype=float)
+        self.session_at_first_frame = session_at_first_frame and world_from_odom is None
+        if backlog < 1:
+            raise ValueError(f"the phone's backlog must be at least one frame, got {backlog}")
+        self.backlog = backlog
+        if wide_fps is not None and (clock is None or not wide_fps > 0):
+            raise ValueError("a phone that caps its wide views needs a positive wide_fps and the clock to pace them")
+        self.wide_fps, self.clock = wide_fps, clock
+        self.zoom = 1.0
         self._streams = 0
+
+    def _world(self, camera_to_odom: np.ndarray) -> np.ndarray:
+        """odometry -> the phone's world, fixed by the first frame when the session starts there."""
+        if self.world_from_odom is None:
+            if not self.session_at_first_frame:
+                return np.eye(4)
+            self.world_from_odom = np.linalg.inv(level_pose(camera_to_odom))
+        return self.world_from_odom
 
     def message(self, frame: CameraFrame, reading: ArkitReading, sequence: int) -> bytes:
         """One frame message: image as JPEG, pose and joints converted into ARKit's conventions."""
         ok, jpeg = cv2.imencode(".jpg", frame.image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
         if not ok:
             raise ValueError(f"frame {sequence} does not encode as JPEG")
-        pose = frame.camera_to_world
+        pose = self._world(frame.camera_to_world) @ frame.camera_to_world
         joints = {}
         for name, point in reading.joints_in_camera.items():
             world = pose[:3, :3] @ point + pose[:3, 3]
@@ -206,7 +238,8 @@ class SimPhone:
     def control(self, message: dict) -> None:
         """Apply the robot's control messages: a zoom request sets the simulated camera's zoom."""
         if message.get("type") == "zoom" and isinstance(message.get("zoom"), (int, float)):
-            self.camera.set_zoom(float(message["zoom"]))
+            self.zoom = float(message["zoom"])
+            self.camera.set_zoom(self.zoom)
 
     def source(self) -> AsyncIterator[bytes]:
         """A stream of every frame the camera exposes from now on, each with the body joints of that moment."""
@@ -216,8 +249,16 @@ class SimPhone:
         async def stream() -> AsyncIterator[bytes]:
             self.camera.read_new(max_frames=0, consumer=consumer)
             sequence = 0
+            wide_due = float("-inf")
             while True:
-                for frame in self.camera.read_new(consumer=consumer):
+                if self.wide_fps is not None and self.zoom <= 1.0 and self.clock is not None:
+                    now = self.clock.now()
+                    if now < wide_due:  # a wide view is not due yet: skip what was exposed, render nothing
+                        self.camera.read_new(max_frames=0, consumer=consumer)
+                        await asyncio.sleep(self.poll_s)
+                        continue
+                    wide_due = now + 1.0 / self.wide_fps
+                for frame in self.camera.read_new(max_frames=self.backlog, consumer=consumer):
                     yield self.message(frame, self.arkit.read(), sequence)
                     sequence += 1
                 await asyncio.sleep(self.poll_s)

@@ -5,7 +5,9 @@ CMD_GET_ANGLES_EXT, confirms CMD_CONTROL_CONFIG, CMD_MOTORS_ON and CMD_MOTORS_OF
 speed commands into joint angles on the injected clock, up to a hard yaw stop. It applies its control timeout
 as the real board does: once no CMD_CONTROL has come for ``timeout_ms`` (set by CMD_CONTROL_CONFIG), the
 joints stop. Angles are kept in the board's convention (pitch down, yaw right, degrees); ``joint_angles()``
-gives them in the mission's, for a loopback backend that moves the simulated camera with them.
+gives them in the mission's. Given ``joints`` (the loopback world's simulated gimbal), the board drives those
+motors instead of integrating rates itself: it holds them at the commanded rates until its control timeout and
+reports the angles they reach, stabilisation, limits and stalls included.
 
 Tests can make it fall silent (``silent = True``), send corrupt answers (``corrupt_next``), or vanish
 (``vanish()`` closes the master side, as an unplugged USB adapter does).
@@ -19,6 +21,7 @@ import select
 import threading
 import tty
 from dataclasses import dataclass
+from typing import Protocol
 
 from hardware.clock import Clock
 from hardware.interfaces import GimbalAngles
@@ -38,12 +41,26 @@ class _Corruption:
     then_silent: bool
 
 
+class Joints(Protocol):
+    """Motors the board drives (mission convention: radians, pitch down, yaw left), as ``SimGimbal`` is."""
+
+    def command_rates(self, roll_rate: float, pitch_rate: float, yaw_rate: float) -> None:
+        """Hold these joint rates (rad/s)."""
+        ...
+
+    def joint_angles(self) -> GimbalAngles:
+        """Where the joints are now."""
+        ...
+
+
 class SimpleBgcBoard:
     """A SimpleBGC board on a pseudo-terminal; ``start()`` runs it, ``close()`` removes it."""
 
     def __init__(self, *, clock: Clock, info: cmd.BoardInfo = DEFAULT_INFO, yaw_stop_deg: float = 180.0,
-                 max_speed_dps: float = 400.0) -> None:
+                 max_speed_dps: float = 400.0, joints: Joints | None = None) -> None:
         self.clock = clock
+        self.joints = joints
+        self._driving = False  # the joints were last given a nonzero rate
         self.info = info
         self.yaw_stop_deg = yaw_stop_deg
         self.max_speed_dps = max_speed_dps
@@ -127,6 +144,9 @@ class SimpleBgcBoard:
 
     def _serve(self) -> None:
         while not self._stop.is_set():
+            if self.joints is not None:  # the board keeps its motors driven between frames, as a real one does
+                with self._lock:
+                    self._integrate(self.clock.now())
             # The fake's own wall-clock wait for bytes; the joints move on the injected clock.
             ready, _, _ = select.select([self.master], [], [], POLL_S)
             if ready:
@@ -191,6 +211,9 @@ class SimpleBgcBoard:
 
     def _integrate(self, now: float) -> None:
         """Advance the joints to ``now``; rates lapse at the control timeout, yaw stops at its hard stop."""
+        if self.joints is not None:
+            self._drive(now)
+            return
         start, self._t = self._t, max(now, self._t)
         end = self._t
         if self.timeout_s is not None and any(self._rates):
@@ -200,6 +223,18 @@ class SimpleBgcBoard:
                 self._rates = [0.0, 0.0, 0.0]
                 return
         self._move(end - start)
+
+    def _drive(self, now: float) -> None:
+        """Hold ``joints`` at the commanded rates until the control timeout lapses; read back their angles."""
+        if self.timeout_s is not None and any(self._rates) and now > self._control_at + self.timeout_s:
+            self._rates = [0.0, 0.0, 0.0]
+        moving = any(self._rates)
+        if moving or self._driving:
+            roll, pitch, yaw = (math.radians(r) for r in self._rates)
+            self.joints.command_rates(roll, pitch, -yaw)  # type: ignore[union-attr]
+        self._driving = moving
+        a = self.joints.joint_angles()  # type: ignore[union-attr]
+        self._angles = [math.degrees(a.roll), math.degrees(a.pitch), -math.degrees(a.yaw)]
 
     def _move(self, dt: float) -> None:
         for axis in range(3):

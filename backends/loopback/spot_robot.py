@@ -4,9 +4,12 @@ The real ``bosdyn-client`` talks to it as to a robot: it finds services through 
 TLS to the ``*.spot.robot`` authorities on one port, authenticates, syncs time, takes the lease, registers an
 e-stop endpoint and sends robot commands. Behind the services sits the simulator's ``SimRobot`` on a scaled wall
 clock: a trajectory command walks ``SimBase`` to its goal, a gaze points ``SimArm``'s hand camera, and the hand
-camera's frames come from the simulated scene. Every robot command received is kept in ``commands`` so a test
-can see what arrived on the wire. A test can also revoke the lease, press an e-stop, inject a behaviour fault
+camera's frames come from the simulated scene. The newest robot commands received (``COMMANDS_KEPT`` of them)
+are kept in ``commands`` so a test can see what arrived on the wire. A test can also revoke the lease, press an e-stop, inject a behaviour fault
 or make the robot refuse power.
+
+The loopback backend hands it the ``SimRobot`` of a whole scenario (``FakeSpot(robot=...)``), whose world the
+other fakes share; the fake then steps that robot on its clock under ``lock``, the one lock of the world.
 
 A synchronised command replaces the parts it carries (mobility, arm); a part it leaves out keeps running.
 
@@ -22,6 +25,7 @@ import secrets
 import tempfile
 import threading
 import time
+from collections import deque
 from concurrent import futures
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +55,7 @@ from hardware.sim.world import Site, World
 HAND_CAMERA_SOURCE = "hand_color_image"
 HAND_CAMERA_FRAME = "hand_color_image_sensor"
 STEP_S = 0.02  # wall seconds between simulator steps
+COMMANDS_KEPT = 256  # robot commands remembered for inspection: a long mission sends thousands
 #: (service name, service type, authority) as a Spot's directory lists them.
 SERVICES = (
     ("auth", "bosdyn.api.AuthService", "auth.spot.robot"),
@@ -124,17 +129,26 @@ class FakeSpotOptions:
 
 
 class FakeSpot:
-    """The robot's state and services; ``start()`` serves them on 127.0.0.1 at an ephemeral port."""
+    """The robot's state and services; ``start()`` serves them on 127.0.0.1 at an ephemeral port.
 
-    def __init__(self, options: FakeSpotOptions | None = None) -> None:
+    ``robot`` is a simulated robot to stand for, on its own (wall) clock; without one the fake builds its own over
+    ``options.world``. ``lock`` guards the simulated world for anyone else who reads or drives it.
+    """
+
+    def __init__(self, options: FakeSpotOptions | None = None, *, robot: SimRobot | None = None,
+                 lock: threading.RLock | None = None, commands_kept: int = COMMANDS_KEPT) -> None:
         self.options = options or FakeSpotOptions()
-        self.clock = WallClock(time_scale=self.options.time_scale)
-        limits = BaseLimits(odometry_scale_error=0.0, odometry_yaw_error=0.0, power_on_s=1.0, stand_s=1.0)
-        self.sim = SimRobot(world=self.options.world, clock=self.clock,
-                            config=RobotConfig(start=self.options.start, base=limits), seed=1)
+        if robot is None:
+            self.clock = WallClock(time_scale=self.options.time_scale)
+            limits = BaseLimits(odometry_scale_error=0.0, odometry_yaw_error=0.0, power_on_s=1.0, stand_s=1.0)
+            robot = SimRobot(world=self.options.world, clock=self.clock,
+                             config=RobotConfig(start=self.options.start, base=limits), seed=1)
+        else:
+            self.clock = robot.clock
+        self.sim = robot
         self.sim.base.lifecycle.go("connect")
-        self.lock = threading.RLock()
-        self.commands: list[robot_command_pb2.RobotCommand] = []
+        self.lock = lock if lock is not None else threading.RLock()
+        self.commands: deque[robot_command_pb2.RobotCommand] = deque(maxlen=commands_kept)
         self.token = ""
         self.certificate: ServerCertificate = make_server_certificate(expired=self.options.expired_certificate)
         self._ids = itertools.count(1)
@@ -222,7 +236,15 @@ class FakeSpot:
         robot_state_service_pb2_grpc.add_RobotStateServiceServicer_to_server(handlers, self._server)
         image_service_pb2_grpc.add_ImageServiceServicer_to_server(handlers, self._server)
         creds = grpc.ssl_server_credentials([(self.certificate.key_pem, self.certificate.cert_pem)])
-        self.port = self._server.add_secure_port(f"127.0.0.1:{port}", creds)
+        try:
+            self.port = self._server.add_secure_port(f"127.0.0.1:{port}", creds)
+        except RuntimeError as exc:  # grpc raises (newer) or returns 0 (older) when the port cannot be bound
+            self.port, why = 0, str(exc).split(";")[0]
+        else:
+            why = "the port is in use or not allowed"
+        if not self.port:
+            self._server = None
+            raise OSError(f"fake spot cannot listen on 127.0.0.1:{port}: {why}")
         self._server.start()
         self._thread = threading.Thread(target=self._run, name="fake-spot-sim", daemon=True)
         self._thread.start()
@@ -459,7 +481,11 @@ class FakeSpot:
         return state
 
     def hand_image(self, quality: int) -> image_pb2.ImageResponse:
-        """A JPEG of the simulated hand camera with its intrinsics and its pose in the frame tree."""
+        """A JPEG of the simulated hand camera with its intrinsics and its pose in the frame tree.
+
+        The render and the JPEG happen outside the world's lock (only this service uses the hand camera), so a
+        slow frame never holds up the robot's steps or the other fakes.
+        """
         frame = self.sim.hand_camera.capture()
         response = image_pb2.ImageResponse(source=self.image_source())
         if frame is None:
@@ -469,8 +495,9 @@ class FakeSpot:
         shot = response.shot
         shot.acquisition_time.CopyFrom(now_timestamp())
         shot.frame_name_image_sensor = HAND_CAMERA_FRAME
-        body_t_camera = np.linalg.inv(self.sim.base.odom_pose().matrix()) @ frame.camera_to_world
-        shot.transforms_snapshot.CopyFrom(self.snapshot({HAND_CAMERA_FRAME: body_t_camera}))
+        with self.lock:
+            body_t_camera = np.linalg.inv(self.sim.base.odom_pose().matrix()) @ frame.camera_to_world
+            shot.transforms_snapshot.CopyFrom(self.snapshot({HAND_CAMERA_FRAME: body_t_camera}))
         shot.image.CopyFrom(image_pb2.Image(cols=frame.image.shape[1], rows=frame.image.shape[0],
                                             data=jpeg.tobytes(), format=image_pb2.Image.FORMAT_JPEG,
                                             pixel_format=image_pb2.Image.PIXEL_FORMAT_RGB_U8))
@@ -806,8 +833,7 @@ class _Servicers(directory_service_pb2_grpc.DirectoryServiceServicer, auth_servi
             if wanted.image_source_name != HAND_CAMERA_SOURCE:
                 response.image_responses.add(status=image_pb2.ImageResponse.STATUS_UNKNOWN_CAMERA)
                 continue
-            with self.robot.lock:
-                response.image_responses.append(self.robot.hand_image(wanted.quality_percent))
+            response.image_responses.append(self.robot.hand_image(wanted.quality_percent))
         return _ok(response, request)
 
 

@@ -6,7 +6,8 @@ the JPEG, and keeps the newest frames. Malformed messages are counted and droppe
 stream (closed, refused, silent for ``silence_s``, or a protocol version this receiver does not speak) faults
 every attached lifecycle with the reason, and the thread dials again with exponential back-off; a new
 connection clears the fault. Timestamps come from the phone's clock and are put on the injected clock by an
-offset estimate (:class:`~hardware.arkit.clock_sync.OffsetEstimator`).
+offset estimate (:class:`~hardware.arkit.clock_sync.OffsetEstimator`), and poses are put in odometry by a
+world alignment (:class:`~hardware.arkit.alignment.WorldAlignment`; the identity unless one is given).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
+from hardware.arkit.alignment import WorldAlignment
 from hardware.arkit.clock_sync import OffsetEstimator
 from hardware.arkit.conventions import joints_in_camera, pose_from_arkit
 from hardware.arkit.protocol import (JPEG_MAGIC, MAX_MESSAGE_BYTES, VERSION, FrameHeader, ProtocolError, VersionError,
@@ -106,11 +108,13 @@ class _Lost(Exception):
 class ArkitLink:
     """The connection; devices ``attach`` their lifecycles, ``start`` it, and read the newest frames."""
 
-    def __init__(self, config: LinkConfig, *, clock: Clock) -> None:
+    def __init__(self, config: LinkConfig, *, clock: Clock, alignment: WorldAlignment | None = None) -> None:
         self.config = config
         self.clock = clock
         self.counts = StreamCounts()
         self.offset = OffsetEstimator()
+        self.alignment = alignment or WorldAlignment()
+        self._last_phone_s = float("-inf")
         self._lifecycles: list[DeviceLifecycle] = []
         self._frames: deque[StreamFrame] = deque(maxlen=config.keep_frames)
         self._next_index = 0
@@ -324,7 +328,11 @@ class ArkitLink:
                 self.counts.malformed += 1
                 self.counts.drop_reasons.append(str(exc))
             return None
-        pose = pose_from_arkit(header.camera_to_world)
+        if header.timestamp < self._last_phone_s:  # the phone's clock went back: a new ARKit session, a new world
+            self.alignment.reset()
+        self._last_phone_s = header.timestamp
+        pose = self.alignment.to_odom(pose_from_arkit(header.camera_to_world), tracking=header.tracking,
+                                      stamp=header.timestamp)
         joints = {} if header.tracking == "not_available" else joints_in_camera(header.joints_world,
                                                                                header.camera_to_world)
         self._record(raw, jpeg, arrival)

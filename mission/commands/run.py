@@ -7,10 +7,11 @@ of it. SIGINT and SIGTERM stop the run safely (reports flushed, files written, e
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 
 from hardware.clock import WallClock
-from mission.backends import load_backend
+from mission.backends import BackendError, load_backend
 from mission.scenario_schema import ScenarioError, check_size
 from mission.outputs import MissionOutputs, verdict
 from mission.overrides import OverrideError, one_value_each, parse_set
@@ -24,6 +25,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``run`` subcommand."""
     p = sub.add_parser("run", help="run a scenario end to end in the simulator and print its score")
     p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--backend", choices=("sim", "loopback"), default="sim",
+                   help="sim: the simulator, as fast as the machine allows (default); loopback: the simulated world "
+                        "behind fakes of Spot, the gimbal and the phone, reached through the real drivers on the "
+                        "wall clock (docs/loopback.md)")
+    p.add_argument("--time-scale", type=float, default=None, metavar="X",
+                   help="loopback only: mission seconds per wall second (default 4)")
     add_override_arguments(p)
     MissionOutputs.add_arguments(p, default_speed=20.0)
     add_server_arguments(p)
@@ -42,6 +49,10 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if args.time_scale is not None and args.backend == "sim":
+        print("error: --time-scale: the sim backend runs as fast as the machine allows (it is for --backend "
+              "loopback)", file=sys.stderr)
+        return 2
     sim = load_backend("sim")
     overrides = overrides_or_explain(args, sys.stderr)
     if overrides is None:
@@ -49,6 +60,23 @@ def run(args: argparse.Namespace) -> int:
     scenario = sim.load_or_explain(args.scenario, sys.stderr, overrides)
     if scenario is None:
         return 2
+    if args.backend == "sim":
+        return _run(args, sim, scenario, sim.run_mission)
+    loopback = load_backend(args.backend)
+    try:  # the fakes start before any output file is opened: a fake that cannot start is one message
+        scale = loopback.default_time_scale() if args.time_scale is None else args.time_scale
+        started = loopback.start(scenario, time_scale=scale)
+    except BackendError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return _run(args, sim, scenario, functools.partial(loopback.run_mission, backend=started))
+    finally:
+        started.close()
+
+
+def _run(args: argparse.Namespace, sim, scenario, runner) -> int:
+    """The run itself, on ``runner`` (the simulator's ``run_mission`` or the loopback's)."""
     try:
         options = options_from_args(args)
     except SessionError as exc:
@@ -69,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         session.start()
     stop = StopRequest()
     with stop_on_signals(stop), quit_key(stop), outputs:
-        result = sim.run_mission(scenario, skills=sim.simulated_skills(scenario.world.casualties, scenario.seed),
+        result = runner(scenario, skills=sim.simulated_skills(scenario.world.casualties, scenario.seed),
                                  observers=outputs.observers, journal=outputs.event, stop=stop,
                                  reporter=session.reporter if session else None,
                                  known_casualties=session.known_casualties() if session else None)
