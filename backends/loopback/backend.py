@@ -44,11 +44,11 @@ class LoopbackBackend:
 
     name = "loopback"
 
-    def __init__(self, scenario: Scenario, clock: WallClock) -> None:
+    def __init__(self, scenario: Scenario, clock: WallClock, *, spot_port: int = 0, phone_port: int = 0) -> None:
         self.scenario = scenario
         self.clock = clock
         self.sim = SimBackend(scenario, clock)
-        self.world = LoopbackWorld(self.sim.robot, clock)
+        self.world = LoopbackWorld(self.sim.robot, clock, spot_port=spot_port, phone_port=phone_port)
         self._devices: Devices | None = None
         self._closers: list[Any] = []
 

@@ -25,11 +25,15 @@ from backends.sim.scenario import Scenario
 GIL_SWITCH_S = 0.0005
 
 
-def start(scenario: Scenario, *, time_scale: float = DEFAULT_TIME_SCALE) -> LoopbackBackend:
-    """The scenario's world behind the fakes, with the drivers built on them; BackendError saying what failed."""
+def start(scenario: Scenario, *, time_scale: float = DEFAULT_TIME_SCALE, spot_port: int = 0,
+          phone_port: int = 0) -> LoopbackBackend:
+    """The scenario's world behind the fakes, with the drivers built on them; BackendError saying what failed.
+
+    The fakes listen on 127.0.0.1, on ephemeral ports unless ``spot_port`` or ``phone_port`` name one.
+    """
     if not time_scale > 0:
         raise BackendError(f"--time-scale must be positive, got {time_scale:g}")
-    backend = LoopbackBackend(scenario, WallClock(time_scale=time_scale))
+    backend = LoopbackBackend(scenario, WallClock(time_scale=time_scale), spot_port=spot_port, phone_port=phone_port)
     try:
         backend.start()
     except LoopbackError as exc:

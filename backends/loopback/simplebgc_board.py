@@ -208,6 +208,8 @@ class SimpleBgcBoard:
                 self._rates[axis] = min(max(rate, -self.max_speed_dps), self.max_speed_dps)
             elif mode != cmd.MODE_NO_CONTROL or not self.motors_on:
                 self._rates[axis] = 0.0  # the fake moves in speed mode only; anything else holds still
+        if self.joints is not None:  # the motors take the new rates at once
+            self._drive(now)
 
     def _integrate(self, now: float) -> None:
         """Advance the joints to ``now``; rates lapse at the control timeout, yaw stops at its hard stop."""
