@@ -40,13 +40,20 @@ class WallClock:
 
     ``time_scale`` > 1 runs mission time faster than the wall (10 = ten mission seconds per wall second): for
     simulated devices on the field loop, so a test of the real-run path finishes quickly. Real hardware runs at 1.
+    ``start`` is a ``time.monotonic()`` reading to count from instead of now: another process's clock (its
+    ``start``), so both read the same mission time.
     """
 
-    def __init__(self, time_scale: float = 1.0) -> None:
+    def __init__(self, time_scale: float = 1.0, *, start: float | None = None) -> None:
         if not time_scale > 0:
             raise ValueError(f"time_scale must be positive, got {time_scale}")
         self.time_scale = float(time_scale)
-        self._start = time.monotonic()
+        self._start = time.monotonic() if start is None else float(start)
+
+    @property
+    def start(self) -> float:
+        """The ``time.monotonic()`` reading this clock counts from."""
+        return self._start
 
     def now(self) -> float:
         """Mission seconds since this clock was made."""

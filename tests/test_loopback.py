@@ -10,6 +10,7 @@ import math
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -41,6 +42,8 @@ from hardware.sim.cameras import CameraModel, SimArkit, SimCamera  # noqa: E402
 from hardware.sim.world import Casualty, Site, World  # noqa: E402
 from hardware.simplebgc import commands as cmd  # noqa: E402
 from hardware.simplebgc.device import SimpleBgcConfig, SimpleBgcGimbal  # noqa: E402
+from hardware.geometry import SE2  # noqa: E402
+from hardware.spot.base import SpotBase  # noqa: E402
 from hardware.spot.connection import SpotConfig  # noqa: E402
 from hardware.spot.robot import SpotRobot  # noqa: E402
 from mission.backends import BackendError  # noqa: E402
@@ -200,6 +203,33 @@ def test_the_fake_spot_keeps_only_its_newest_commands():
         assert wait_for(lambda: handle.status.done) and handle.status is CommandStatus.SUCCEEDED, handle.reason
         kept = [c.synchronized_command.mobility_command.se2_velocity_request.velocity.linear.x for c in fake.commands]
         assert kept == pytest.approx([0.07, 0.08, 0.09, 0.10, 0.11])
+    finally:
+        robot.close()
+        fake.stop()
+
+
+def test_a_walk_sent_right_after_a_cancelled_one_is_not_stopped_by_it():
+    """The driver's monitor notices a cancelled walk up to a period late; the stop it sends then must not override
+    a walk the mission started meanwhile (the loopback run's approach after an exploration walk)."""
+    fake = FakeSpot(FakeSpotOptions(time_scale=4.0))
+    port = fake.start()
+    robot = SpotRobot(SpotConfig("127.0.0.1", port, str(fake.ca_path), "user", "password", lease_check_s=0.2,
+                                 state_period_s=0.05, camera_fps=0.0), WallClock())
+    base = SpotBase(robot)
+    try:
+        assert base.connect() is None
+        for step in (base.power_on, base.stand):
+            handle = step()
+            assert wait_for(lambda: handle.status.done) and handle.status is CommandStatus.SUCCEEDED, handle.reason
+        first = base.move_relative(SE2(3.0, 0.0, 0.0))
+        assert wait_for(lambda: "command_id" in first.feedback)  # on its way
+        gate, blocker = threading.Event(), CommandHandle("hold the I/O thread")
+        robot.submit(blocker, lambda: gate.wait(WAIT_S))
+        first.cancel()
+        second = base.move_relative(SE2(0.5, 0.0, 0.0))  # queued behind the blocker
+        assert wait_for(lambda: robot.mobility is None)  # the monitor saw the cancel: its stop is queued after
+        gate.set()
+        assert wait_for(lambda: second.status.done) and second.status is CommandStatus.SUCCEEDED, second.reason
     finally:
         robot.close()
         fake.stop()

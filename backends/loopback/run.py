@@ -9,7 +9,6 @@ from __future__ import annotations
 import sys
 from typing import Any, Callable, Sequence
 
-from hardware.clock import WallClock
 from mission.backends import BackendError
 from mission.context import Reporter
 from mission.loop import TICK_S, Observer, StopRequest, WallPacing, run_loop
@@ -33,7 +32,7 @@ def start(scenario: Scenario, *, time_scale: float = DEFAULT_TIME_SCALE, spot_po
     """
     if not time_scale > 0:
         raise BackendError(f"--time-scale must be positive, got {time_scale:g}")
-    backend = LoopbackBackend(scenario, WallClock(time_scale=time_scale), spot_port=spot_port, phone_port=phone_port)
+    backend = LoopbackBackend(scenario, time_scale=time_scale, spot_port=spot_port, phone_port=phone_port)
     try:
         backend.start()
     except LoopbackError as exc:
@@ -53,6 +52,7 @@ def run_mission(scenario: Scenario, *, backend: LoopbackBackend | None = None,
     """
     backend = backend if backend is not None else start(scenario, time_scale=time_scale)
     clock = backend.clock
+    assert clock is not None  # started
     switch = sys.getswitchinterval()
     sys.setswitchinterval(GIL_SWITCH_S)
     try:
@@ -65,7 +65,7 @@ def run_mission(scenario: Scenario, *, backend: LoopbackBackend | None = None,
         if reporter is not None:
             inputs.reporter = reporter
         ctx, tree = build_mission(inputs, journal)
-        outcome = run_loop(ctx, tree, WallPacing(clock), observers=observers,
+        outcome = run_loop(ctx, tree, WallPacing(clock), steppers=backend.steppers(), observers=observers,
                            limit_s=config.params.time_budget_s + grace_s, stop=stop,
                            budget_s=TICK_S / clock.time_scale)
         ctx.journal({"t": round(clock.now(), 3), "event": "tick_stats", "time_scale": clock.time_scale,

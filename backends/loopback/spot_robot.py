@@ -29,6 +29,7 @@ from collections import deque
 from concurrent import futures
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import cv2
 import grpc
@@ -136,7 +137,8 @@ class FakeSpot:
     """
 
     def __init__(self, options: FakeSpotOptions | None = None, *, robot: SimRobot | None = None,
-                 lock: threading.RLock | None = None, commands_kept: int = COMMANDS_KEPT) -> None:
+                 lock: threading.RLock | None = None, commands_kept: int = COMMANDS_KEPT,
+                 on_step: Callable[[], None] | None = None) -> None:
         self.options = options or FakeSpotOptions()
         if robot is None:
             self.clock = WallClock(time_scale=self.options.time_scale)
@@ -149,6 +151,7 @@ class FakeSpot:
         self.sim.base.lifecycle.go("connect")
         self.lock = lock if lock is not None else threading.RLock()
         self.commands: deque[robot_command_pb2.RobotCommand] = deque(maxlen=commands_kept)
+        self.on_step = on_step  # called after each simulator step, under the lock (the world's state published)
         self.token = ""
         self.certificate: ServerCertificate = make_server_certificate(expired=self.options.expired_certificate)
         self._ids = itertools.count(1)
@@ -270,6 +273,8 @@ class FakeSpot:
                     self._sit_at = None
                     self.sim.base.lifecycle.go("sit")
                 self.sim.step(now - last)
+                if self.on_step is not None:
+                    self.on_step()
             last = now
 
     def _expire(self, robot_now: float) -> None:

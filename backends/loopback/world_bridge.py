@@ -12,7 +12,7 @@ from __future__ import annotations
 import secrets
 import threading
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 from hardware.clock import WallClock
 from hardware.interfaces import GimbalAngles
@@ -46,24 +46,6 @@ class LockedGimbal:
             return self.gimbal.joint_angles()
 
 
-class Locked:
-    """A simulated device the mission uses directly (the speaker), its calls serialised with the world's steps."""
-
-    def __init__(self, device: Any, lock: threading.RLock) -> None:
-        self._device, self._lock = device, lock
-        self.name, self.lifecycle = device.name, device.lifecycle
-
-    def __getattr__(self, attr: str) -> Any:
-        value = getattr(self._device, attr)
-        if not callable(value):
-            return value
-
-        def locked(*args: Any, **kwargs: Any) -> Any:
-            with self._lock:
-                return value(*args, **kwargs)
-        return locked
-
-
 @dataclass(frozen=True)
 class Endpoints:
     """Where the drivers find the fakes, and the credentials the fake Spot accepts."""
@@ -79,8 +61,10 @@ class Endpoints:
 class LoopbackWorld:
     """The fakes over one ``SimRobot``; ``start()`` serves them all on loopback, ``close()`` stops them."""
 
-    def __init__(self, robot: SimRobot, clock: WallClock, *, spot_port: int = 0, phone_port: int = 0) -> None:
+    def __init__(self, robot: SimRobot, clock: WallClock, *, spot_port: int = 0, phone_port: int = 0,
+                 on_step: Callable[[], None] | None = None) -> None:
         self.robot, self.clock = robot, clock
+        self.on_step = on_step
         self.lock = threading.RLock()
         self.spot_port, self.phone_port = spot_port, phone_port
         self.spot: Any = None
@@ -108,7 +92,7 @@ class LoopbackWorld:
         password = secrets.token_hex(8)
         try:
             self.spot = FakeSpot(FakeSpotOptions(username="loopback", password=password), robot=self.robot,
-                                 lock=self.lock)
+                                 lock=self.lock, on_step=self.on_step)
             port = self.spot.start(self.spot_port)
         except (OSError, ValueError) as exc:  # a port in use, a certificate the TLS stack refuses
             raise LoopbackError(f"the fake Spot cannot start: {exc}") from None

@@ -340,9 +340,22 @@ class SpotRobot:
             if entry.kind in ("walk", "velocity") and self.mobility is not None and self.mobility.handle is entry.handle:
                 self.mobility = None
                 stop = CommandHandle("stop")
-                self.submit(stop, lambda: self.stand_in_place(stop))
+                self.submit(stop, lambda: self._stop_unless_replaced(stop))
             if entry.kind == "gaze" and self.gaze is not None and self.gaze[1] is entry.handle:
                 self.gaze = None
+
+    def _stop_unless_replaced(self, handle: CommandHandle) -> None:
+        """Stand in place for a cancelled motion, unless a newer one was sent meanwhile (I/O thread).
+
+        The monitor notices a cancel up to a period late; a walk the mission started since then is already queued
+        before this stop, and standing after it would override the new walk on the robot.
+        """
+        with self.lock:
+            replaced = self.mobility is not None
+        if replaced:
+            handle.succeed()
+            return
+        self.stand_in_place(handle)
 
     def stand_in_place(self, handle: CommandHandle) -> None:
         """Stop walking and stand where the body is, keeping a held gaze (I/O thread)."""
