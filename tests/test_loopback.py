@@ -181,6 +181,48 @@ def test_the_phone_pose_arrives_in_odometry_through_the_alignment(offset_phone):
         raw.close()
 
 
+class StubLink:
+    """Frames 1/15 s apart by the phone's clock, and an offset estimate the test lowers between two reads."""
+
+    def __init__(self) -> None:
+        self.offset, self.frames, self.clock = 100.0, [], SimClock()
+
+    def attach(self, lifecycle) -> None:
+        pass
+
+    def add(self, n: int) -> None:
+        from types import SimpleNamespace
+        header = SimpleNamespace(fx=100.0, fy=100.0, cx=8.0, cy=8.0, width=16, height=16, zoom=1.0, sequence=0)
+        for _ in range(n):
+            i = len(self.frames)
+            self.frames.append(SimpleNamespace(index=i, phone_s=i / 15, header=header, image=np.zeros((16, 16, 3)),
+                                               camera_to_world=np.eye(4)))
+
+    def frames_after(self, index: int) -> list:
+        return [f for f in self.frames if f.index >= index]
+
+    @property
+    def next_index(self) -> int:
+        return len(self.frames)
+
+    def stamp(self, frame) -> float:
+        return frame.phone_s + self.offset
+
+
+def test_a_lowered_clock_offset_never_stamps_a_frame_before_one_already_read():
+    link = StubLink()
+    camera = ArkitCamera(link)
+    link.add(10)
+    first = camera.read_new(consumer="face")
+    link.add(10)
+    link.offset -= 0.21  # a less delayed frame arrived: every stamp from now on is 0.21 s earlier
+    second = camera.read_new(consumer="face")
+    stamps = [f.stamp for f in first + second]
+    assert np.all(np.diff(stamps) > 0)
+    assert len(second) == 10 - 3 and camera.out_of_order == 3  # the three now stamped before 100.6 s
+    assert len(camera.read_new(consumer="tags")) == 20  # another consumer has its own history
+
+
 # -- the fakes --------------------------------------------------------------------------------------------------
 
 def test_the_fake_spot_keeps_only_its_newest_commands():

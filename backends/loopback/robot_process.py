@@ -19,7 +19,7 @@ from hardware.geometry import SE2
 
 from backends.loopback.world_bridge import Endpoints, LoopbackError
 
-START_TIMEOUT_S = 60.0  # wall seconds for the process to import the SDKs and start serving (slow when loaded)
+START_TIMEOUT_S = 120.0  # wall seconds for the process to import the SDKs and start serving (slow when loaded)
 STOP_TIMEOUT_S = 10.0
 POSE_SLOTS = 6  # true x, y, yaw; believed (odometry) x, y, yaw
 
@@ -52,19 +52,20 @@ def serve(scenario: Any, time_scale: float, spot_port: int, phone_port: int, con
         world = LoopbackWorld(robot, clock, spot_port=spot_port, phone_port=phone_port, on_step=publish)
         endpoints = world.start()
         publish()
-        conn.send(("ok", Started(endpoints, clock.start)))
+        reply: tuple[str, Any] = ("ok", Started(endpoints, clock.start))
     except LoopbackError as exc:
-        conn.send(("error", str(exc)))
-        return
+        reply = ("error", str(exc))
     except Exception as exc:  # anything else the fakes raise at start is still one line for the operator
-        conn.send(("error", f"the fakes cannot start: {type(exc).__name__}: {exc}"))
-        return
+        reply = ("error", f"the fakes cannot start: {type(exc).__name__}: {exc}")
     try:
-        conn.recv()  # "stop", or EOF when the mission's process is gone
-    except (EOFError, OSError):
+        conn.send(reply)
+        if reply[0] == "ok":
+            conn.recv()  # "stop", or EOF when the mission's process is gone
+    except (EOFError, OSError):  # the mission gave up waiting, or ended: nobody to serve
         pass
     finally:
-        world.close()
+        if world is not None:
+            world.close()
 
 
 class SharedPoses:

@@ -25,6 +25,8 @@ class ArkitCamera:
         self.fps = float(fps)
         self.zoom = 1.0
         self._cursors: dict[str, int] = {}
+        self._last_stamps: dict[str, float] = {}
+        self.out_of_order = 0  # frames dropped because the offset estimate would have stamped them out of order
         link.attach(self.lifecycle)
 
     def connect(self) -> str | None:
@@ -36,13 +38,27 @@ class ArkitCamera:
         self.link.close()
 
     def read_new(self, max_frames: int = 64, consumer: str = "") -> list[CameraFrame]:
-        """Frames received since ``consumer`` last read (the newest ``max_frames``), oldest first."""
+        """Frames received since ``consumer`` last read (the newest ``max_frames``), oldest first.
+
+        Stamps come from the clock-offset estimate of the moment of reading; when a less delayed frame lowered
+        the estimate since the last read, a frame could be stamped before one ``consumer`` already has: such a
+        frame is dropped (and counted in ``out_of_order``), so each consumer's stamps only increase.
+        """
         start = self._cursors.get(consumer, 0)
         frames = self.link.frames_after(start)
         self._cursors[consumer] = frames[-1].index + 1 if frames else max(start, self.link.next_index)
         if max_frames <= 0:
             return []
-        return [self._frame(f) for f in frames[-max_frames:]]
+        out = []
+        last = self._last_stamps.get(consumer, float("-inf"))
+        for frame in (self._frame(f) for f in frames[-max_frames:]):
+            if frame.stamp <= last:
+                self.out_of_order += 1
+                continue
+            out.append(frame)
+            last = frame.stamp
+        self._last_stamps[consumer] = last
+        return out
 
     def capture(self) -> CameraFrame | None:
         """The newest frame, or None when there is none or it is stale (a dropout)."""
