@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,7 +34,13 @@ class Started:
 
 
 def serve(scenario: Any, time_scale: float, spot_port: int, phone_port: int, conn: Any, poses: Any) -> None:
-    """The process: build the scenario's robot, serve the fakes, publish poses, stop when told (or orphaned)."""
+    """The process: build the scenario's robot, serve the fakes, publish poses, stop when told (or orphaned).
+
+    Ctrl-C and a closed terminal reach the whole process group: the fakes ignore them, because the mission's
+    safe stop (base stopped, arm stowed, gimbal homed) still needs them; the mission tells them when to stop.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     os.environ.setdefault("GRPC_VERBOSITY", "NONE")  # a refused port is reported once, by the parent
     world = None
     try:
