@@ -190,9 +190,12 @@ class StubLink:
     def attach(self, lifecycle) -> None:
         pass
 
-    def add(self, n: int) -> None:
+    def send_control(self, message: dict) -> None:
+        pass
+
+    def add(self, n: int, zoom: float = 1.0) -> None:
         from types import SimpleNamespace
-        header = SimpleNamespace(fx=100.0, fy=100.0, cx=8.0, cy=8.0, width=16, height=16, zoom=1.0, sequence=0)
+        header = SimpleNamespace(fx=100.0, fy=100.0, cx=8.0, cy=8.0, width=16, height=16, zoom=zoom, sequence=0)
         for _ in range(n):
             i = len(self.frames)
             self.frames.append(SimpleNamespace(index=i, phone_s=i / 15, header=header, image=np.zeros((16, 16, 3)),
@@ -221,6 +224,19 @@ def test_a_lowered_clock_offset_never_stamps_a_frame_before_one_already_read():
     assert np.all(np.diff(stamps) > 0)
     assert len(second) == 10 - 3 and camera.out_of_order == 3  # the three now stamped before 100.6 s
     assert len(camera.read_new(consumer="tags")) == 20  # another consumer has its own history
+
+
+def test_frames_the_phone_took_before_applying_a_zoom_request_are_not_the_new_view():
+    link = StubLink()
+    camera = ArkitCamera(link)
+    link.add(3)
+    assert len(camera.read_new(consumer="face")) == 3
+    camera.set_zoom(3.0)
+    link.add(4, zoom=1.0)  # still the wide view: the request is on its way
+    link.add(5, zoom=3.0)
+    link.add(2, zoom=1.0)  # once applied, frames pass whatever zoom they report
+    frames = camera.read_new(consumer="face")
+    assert [f.zoom for f in frames] == [3.0] * 5 + [1.0] * 2 and camera.stale_zoom == 4
 
 
 # -- the fakes --------------------------------------------------------------------------------------------------

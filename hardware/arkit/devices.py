@@ -27,6 +27,8 @@ class ArkitCamera:
         self._cursors: dict[str, int] = {}
         self._last_stamps: dict[str, float] = {}
         self.out_of_order = 0  # frames dropped because the offset estimate would have stamped them out of order
+        self._zoom_before: float | None = None  # the zoom before a request the phone has not applied yet
+        self.stale_zoom = 0  # frames dropped because they still showed the zoom before a request
         link.attach(self.lifecycle)
 
     def connect(self) -> str | None:
@@ -52,6 +54,11 @@ class ArkitCamera:
         out = []
         last = self._last_stamps.get(consumer, float("-inf"))
         for frame in (self._frame(f) for f in frames[-max_frames:]):
+            if self._zoom_before is not None:
+                if abs(frame.zoom - self._zoom_before) < 1e-9:
+                    self.stale_zoom += 1
+                    continue
+                self._zoom_before = None  # the phone applied the request
             if frame.stamp <= last:
                 self.out_of_order += 1
                 continue
@@ -68,8 +75,15 @@ class ArkitCamera:
         return self._frame(frame)
 
     def set_zoom(self, zoom: float) -> None:
-        """Ask the phone for this zoom factor; frames report the zoom (and intrinsics) the phone applied."""
-        self.zoom = max(float(zoom), 1.0)
+        """Ask the phone for this zoom factor; frames report the zoom (and intrinsics) the phone applied.
+
+        Until a frame arrives at a zoom other than the one before the request, the phone has not applied it: such
+        frames show the old view and are dropped (``stale_zoom``), so a window never mixes the two views.
+        """
+        zoom = max(float(zoom), 1.0)
+        if zoom != self.zoom:
+            self._zoom_before = self.zoom if self._zoom_before is None else self._zoom_before
+        self.zoom = zoom
         self.link.send_control({"type": "zoom", "zoom": self.zoom})
 
     def _frame(self, frame: StreamFrame) -> CameraFrame:
