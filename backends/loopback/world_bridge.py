@@ -25,6 +25,12 @@ from hardware.sim.robot import SimRobot
 WIDE_FPS = 5.0
 
 
+#: Frames the phone may still send when it fell behind (one poll's sleep plus a render outlast a frame at a time
+#: scale of 4: with a backlog of one it would send every other frame), and how long it sleeps between polls.
+BACKLOG_FRAMES = 3
+POLL_S = 0.004
+
+
 class LoopbackError(RuntimeError):
     """A fake could not start (a port in use, a certificate or a pseudo-terminal refused); the message says which."""
 
@@ -100,7 +106,7 @@ class LoopbackWorld:
             self.board = SimpleBgcBoard(clock=self.clock, joints=LockedGimbal(self.robot.gimbal, self.lock)).start()
         except OSError as exc:  # no pseudo-terminals left
             raise LoopbackError(f"the fake SimpleBGC board cannot open a pseudo-terminal: {exc}") from None
-        self.phone = SimPhone(self.robot.gimbal_camera, self.robot.arkit, session_at_first_frame=True, backlog=1,
+        self.phone = SimPhone(self.robot.gimbal_camera, self.robot.arkit, session_at_first_frame=True, backlog=BACKLOG_FRAMES, poll_s=POLL_S,
                               wide_fps=WIDE_FPS, clock=self.clock)
         self.sender = ArkitSender(self.phone.source, port=self.phone_port, on_control=self.phone.control)
         try:
