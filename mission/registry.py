@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 
@@ -20,6 +20,7 @@ FALLBACK_ID_BASE = 1000  # casualty ids for untagged casualties start above the 
 DUPLICATE_M = 1.2  # a new track this close to an inspected casualty is another fragment of that body
 BODY_MARGIN_M = 0.5  # a track of part of a body lies this close to the body's footprint (detector position error)
 MAX_BODY_SPAN_M = 2.3  # a triangulated skeleton longer than anyone is tall is not a footprint to trust
+REMOTE_ID_BASE = 1_000_000  # tracks of casualties another robot found (a fleet's hold) start above the tracker's
 
 
 @dataclass
@@ -66,13 +67,29 @@ class Track:
     merged_into: int | None = None  # the track of the casualty this one turned out to be
 
 
+class Gate(Protocol):
+    """Which casualties this robot may inspect: in a fleet, those the station gave it (``mission.fleet``)."""
+
+    def allows(self, track: Track) -> bool:
+        """Whether the mission may select ``track``."""
+        ...
+
+    def settled(self) -> bool:
+        """Whether nothing is left that this robot may yet be given (so it may finish)."""
+        ...
+
+
 class CasualtyRegistry:
-    """Tracks and records, owned by the mission and shown to the operator."""
+    """Tracks and records, owned by the mission and shown to the operator.
+
+    ``gate`` (none on a robot alone) limits ``pending`` to the casualties the fleet gave this robot.
+    """
 
     def __init__(self, tracker: CasualtyTracker | None = None) -> None:
         self.tracker = tracker or CasualtyTracker()
         self._tracks: dict[int, Track] = {}
         self.reports: list[dict[str, Any]] = []
+        self.gate: Gate | None = None
 
     @property
     def tracks(self) -> list[Track]:
@@ -117,8 +134,19 @@ class CasualtyRegistry:
             if near:
                 self.merge(t.track_id, near[0].track_id)
                 continue
-            out.append(t)
+            if self.gate is None or self.gate.allows(t):
+                out.append(t)
         return out
+
+    def settled(self) -> bool:
+        """Whether the fleet (if any) has nothing more this robot may be given."""
+        return self.gate is None or self.gate.settled()
+
+    def add_remote(self, x: float, y: float, stamp: float) -> Track:
+        """A confirmed casualty another robot found, given to this one: a pending track the mission can walk to."""
+        track_id = REMOTE_ID_BASE + sum(1 for k in self._tracks if k >= REMOTE_ID_BASE)
+        track = self._tracks[track_id] = Track(track_id, x, y, 0.0, last_seen=stamp, confirmed=True, state="pending")
+        return track
 
     def merge(self, track_id: int, into: int) -> None:
         """Another fragment of ``into``'s body: never inspected or reported on its own."""

@@ -49,6 +49,14 @@ class Scenario:
     occluded_tags: frozenset[str] = frozenset()
     expected: Expected = field(default_factory=Expected)
     golden_windows: Mapping[str, tuple[float, float]] = field(default_factory=dict)  # casualty name -> [start, end] s
+    robots: tuple[tuple[str, RobotConfig], ...] = ()  # a fleet (``robots:``): name and robot each; ``robot`` is the first
+
+    def for_robot(self, name: str) -> "Scenario":
+        """The scenario one robot of the fleet runs: its own start, and a seed of its own for its sensors' noise."""
+        index = next((i for i, (n, _) in enumerate(self.robots) if n == name), None)
+        if index is None:
+            raise KeyError(f"no robot {name!r} in {self.path} (robots: {', '.join(n for n, _ in self.robots)})")
+        return dataclasses.replace(self, robot=self.robots[index][1], seed=self.seed + 1000 * index, robots=())
 
     def mission_config(self) -> MissionConfig:
         """The parts every backend shares: the site's fence and origin, and the mission's parameters."""
@@ -139,8 +147,31 @@ def _casualty(node: Node, site: Site) -> tuple[Casualty, bool]:
     return casualty, optional(e, "tag_occluded", Node.boolean, False)
 
 
-def _robot(node: Node, site: Site) -> RobotConfig:
-    e = node.mapping(["start", "max_speed_mps", "max_yaw_rate_dps", "odometry_drift", "gimbal_yaw_limit_deg"])
+_ROBOT_KEYS = ["start", "max_speed_mps", "max_yaw_rate_dps", "odometry_drift", "gimbal_yaw_limit_deg"]
+
+
+def _fleet(node: Node, site: Site) -> tuple[tuple[str, RobotConfig], ...]:
+    """``robots:``: a name (a Zenoh key chunk, unique) and the ``robot:`` fields for each."""
+    from mission.fleet.keys import check_name
+
+    robots: list[tuple[str, RobotConfig]] = []
+    for item in node.sequence():
+        e = item.mapping(["name", *_ROBOT_KEYS], required=["name", "start"])
+        name = e["name"].string()
+        try:
+            check_name("robot", name)
+        except ValueError as exc:
+            raise e["name"].error(str(exc)) from None
+        if name in (n for n, _ in robots):
+            raise e["name"].error(f"robot name {name!r} is used twice")
+        robots.append((name, _robot(item, site, allow_name=True)))
+    if not robots:
+        raise node.error("a fleet needs at least one robot")
+    return tuple(robots)
+
+
+def _robot(node: Node, site: Site, allow_name: bool = False) -> RobotConfig:
+    e = node.mapping(_ROBOT_KEYS + (["name"] if allow_name else []))
     start = _default_start(site)
     if "start" in e:
         s = e["start"].mapping(["x", "y", "yaw_deg"], required=["x", "y"])
@@ -183,8 +214,8 @@ def _expected(node: Node) -> Expected:
                     min_score=optional(e, "min_score", lambda n: n.number(minimum=0), None))
 
 
-TOP_LEVEL_KEYS = ["name", "seed", "site", "obstacles", "casualties", "robot", "people_sensor", "mission", "faults",
-                  "expected"]
+TOP_LEVEL_KEYS = ["name", "seed", "site", "obstacles", "casualties", "robot", "robots", "people_sensor", "mission",
+                  "faults", "expected"]
 
 
 def load_scenario(path: str, overrides: Sequence[tuple[str, str]] = ()) -> Scenario:
@@ -237,11 +268,18 @@ def _read(root: Node, path: str) -> Scenario:
         casualties.append(casualty)
     if not casualties:
         raise e["casualties"].error("a scenario needs at least one casualty")
-    robot = optional(e, "robot", lambda n: _robot(n, site), None) or _robot_default(site)
+    if "robot" in e and "robots" in e:
+        raise e["robots"].error("give either robot: (one robot) or robots: (a fleet), not both")
+    fleet = _fleet(e["robots"], site) if "robots" in e else ()
+    robot = fleet[0][1] if fleet else optional(e, "robot", lambda n: _robot(n, site), None) or _robot_default(site)
     if "people_sensor" in e:
         kind, model = _people_sensor(e["people_sensor"])
         robot = dataclasses.replace(robot, people_sensor=model, people_source=kind)
+        fleet = tuple((n, dataclasses.replace(r, people_sensor=model, people_source=kind)) for n, r in fleet)
     for box in obstacles:
+        for i, (_, r) in enumerate(fleet):
+            if box.contains(r.start.x, r.start.y, r.base.body_radius_m):
+                raise e["robots"].sequence()[i].error("the robot starts inside an obstacle")
         if box.contains(robot.start.x, robot.start.y, robot.base.body_radius_m):
             raise e["robot"].error("the robot starts inside an obstacle") if "robot" in e else root.error(
                 "the default robot start (site corner + 1 m) lies inside an obstacle; set robot.start")
@@ -250,7 +288,7 @@ def _read(root: Node, path: str) -> Scenario:
                     world=world, robot=robot, mission=optional(e, "mission", read_mission, MissionParams()),
                     faults=tuple(_fault(n) for n in optional(e, "faults", Node.sequence, [])),
                     occluded_tags=frozenset(occluded), expected=optional(e, "expected", _expected, Expected()),
-                    golden_windows=windows)
+                    golden_windows=windows, robots=fleet)
 
 
 def load_or_explain(path: str, stream, overrides: Sequence[tuple[str, str]] = ()) -> Scenario | None:

@@ -65,7 +65,7 @@ def build_mission_tree(ctx: MissionContext) -> py_trees.trees.BehaviourTree:
 
     def done() -> bool:
         return (ctx.exploration_done and not ctx.registry.pending() and not ctx.registry.tentative()
-                and not ctx.perception.busy)
+                and not ctx.perception.busy and ctx.registry.settled())
 
     guarded = HealthGuard("Health guard", RepeatUntil("Until all reported", cycle, done))
     loop = TimeBudget("Time budget", guarded, ctx.clock, p.time_budget_s)

@@ -1,0 +1,215 @@
+"""A simulated fleet: one process per robot plus the station, Zenoh on loopback, one lockstep simulated clock.
+
+``run_fleet`` (what ``triage run`` calls for a scenario with ``robots:``) opens the station's Zenoh session
+on a free loopback port, starts ``python -m backends.sim.fleet ROBOT`` for each robot, and drives the
+lockstep (``mission.fleet.lockstep``). Each robot process runs the ordinary simulated mission over its own
+copy of the world (the other robots are not bodies in it), with the fleet link as its registry gate and
+reporter. The station scores its one list of reports against the truth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from hardware.clock import SimClock
+from mission.context import Reporter
+from mission.fleet.keys import alive_key, every_robot, robot_key, station_key
+from mission.loop import StopRequest, run_loop
+from mission.runtime import MemoryReporter, MissionInputs, build_mission
+from mission.scoring import score_run
+from mission.snapshot import tree_nodes
+
+from backends.sim.backend import SimBackend
+from backends.sim.scenario import Scenario, load_scenario
+
+GRACE_S = 120.0
+
+
+@dataclass
+class FleetResult:
+    """What a fleet run produced: the station's reports and score, each robot's account, the station's counts."""
+
+    reports: list[dict[str, Any]]
+    score: dict[str, Any]
+    casualties: list[dict[str, Any]]
+    robots: dict[str, dict[str, Any]]
+    events: list[dict[str, Any]]
+    dropped: int
+    duplicates: dict[str, int]
+    end_time_s: float
+    ticks: int
+    gone: list[str] = field(default_factory=list)
+
+    def inspected_by_two(self) -> list[int]:
+        """Fused casualties more than one robot inspected."""
+        return [c["casualty"] for c in self.casualties if len(c["inspected_by"]) > 1]
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``--report`` file of a fleet run."""
+        return {"reports": self.reports, "score": self.score, "casualties": self.casualties, "robots": self.robots,
+                "events": self.events, "dropped": self.dropped, "duplicates": self.duplicates,
+                "end_time_s": self.end_time_s}
+
+
+def run_fleet(scenario: Scenario, overrides: Sequence[tuple[str, str]] = (), *, skills: bool = True,
+              reporter: Reporter | None = None, team: str | None = None, silence_timeout_s: float = 30.0,
+              cuts: dict[str, list[tuple[float, float]]] | None = None,
+              on_tick: Callable[[int, float, dict[str, subprocess.Popen]], None] = lambda k, t, procs: None,
+              endpoint_out: list[str] | None = None) -> FleetResult:
+    """Run the scenario's fleet to its end; ``cuts`` maps a robot to simulated link outages (start, seconds).
+
+    ``on_tick(k, t, processes)`` runs at each lockstep tick (a bench kills a robot from it); ``endpoint_out``
+    receives the station's endpoint and team (a test publishes foreign messages there).
+    """
+    from mission.fleet.lockstep import StationLockstep
+    from mission.fleet.station import Station, StationConfig
+    from mission.fleet.transport import Endpoints, Transport, free_loopback_endpoint
+    from mission.fleet.travel import GridTravel, site_grid
+
+    if not scenario.robots:
+        raise ValueError(f"{scenario.path}: no robots: list, not a fleet")
+    team = team or f"sim-{uuid.uuid4().hex[:10]}"
+    endpoint = free_loopback_endpoint()
+    if endpoint_out is not None:
+        endpoint_out.extend([endpoint, team])
+    clearance = scenario.mission.standoff_clearance_m
+    site = scenario.world.site
+    grid = site_grid((site.x_min, site.y_min, site.x_max, site.y_max),
+                     [b.corners() for b in scenario.world.obstacles], clearance_m=clearance)
+    speed = min(r.base.max_speed_mps for _, r in scenario.robots) * 0.6  # walks stop and turn: an average pace
+    station = Station(StationConfig(team=team, silence_timeout_s=silence_timeout_s, speed_mps=speed),
+                      reporter or MemoryReporter(), GridTravel(grid))
+    names = [n for n, _ in scenario.robots]
+    transport = Transport(Endpoints(mode="peer", listen=(endpoint,)))
+    procs: dict[str, subprocess.Popen] = {}
+    try:
+        driver = StationLockstep(station, transport.put, names, limit_s=scenario.mission.time_budget_s + GRACE_S,
+                                 on_tick=lambda k, t: on_tick(k, t, procs))
+        for topic in ("detections", "state", "results", "tree", "stepped"):
+            transport.subscribe(every_robot(team, topic), driver.receive)
+        transport.watch_presence(alive_key(team, "*"), driver.presence)
+        transport.announce(alive_key(team, "station"))
+        transport.answer(station_key(team, "casualties"), lambda: json.dumps(station.table()).encode())
+        for name in names:
+            cmd = [sys.executable, "-m", "backends.sim.fleet", scenario.path, name, "--team", team,
+                   "--connect", endpoint, *(["--no-skills"] if not skills else [])]
+            for key, value in overrides:
+                cmd += ["--set", f"{key}={value}"]
+            for start, seconds in (cuts or {}).get(name, []):
+                cmd += ["--cut", f"{start}:{seconds}"]
+            procs[name] = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                           cwd=str(Path(__file__).resolve().parents[2]), env=_child_env())
+        driver.run()
+        accounts: dict[str, dict[str, Any]] = {}
+        for name, proc in procs.items():
+            try:
+                out, err = proc.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                out, err = proc.communicate()
+            lines = [line for line in out.splitlines() if line.startswith("{")]
+            accounts[name] = json.loads(lines[-1]) if lines else {"exit": proc.returncode, "stderr": err[-2000:]}
+            accounts[name]["exit"] = proc.returncode
+        station.step(driver.ticks * driver.sync_s)  # whatever arrived after the last tick (final results)
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        transport.close()
+    truth = SimBackend(scenario, SimClock()).truth()
+    return FleetResult(reports=list(station.reports), score=score_run(station.reports, truth, scenario.world.origin),
+                       casualties=station.table(), robots=accounts, events=station.events, dropped=station.drops.total,
+                       duplicates=dict(station.duplicates), end_time_s=driver.ticks * driver.sync_s, ticks=driver.ticks,
+                       gone=sorted(driver.gone))
+
+
+def _child_env() -> dict[str, str]:
+    """The robots import this checkout (its root first on the path), one BLAS thread each."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env.setdefault("OMP_NUM_THREADS", "1")
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    return env
+
+
+def run_robot(scenario: Scenario, name: str, *, team: str, connect: str, skills: bool = True,
+              cuts: Sequence[tuple[float, float]] = ()) -> dict[str, Any]:
+    """One robot of the fleet: the simulated mission, paced by the station's ticks; its account at the end."""
+    from mission.fleet.lockstep import LockstepPacing
+    from mission.fleet.robot_link import RobotLink
+    from mission.fleet.transport import Endpoints, Transport
+
+    from backends.sim.skills import simulated_skills
+
+    mine = scenario.for_robot(name)
+    clock = SimClock()
+    backend = SimBackend(mine, clock)
+    config = mine.mission_config()
+    transport = Transport(Endpoints(mode="client", connect=(connect,)))
+    try:
+        link = RobotLink(team, name, transport.put, budget_s=config.params.time_budget_s, cuts=cuts)
+        transport.subscribe(robot_key(team, name, "claims"), link.receive)
+        transport.subscribe(station_key(team, "tick"), link.receive)
+        transport.announce(alive_key(team, name))
+        inputs = MissionInputs(config=config, devices=backend.devices(), clock=clock, lockstep=True,
+                               skills=simulated_skills(mine.world.casualties, mine.seed) if skills else {},
+                               people_detector=backend.people_detector(),
+                               known_grid=backend.known_grid(config.params.standoff_clearance_m))
+        ctx, tree = build_mission(inputs)
+        link.attach(ctx)
+        link.tree_lines = lambda: [f"{'  ' * d}{n}: {s}" for d, n, s, _ in tree_nodes(tree.root) if s == "RUNNING"]
+        link.behaviour = lambda: (tree.tip().name if tree.tip() is not None else "")
+        stop = StopRequest()
+        pacing = LockstepPacing(clock, link, stop)
+        outcome = run_loop(ctx, tree, pacing, steppers=[backend.step], stop=stop,
+                           limit_s=config.params.time_budget_s + GRACE_S)
+        link.after_tick(finished=True)
+        link.stepped(pacing.k, done=True)
+        waits = 5 if pacing.ended else 60  # the station that ended the run acknowledges after the processes exit
+        for _ in range(waits):  # the acknowledgements of the last results; a wall-clock bound on a gone station
+            link.apply()
+            if not link.unacked:
+                break
+            link.arrived.clear()
+            link.arrived.wait(0.5)
+        link.apply()
+        inspected = [t.track_id for t in ctx.registry.tracks if t.record is not None and t.state == "reported"]
+        return {"robot": name, "status": outcome.status, "stopped": outcome.stopped, "t": round(clock.now(), 3),
+                "reports": len(ctx.registry.reports), "results_sent": link.results, "unacked": sorted(link.unacked),
+                "inspected_tracks": inspected, "dropped": link.drops.total, "link_log": link.link_log}
+    finally:
+        transport.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m backends.sim.fleet SCENARIO ROBOT --team T --connect LOCATOR``: one robot process."""
+    p = argparse.ArgumentParser(prog="python -m backends.sim.fleet", description=main.__doc__)
+    p.add_argument("scenario")
+    p.add_argument("robot")
+    p.add_argument("--team", required=True)
+    p.add_argument("--connect", required=True)
+    p.add_argument("--set", dest="overrides", action="append", default=[])
+    p.add_argument("--cut", action="append", default=[], help="START:SECONDS, a simulated link outage")
+    p.add_argument("--no-skills", action="store_true", help="no window skills (a cheap run, for tests)")
+    args = p.parse_args(argv)
+    overrides = [tuple(text.split("=", 1)) for text in args.overrides]
+    scenario = load_scenario(args.scenario, overrides)
+    cuts = [tuple(float(v) for v in text.split(":", 1)) for text in args.cut]
+    account = run_robot(scenario, args.robot, team=args.team, connect=args.connect, skills=not args.no_skills,
+                        cuts=cuts)
+    print(json.dumps(account), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,228 @@
+"""A robot's side of the fleet: what it tells the station, what it holds, and its results until acknowledged.
+
+The link is the registry's gate (``CasualtyRegistry.gate``): the mission selects only tracks of casualties
+the station gave this robot, and a held casualty the robot never saw itself becomes a track of its own
+(``add_remote``). It is also the mission's reporter: a report becomes a ``Result`` that is re-sent until the
+station acknowledges its id, so a link that drops loses nothing and, the station keeping every id it saw,
+duplicates nothing. While the link is down the robot keeps working on what it held.
+
+Everything here runs on the mission's thread: ``after_tick`` once per tick publishes, ``apply`` takes the
+claims the receiver queued. Zenoh's threads only call ``receive``.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from typing import Any, Callable, Sequence
+
+from hardware.geometry import SE2
+from mission.context import MissionContext
+from mission.fleet import keys
+from mission.fleet.messages import (BadMessage, Claims, Detections, DropCounter, Hold, Result, State, Stepped, Tick,
+                                    TrackSeen, Tree, decode)
+from mission.registry import Track
+
+STATE_PERIOD_S = 1.0
+RESEND_S = 5.0
+TREE_PERIOD_S = 1.0
+
+Put = Callable[[str, bytes], None]
+
+
+class RobotLink:
+    """One robot's fleet link over ``put`` (the transport's publish); ``cuts`` are simulated link outages."""
+
+    wants_images = False
+
+    def __init__(self, team: str, name: str, put: Put, *, odom_to_site: SE2 = SE2(), budget_s: float,
+                 cuts: Sequence[tuple[float, float]] = ()) -> None:
+        self.team, self.name = keys.check_name("team", team), keys.check_name("robot", name)
+        self._put, self.odom_to_site, self.budget_s = put, odom_to_site, budget_s
+        self.cuts = [(float(a), float(a) + float(d)) for a, d in cuts]
+        self.seq = 0
+        self.holds: list[Hold] = []
+        self.settled_flag = False
+        self.claims_version = 0  # the newest claims that reached this robot (or were lost to a cut)
+        self.unacked: dict[str, Result] = {}
+        self.acked: set[str] = set()
+        self.results = 0
+        self.drops = DropCounter()
+        self.ticks: list[Tick] = []
+        self._claims: list[Claims] = []
+        self._lock = threading.Lock()
+        self.arrived = threading.Event()  # set on every message; the lockstep pacing waits on it
+        self._casualty_of: dict[int, int] = {}  # local track -> fused casualty
+        self._remote: dict[int, int] = {}  # fused casualty -> the local track made for it
+        self._allowed: set[int] = set()
+        self._sent_tracks: tuple | None = None
+        self._last_state = -math.inf
+        self._last_resend = -math.inf
+        self._last_tree = -math.inf
+        self._was_up = True
+        self._reconnected = False
+        self.ctx: MissionContext | None = None
+        self.tree_lines: Callable[[], list[str]] = lambda: []
+        self.behaviour: Callable[[], str] = lambda: ""
+        self.link_log: list[tuple[float, str]] = []
+
+    def attach(self, ctx: MissionContext) -> None:
+        """Become ``ctx``'s registry gate and reporter."""
+        self.ctx = ctx
+        ctx.registry.gate = self
+        ctx.reporter = self
+
+    # --- Zenoh's threads ---------------------------------------------------------------------------------
+    def receive(self, key: str, payload: bytes) -> None:
+        """Queue the station's claims or tick for this robot, or count and drop what is not."""
+        try:
+            msg = decode(key, payload, self.team)
+            if not isinstance(msg, (Claims, Tick)) or (isinstance(msg, Claims) and msg.robot != self.name):
+                raise BadMessage(f"a {type(msg).__name__} is not for a robot")
+        except BadMessage as exc:
+            with self._lock:
+                self.drops.drop(key, str(exc))
+            return
+        with self._lock:
+            (self._claims if isinstance(msg, Claims) else self.ticks).append(msg)
+        self.arrived.set()
+
+    def newest_claims(self) -> int:
+        """The newest claims version that arrived (applied or not)."""
+        with self._lock:
+            return max([self.claims_version] + [c.version for c in self._claims])
+
+    # --- the registry's gate -----------------------------------------------------------------------------
+    def allows(self, track: Track) -> bool:
+        """Whether the mission may inspect ``track``: it belongs to a casualty this robot holds."""
+        return track.track_id in self._allowed
+
+    def settled(self) -> bool:
+        """The station says nothing is left unheld, so a robot with nothing to do may finish."""
+        return self.settled_flag and self.up()
+
+    # --- the mission's reporter --------------------------------------------------------------------------
+    def send(self, body: dict[str, Any], image: bytes | None = None) -> str | None:
+        """Queue a report for the station; it is re-sent until acknowledged."""
+        assert self.ctx is not None
+        now = self.ctx.clock.now()
+        owner = self.ctx.registry.owner_of(body["casualty_id"])
+        track = owner.track_id if owner is not None else -1
+        x, y = self.odom_to_site.to_world(owner.x, owner.y) if owner is not None else (0.0, 0.0)
+        self.results += 1
+        result_id = f"{self.name}-{self.results}"
+        casualty = self._casualty_of.get(track)
+        held = casualty is not None and any(h.casualty == casualty for h in self.holds)
+        self.unacked[result_id] = Result(team=self.team, robot=self.name, t=now, result_id=result_id, track=track,
+                                         casualty=casualty, held=held, body=body)
+        if self.up(now):
+            self._send_result(result_id)
+        return None
+
+    # --- the mission's thread ----------------------------------------------------------------------------
+    def up(self, now: float | None = None) -> bool:
+        """Whether the station link is up (a simulated cut holds it down)."""
+        if now is None:
+            now = self.ctx.clock.now() if self.ctx is not None else 0.0
+        return not any(a <= now < b for a, b in self.cuts)
+
+    def apply(self) -> None:
+        """Take the claims that arrived: the newest is what this robot holds (lost in a cut, it is not seen)."""
+        with self._lock:
+            claims, self._claims = self._claims, []
+        if not claims:
+            return
+        newest = max(claims, key=lambda c: c.version)
+        self.claims_version = max(self.claims_version, newest.version)
+        if not self.up() or self.ctx is None:
+            self.link_log.append((self.ctx.clock.now() if self.ctx else 0.0, f"claims v{newest.version} lost"))
+            return
+        self.holds, self.settled_flag = list(newest.holds), newest.settled
+        for result_id in newest.acked:
+            self.unacked.pop(result_id, None)
+            self.acked.add(result_id)
+        allowed = set()
+        for h in self.holds:
+            for t in h.tracks:
+                self._casualty_of[t] = h.casualty
+            local = list(h.tracks) or ([self._remote[h.casualty]] if h.casualty in self._remote else [])
+            if not local:  # held but never seen here: the mission needs a track of its own to walk to
+                track = self.ctx.registry.add_remote(*self.odom_to_site.to_local(h.x, h.y), stamp=self.ctx.clock.now())
+                self._remote[h.casualty] = track.track_id
+                self._casualty_of[track.track_id] = h.casualty
+                local = [track.track_id]
+            allowed.update(local)
+        self._allowed = allowed
+
+    def after_tick(self, finished: bool = False) -> None:
+        """Publish what changed: detections, the state about once a second, results not yet acknowledged."""
+        assert self.ctx is not None
+        now = self.ctx.clock.now()
+        up = self.up(now)
+        if up and not self._was_up:
+            self._reconnected = True
+            self._sent_tracks = None
+            self._last_state = self._last_resend = -math.inf
+            self.link_log.append((now, "link restored"))
+        elif not up and self._was_up:
+            self.link_log.append((now, "link cut"))
+        self._was_up = up
+        if not up:
+            return
+        seen = tuple((t.track_id, round(x, 2), round(y, 2), t.state) for t, (x, y) in
+                     ((t, self.odom_to_site.to_world(t.x, t.y)) for t in self.ctx.registry.tracks
+                      if t.confirmed and t.track_id not in self._remote.values() and t.track_id >= 0))
+        if seen != self._sent_tracks:
+            self._sent_tracks = seen
+            self._publish("detections", Detections(team=self.team, robot=self.name, seq=self._next(), t=now,
+                                                   tracks=[TrackSeen(*s) for s in seen]))
+        inspecting = self._inspecting()
+        if finished or now - self._last_state >= STATE_PERIOD_S - 1e-9 or inspecting != self._last_inspecting():
+            self._publish_state(now, inspecting, finished)
+        if now - self._last_resend >= RESEND_S - 1e-9 or finished:
+            self._last_resend = now
+            for result_id in sorted(self.unacked):
+                self._send_result(result_id)
+        if now - self._last_tree >= TREE_PERIOD_S - 1e-9:
+            self._last_tree = now
+            self._put(keys.robot_key(self.team, self.name, "tree"),
+                      Tree(team=self.team, robot=self.name, t=now, lines=self.tree_lines()[:60]).encode())
+
+    def stepped(self, k: int, done: bool = False) -> None:
+        """Lockstep: every tick up to tick ``k``'s horizon is done (carries the last data message's number)."""
+        self._put(keys.robot_key(self.team, self.name, "stepped"),
+                  Stepped(team=self.team, robot=self.name, k=k, seq=self.seq, done=done).encode())
+
+    def _inspecting(self) -> int | None:
+        assert self.ctx is not None
+        track = next((t for t in self.ctx.registry.tracks if t.state == "inspecting"), None)
+        return self._casualty_of.get(track.track_id) if track is not None else None
+
+    def _last_inspecting(self) -> int | None:
+        return getattr(self, "_sent_inspecting", None)
+
+    def _publish_state(self, now: float, inspecting: int | None, finished: bool) -> None:
+        assert self.ctx is not None
+        pose = self.ctx.devices.base.odom_pose()
+        x, y = self.odom_to_site.to_world(pose.x, pose.y)
+        self._last_state, self._sent_inspecting = now, inspecting
+        state = State(team=self.team, robot=self.name, seq=self._next(), t=now, x=round(x, 3), y=round(y, 3),
+                      yaw=round(math.remainder(pose.yaw + self.odom_to_site.yaw, math.tau), 4),
+                      remaining_s=round(self.budget_s - now, 3), behaviour=self.behaviour()[:200],
+                      gimbal_yaw=round(math.remainder(self.ctx.devices.gimbal.joint_angles().yaw, math.tau), 4),
+                      inspecting=inspecting, exploration_done=self.ctx.exploration_done, finished=finished,
+                      queued_results=len(self.unacked), reconnected=self._reconnected, dropped=self.drops.total)
+        self._reconnected = False
+        self._publish("state", state)
+
+    def _send_result(self, result_id: str) -> None:
+        r = self.unacked[result_id]
+        self._publish("results", Result(team=r.team, robot=r.robot, seq=self._next(), t=r.t, result_id=r.result_id,
+                                        track=r.track, casualty=r.casualty, held=r.held, body=r.body))
+
+    def _next(self) -> int:
+        self.seq += 1
+        return self.seq
+
+    def _publish(self, topic: str, msg: Any) -> None:
+        self._put(keys.robot_key(self.team, self.name, topic), msg.encode())
