@@ -10,7 +10,16 @@ from backends.sim.scenario import Scenario, load_or_explain, load_scenario
 from backends.sim.skills import simulated_skills
 from backends.sim import sweep
 
-__all__ = ["SimBackend", "Scenario", "load_scenario", "load_or_explain", "run_mission", "simulated_skills", "sweep"]
+
+
+def fleet_command(*args, **kwargs) -> int:
+    """``triage run`` of a ``robots:`` scenario (``backends.sim.fleet``, imported only for a fleet)."""
+    from backends.sim.fleet import fleet_command as command
+
+    return command(*args, **kwargs)
+
+
+__all__ = ["SimBackend", "fleet_command", "Scenario", "load_scenario", "load_or_explain", "run_mission", "simulated_skills", "sweep"]
 
 
 # ---- what a robot file may ask of the simulator (``mission.robot_file``) ----------------------------------

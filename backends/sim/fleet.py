@@ -48,6 +48,10 @@ class FleetResult:
     ticks: int
     gone: list[str] = field(default_factory=list)
 
+    def inspected(self) -> int:
+        """Casualties reported from a whole inspection (not a location-only flush at the end)."""
+        return sum(1 for c in self.casualties if c["reported_by"] and c["complete"])
+
     def inspected_by_two(self) -> list[int]:
         """Fused casualties more than one robot inspected."""
         return [c["casualty"] for c in self.casualties if len(c["inspected_by"]) > 1]
@@ -146,7 +150,7 @@ def run_robot(scenario: Scenario, name: str, *, team: str, connect: str, skills:
               cuts: Sequence[tuple[float, float]] = ()) -> dict[str, Any]:
     """One robot of the fleet: the simulated mission, paced by the station's ticks; its account at the end."""
     from mission.fleet.lockstep import LockstepPacing
-    from mission.fleet.robot_link import RobotLink
+    from mission.fleet.robot_link import INCOMPLETE, RobotLink
     from mission.fleet.transport import Endpoints, Transport
 
     from backends.sim.skills import simulated_skills
@@ -183,7 +187,8 @@ def run_robot(scenario: Scenario, name: str, *, team: str, connect: str, skills:
             link.arrived.clear()
             link.arrived.wait(0.5)
         link.apply()
-        inspected = [t.track_id for t in ctx.registry.tracks if t.record is not None and t.state == "reported"]
+        inspected = [t.track_id for t in ctx.registry.tracks if t.record is not None and t.state == "reported"
+                     and not any(f.startswith(INCOMPLETE) for f in t.record.failures)]
         return {"robot": name, "status": outcome.status, "stopped": outcome.stopped, "t": round(clock.now(), 3),
                 "reports": len(ctx.registry.reports), "results_sent": link.results, "unacked": sorted(link.unacked),
                 "inspected_tracks": inspected, "dropped": link.drops.total, "link_log": link.link_log}
@@ -213,3 +218,50 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def fleet_command(scenario: Scenario, overrides: Sequence[tuple[str, str]], args: argparse.Namespace,
+                  options: Any) -> int:
+    """``triage run`` of a ``robots:`` scenario: the fleet run, one line per robot and the station's totals.
+
+    ``--server`` sends the station's reports through the outbox (``mission.reporting``); ``--report FILE``
+    writes the station's reports, score and casualty table. Exit 0 when every robot process ended well and
+    the scenario's ``expected`` figures (if any) were met.
+    """
+    from hardware.clock import WallClock
+    from mission.files import write_json_atomic
+    from mission.reporting.session import ReportSession, SessionError
+
+    session = None
+    if options is not None:
+        try:
+            session = ReportSession.open(options, {"scenario": scenario.name, "seed": scenario.seed}, WallClock(),
+                                         journal=lambda e: None, say=lambda line: print(line, file=sys.stderr))
+        except SessionError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        session.start()
+    try:
+        result = run_fleet(scenario, overrides, reporter=session.reporter if session else None)
+    except (ConnectionError, ImportError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    delivered = True
+    if session is not None:
+        counts, lines = session.finish()
+        for line in lines:
+            print(line)
+        delivered = counts["queued"] + counts["sending"] + counts["rejected"] == 0
+    for name, account in sorted(result.robots.items()):
+        print(f"{name}: {account.get('status', '?')} at {account.get('t', '?')} s, {account.get('results_sent', 0)} "
+              f"results, exit {account.get('exit')}")
+    score = result.score
+    print(f"station: {len(result.reports)} reports, {score['matched']} casualties matched, score {score['total']}, "
+          f"{result.dropped} messages dropped, duplicates {result.duplicates}")
+    if args.report:
+        write_json_atomic(args.report, result.to_json())
+    ok = all(a.get("exit") == 0 for a in result.robots.values()) and delivered
+    if scenario.expected.reported is not None and score["matched"] < scenario.expected.reported:
+        print(f"expected {scenario.expected.reported} casualties reported, got {score['matched']}", file=sys.stderr)
+        ok = False
+    return 0 if ok else 1

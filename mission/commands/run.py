@@ -54,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     except SessionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if scenario.robots:  # a fleet: a process per robot and the station, lockstep over Zenoh (docs/fleet.md)
+        return sim.fleet_command(scenario, overrides, args, options)
     outputs = MissionOutputs.open(args, header={"scenario": scenario.name, "path": scenario.path, "seed": scenario.seed})
     if outputs is None:
         return 2

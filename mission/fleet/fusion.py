@@ -26,6 +26,7 @@ class FusedCasualty:
     inspected_by: set[str] = field(default_factory=set)
     reported_by: str = ""
     report_id: int | None = None  # the casualty_id of the report sent
+    complete: bool = False  # reported from a whole inspection, not a location-only flush
 
     @property
     def reported(self) -> bool:

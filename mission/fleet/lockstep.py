@@ -104,7 +104,7 @@ class StationLockstep:
         """A robot's token: gone means its process died (or its session closed), so the barrier stops waiting."""
         self.station.presence(key, alive)
         where = keys.split(key)
-        if where is not None and not alive:
+        if where is not None and not alive and where[1] != keys.STATION:
             with self._lock:
                 self.gone.add(where[1])
         self._arrived.set()

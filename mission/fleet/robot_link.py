@@ -26,6 +26,7 @@ from mission.registry import Track
 STATE_PERIOD_S = 1.0
 RESEND_S = 5.0
 TREE_PERIOD_S = 1.0
+INCOMPLETE = ("not inspected", "inspection cut short")  # how the flush at the end marks what it reports
 
 Put = Callable[[str, bytes], None]
 
@@ -113,8 +114,10 @@ class RobotLink:
         result_id = f"{self.name}-{self.results}"
         casualty = self._casualty_of.get(track)
         held = casualty is not None and any(h.casualty == casualty for h in self.holds)
+        complete = owner is not None and owner.record is not None and not any(
+            f.startswith(INCOMPLETE) for f in owner.record.failures)
         self.unacked[result_id] = Result(team=self.team, robot=self.name, t=now, result_id=result_id, track=track,
-                                         casualty=casualty, held=held, body=body)
+                                         casualty=casualty, held=held, complete=complete, body=body)
         if self.up(now):
             self._send_result(result_id)
         return None
@@ -218,7 +221,8 @@ class RobotLink:
     def _send_result(self, result_id: str) -> None:
         r = self.unacked[result_id]
         self._publish("results", Result(team=r.team, robot=r.robot, seq=self._next(), t=r.t, result_id=r.result_id,
-                                        track=r.track, casualty=r.casualty, held=r.held, body=r.body))
+                                        track=r.track, casualty=r.casualty, held=r.held, complete=r.complete,
+                                        body=r.body))
 
     def _next(self) -> int:
         self.seq += 1

@@ -207,7 +207,7 @@ class Station:
             return
         if tag >= FALLBACK_ID_BASE:  # robots number their fallback ids by their own tracks: renumber by casualty
             body["casualty_id"] = FALLBACK_ID_BASE + c.casualty
-        c.reported_by, c.report_id = msg.robot, body["casualty_id"]
+        c.reported_by, c.report_id, c.complete = msg.robot, body["casualty_id"], msg.complete
         self.reports.append(body)
         error = self.reporter.send(body)
         self._event(msg.robot, "reported", casualty=c.casualty, casualty_id=body["casualty_id"],
@@ -270,5 +270,5 @@ class Station:
         held = self.plan.holder()
         return [{"casualty": c.casualty, "x": round(c.x, 2), "y": round(c.y, 2), "holder": held.get(c.casualty, ""),
                  "tracks": sorted(f"{r}:{t}" for r, t in c.tracks), "inspected_by": sorted(c.inspected_by),
-                 "reported_by": c.reported_by, "casualty_id": c.report_id}
+                 "reported_by": c.reported_by, "casualty_id": c.report_id, "complete": c.complete}
                 for c in self.fusion.casualties.values()]

@@ -1,0 +1,102 @@
+"""Two simulated robots and the station in separate processes over loopback Zenoh, in lockstep.
+
+A small site (two casualties, a modelled people sensor, short windows, no window skills) keeps each run to a
+few seconds of CPU; the site_24_two figures are ``bench/fleet_acceptance.py``'s.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("zenoh")
+
+from backends.sim import load_scenario  # noqa: E402
+from backends.sim.fleet import FleetResult, run_fleet  # noqa: E402
+from mission.fleet import keys  # noqa: E402
+from mission.fleet.transport import Endpoints, Transport  # noqa: E402
+
+SITE = """
+name: fleet_tiny
+seed: 4
+site:
+  bounds: [0, 0, 18, 10]
+  origin: {latitude: 39.0002, longitude: -77.0004}
+casualties:
+  - {name: A, position: [4, 5], heading_deg: 30, posture: supine, tag_id: 5}
+  - {name: B, position: [14, 5], heading_deg: 200, posture: supine, tag_id: 7}
+robots:
+  - {name: alpha, start: {x: 1, y: 1, yaw_deg: 30}}
+  - {name: bravo, start: {x: 17, y: 9, yaw_deg: 210}}
+people_sensor: {kind: modelled}
+mission:
+  radius_m: 2.0
+  polygon_steps: 4
+  time_budget_s: 150
+  exploration_spacing_m: 6
+  mapping: truth
+  windows: {identify_s: 10, settle_s: 1, face_s: 4, chest_s: 4}
+"""
+
+
+def _check_shared_work(result: FleetResult) -> None:
+    ids = [r["casualty_id"] for r in result.reports]
+    assert sorted(ids) == [5, 7] and result.score["matched"] == 2  # both casualties, each reported once
+    assert result.inspected_by_two() == []
+    assert {c["reported_by"] for c in result.casualties} == {"alpha", "bravo"}  # the work was shared
+    assert all(a["exit"] == 0 and a["unacked"] == [] for a in result.robots.values())
+
+
+def _junk(team: str, i: int) -> tuple[str, bytes]:
+    """Malformed or foreign messages on the keys the station (90) and the robots (10) listen to."""
+    if i >= 90:
+        key = keys.robot_key(team, ("alpha", "bravo")[i % 2], "claims")
+        return key, b'{"v": 1, "kind": "claims", "team": "' + team.encode() + b'", "robot": 3}'
+    topic = ("detections", "state", "results", "tree", "stepped")[i % 5]
+    payloads = [b"\x00\xff" * i, b'{"v": 99, "kind": "' + topic.encode() + b'"}',
+                b'{"v": 1, "kind": "' + topic.encode() + b'", "team": "someone-else", "robot": "alpha"}']
+    return keys.robot_key(team, ("alpha", "bravo")[i % 2], topic), payloads[i % 3]
+
+
+def test_two_robots_share_the_site_deterministically_and_ignore_malformed_messages(write_scenario):
+    scenario = load_scenario(write_scenario(SITE))
+    first = run_fleet(scenario, skills=False)
+    _check_shared_work(first)
+    assert first.dropped == 0
+
+    where: list[str] = []
+    sent: list[int] = []
+
+    def inject(k: int, t: float, procs) -> None:
+        if k == 40 and not sent:
+            noise = Transport(Endpoints(mode="client", connect=(where[0],)))
+            try:
+                for i in range(100):
+                    noise.put(*_junk(where[1], i))
+                    sent.append(i)
+            finally:
+                noise.close()
+
+    second = run_fleet(scenario, skills=False, on_tick=inject, endpoint_out=where)
+    assert len(sent) == 100
+    assert second.dropped == 90 and sum(a["dropped"] for a in second.robots.values()) == 10
+    _check_shared_work(second)
+    # The same run, byte for byte: reports, the casualty table, when each robot finished.
+    assert second.reports == first.reports
+    assert second.casualties == first.casualties
+    assert [(a["t"], a["inspected_tracks"]) for a in second.robots.values()] == \
+        [(a["t"], a["inspected_tracks"]) for a in first.robots.values()]
+
+
+def test_a_cut_station_link_loses_no_result_and_duplicates_no_report(write_scenario):
+    scenario = load_scenario(write_scenario(SITE))
+    result = run_fleet(scenario, skills=False, silence_timeout_s=15.0, cuts={"alpha": [(20.0, 60.0)]})
+    alpha = [e["event"] for e in result.events if e["robot"] == "alpha"]
+    assert "silent" in alpha and "back" in alpha  # the station gave up on it, then heard it again
+    assert [what for _, what in result.robots["alpha"]["link_log"] if what.startswith("link")] == \
+        ["link cut", "link restored"]
+    ids = [r["casualty_id"] for r in result.reports]
+    assert len(ids) == len(set(ids)) and result.score["matched"] == 2
+    assert all(a["exit"] == 0 and a["unacked"] == [] for a in result.robots.values())
+    sent = sum(a["results_sent"] for a in result.robots.values())
+    acked = len(result.reports) + sum(result.duplicates[k] for k in ("inspected_again", "flush_dropped", "same_tag"))
+    assert acked == sent  # every result a robot made reached the station: reported once, or known a duplicate

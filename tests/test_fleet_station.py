@@ -1,0 +1,165 @@
+"""The fleet's messages, station and allocation, without a network: validation, drops, fusion, holds."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from mission.fleet import keys
+from mission.fleet.allocation import Candidate, RobotPlan, allocate
+from mission.fleet.messages import (BadMessage, Claims, Detections, Hold, Result, State, Stepped, Tick, TrackSeen,
+                                    decode)
+from mission.fleet.station import Station, StationConfig
+from mission.runtime import MemoryReporter
+
+TEAM = "t1"
+
+
+def _station(timeout_s: float = 30.0) -> tuple[Station, MemoryReporter]:
+    reporter = MemoryReporter()
+    travel = lambda a, b: math.hypot(b[0] - a[0], b[1] - a[1])  # noqa: E731 (an open site: straight lines)
+    return Station(StationConfig(team=TEAM, silence_timeout_s=timeout_s, speed_mps=1.0, inspect_s=60.0),
+                   reporter, travel), reporter
+
+
+def _send(station: Station, msg) -> None:
+    station.receive(keys.robot_key(TEAM, msg.robot, msg.KIND), msg.encode())
+
+
+def test_every_message_survives_the_wire_and_is_checked_against_its_key():
+    msgs = [Detections(team=TEAM, robot="a", seq=1, t=2.5, tracks=[TrackSeen(3, 1.5, -2.0, "pending")]),
+            State(team=TEAM, robot="a", seq=2, t=3.0, x=1.0, y=2.0, inspecting=4, remaining_s=100.0),
+            Result(team=TEAM, robot="a", seq=3, t=4.0, result_id="a-1", track=3, casualty=1, held=True,
+                   body={"casualty_id": 5, "team": "x"}),
+            Claims(team=TEAM, robot="a", version=7, holds=[Hold(1, 2.0, 3.0, [3])], acked=["a-1"], settled=True),
+            Stepped(team=TEAM, robot="a", k=9, seq=3)]
+    for m in msgs:
+        assert decode(keys.robot_key(TEAM, "a", m.KIND), m.encode(), TEAM) == m
+    tick = Tick(team=TEAM, robot="station", k=2, t=0.5, plans={"a": 3})
+    assert decode(keys.station_key(TEAM, "tick"), tick.encode(), TEAM) == tick
+    state = msgs[1].encode()
+    with pytest.raises(BadMessage, match="foreign team"):
+        decode(keys.robot_key("t2", "a", "state"), state, TEAM)
+    with pytest.raises(BadMessage, match="robot 'a' in a message on robot 'b'"):
+        decode(keys.robot_key(TEAM, "b", "state"), state, TEAM)
+    with pytest.raises(BadMessage, match="on the 'detections' key"):
+        decode(keys.robot_key(TEAM, "a", "detections"), state, TEAM)
+
+
+def _malformed(i: int) -> tuple[str, bytes]:
+    """A hundred different ways a message on the fleet's keys can be wrong."""
+    good = json.loads(State(team=TEAM, robot="a", seq=1, x=1.0, y=1.0, remaining_s=50.0).encode())
+    key = keys.robot_key(TEAM, "a", "state")
+    kind = i % 10
+    if kind == 0:
+        return key, bytes([i, 255, 0, 7]) * (i + 1)  # binary noise
+    if kind == 1:
+        return key, b"{" * (i + 1)  # broken JSON
+    if kind == 2:
+        return key, json.dumps([i, "state"]).encode()  # not an object
+    if kind == 3:
+        return key, json.dumps(good | {"v": 2 + i}).encode()  # another schema version
+    if kind == 4:
+        return key, json.dumps(good | {"team": f"other{i}"}).encode()  # a foreign team
+    if kind == 5:
+        return key, json.dumps(good | {"x": "far"}).encode()  # a wrong type
+    if kind == 6:
+        return key, json.dumps(good | {"seq": -i - 1}).encode()  # out of range
+    if kind == 7:
+        return key, json.dumps({k: v for k, v in good.items() if k != "robot"}).encode()  # a field missing
+    if kind == 8:
+        return keys.robot_key(TEAM, "a", "results"), json.dumps(
+            good | {"kind": "results", "body": {"casualty_id": "seven"}}).encode()  # a body that is no report
+    return key, json.dumps(good | {"extra_field": i}).encode()  # a field nobody knows
+
+
+def test_a_hundred_malformed_messages_are_each_counted_and_dropped():
+    station, reporter = _station()
+    for i in range(100):
+        station.receive(*_malformed(i))
+    assert station.step(1.0) == []
+    assert station.drops.total == 100
+    assert station.robots == {} and station.fusion.casualties == {} and reporter.sent == []
+    _send(station, State(team=TEAM, robot="a", seq=1, x=1.0, y=1.0, remaining_s=50.0))  # a good one still counts
+    station.step(2.0)
+    assert list(station.robots) == ["a"] and station.drops.total == 100
+
+
+def test_one_casualty_seen_by_two_robots_is_one_entry_reported_once():
+    station, reporter = _station()
+    _send(station, State(team=TEAM, robot="a", seq=1, x=0.0, y=0.0, remaining_s=900.0))
+    _send(station, State(team=TEAM, robot="b", seq=1, x=20.0, y=0.0, remaining_s=900.0))
+    _send(station, Detections(team=TEAM, robot="a", seq=2, tracks=[TrackSeen(1, 10.0, 0.0, "pending")]))
+    _send(station, Detections(team=TEAM, robot="b", seq=2, tracks=[TrackSeen(4, 10.6, 0.4, "pending")]))
+    claims = {c.robot: c for c in station.step(1.0)}
+    assert len(station.fusion.casualties) == 1
+    c = station.fusion.casualties[1]
+    assert sorted(c.tracks) == [("a", 1), ("b", 4)]
+    assert math.isclose(c.x, 10.3, abs_tol=1e-9) and math.isclose(c.y, 0.2, abs_tol=1e-9)
+    holders = [r for r, cl in claims.items() if cl.holds]
+    assert len(holders) == 1  # held by one robot only; a tie in distance goes to the lower name
+    body = {"casualty_id": 1001}
+    for robot, track, seq in (("a", 1, 3), ("b", 4, 3)):  # both report it (b from a flush), a twice (re-sent)
+        _send(station, Result(team=TEAM, robot=robot, seq=seq, result_id=f"{robot}-1", track=track, casualty=1,
+                              held=robot == holders[0], body=body))
+    _send(station, Result(team=TEAM, robot="a", seq=4, result_id="a-1", track=1, casualty=1, held=True, body=body))
+    claims = {c.robot: c for c in station.step(2.0)}
+    assert len(reporter.sent) == 1
+    assert reporter.sent[0]["casualty_id"] == 1001  # the fallback id renumbered by the fused casualty (1)
+    assert claims["a"].acked == ["a-1"] and claims["b"].acked == ["b-1"]
+    assert station.duplicates["resent"] == 1
+
+
+@settings(max_examples=60, deadline=None)
+@given(casualties=st.lists(st.tuples(st.floats(0, 50), st.floats(0, 30)), min_size=0, max_size=12),
+       robots=st.lists(st.tuples(st.floats(0, 50), st.floats(0, 30), st.floats(0, 2000)), min_size=1, max_size=5))
+def test_allocation_gives_each_casualty_to_at_most_one_robot_within_its_time(casualties, robots):
+    cands = [Candidate(i + 1, x, y) for i, (x, y) in enumerate(casualties)]
+    plans = [RobotPlan(f"r{j}", x, y, remaining_s=t) for j, (x, y, t) in enumerate(robots)]
+    travel = lambda a, b: math.hypot(b[0] - a[0], b[1] - a[1])  # noqa: E731
+    plan = allocate(cands, plans, travel, speed_mps=1.0, inspect_s=60.0)
+    held = [c for q in plan.queues.values() for c in q]
+    assert len(held) == len(set(held))
+    assert set(held) <= {c.casualty for c in cands}
+    for r in plans:
+        assert all(plan.finish_s[c] <= r.remaining_s + 1e-9 for c in plan.queues[r.name])
+    # Whatever is left unheld, no robot could have finished it in time after its queue.
+    for c in cands:
+        if c.casualty not in held:
+            for r in plans:
+                last = plan.queues[r.name][-1] if plan.queues[r.name] else None
+                at = (cands[last - 1].x, cands[last - 1].y) if last else (r.x, r.y)
+                free = plan.finish_s[last] if last else 0.0
+                assert free + math.hypot(c.x - at[0], c.y - at[1]) + 60.0 > r.remaining_s - 1e-9
+
+
+@settings(max_examples=25, deadline=None)
+@given(points=st.lists(st.tuples(st.floats(0, 40), st.floats(0, 30)), min_size=1, max_size=8, unique=True),
+       timeout=st.floats(5.0, 60.0))
+def test_a_silent_robot_loses_its_holds_to_the_others(points, timeout):
+    station, _ = _station(timeout_s=timeout)
+    spread = [(x + 3.0 * i, y) for i, (x, y) in enumerate(points)]  # at least 3 m apart: separate casualties
+    _send(station, State(team=TEAM, robot="a", seq=1, x=0.0, y=0.0, remaining_s=1e5))
+    _send(station, State(team=TEAM, robot="b", seq=1, x=60.0, y=30.0, remaining_s=1e5))
+    _send(station, Detections(team=TEAM, robot="a", seq=2, tracks=[TrackSeen(i, x, y, "pending")
+                                                                    for i, (x, y) in enumerate(spread)]))
+    station.step(0.0)
+    before = station.plan.holder()
+    assert len(before) == len(spread)  # every casualty held, each by one robot
+    a_held = {c for c, r in before.items() if r == "a"}
+    seq = 2
+    t = 0.0
+    while t <= timeout + 1.0:  # b keeps talking, a says nothing
+        t += 1.0
+        seq += 1
+        _send(station, State(team=TEAM, robot="b", seq=seq, x=60.0, y=30.0, remaining_s=1e5))
+        station.step(t)
+        if t < timeout:
+            assert station.robots["a"].link == "up"
+    after = station.plan.holder()
+    assert station.robots["a"].link == "silent" and station.robots["a"].holds == []
+    assert set(after) == set(before) and set(after.values()) == {"b"}
+    assert a_held <= set(after)
