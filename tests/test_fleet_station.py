@@ -163,3 +163,37 @@ def test_a_silent_robot_loses_its_holds_to_the_others(points, timeout):
     assert station.robots["a"].link == "silent" and station.robots["a"].holds == []
     assert set(after) == set(before) and set(after.values()) == {"b"}
     assert a_held <= set(after)
+
+
+@pytest.mark.parametrize("text, where", [
+    ("team: ok\nmode: client\n", ":1: connect: a client station needs connect: endpoints"),
+    ("team: ok\nlisten: [tcp/127.0.0.1:7447]\nsilence_timeout_s: -3\n", ":3: silence_timeout_s: must be positive"),
+    ("team: ok\nlisten: [localhost]\n", ":2: listen[0]: expected a Zenoh locator"),
+    ("team: two words\nlisten: [tcp/127.0.0.1:7447]\n", ":1: team: team name 'two words' must be"),
+    ("team: ok\nlisten: [tcp/127.0.0.1:7447]\nbounds: [0, 0, -1, 5]\n", ":3: bounds: expected [x_min, y_min, x_max"),
+])
+def test_a_bad_station_file_is_one_message_naming_file_line_and_field(tmp_path, capsys, text, where):
+    from mission.cli import main
+
+    path = tmp_path / "station.yaml"
+    path.write_text(text)
+    assert main(["station", str(path), "--headless", "--for", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: {path}{where}"), err
+
+
+@pytest.mark.parametrize("robots, message", [
+    ("robots:\n  - {name: a, start: {x: 1, y: 1}}\n  - {name: a, start: {x: 2, y: 2}}\n",
+     "robots[1].name: robot name 'a' is used twice"),
+    ("robot: {start: {x: 1, y: 1}}\nrobots:\n  - {name: a, start: {x: 2, y: 2}}\n",
+     "robots: give either robot: (one robot) or robots: (a fleet), not both"),
+    ("robots:\n  - {name: station, start: {x: 1, y: 1}}\n", "robots[0].name: robot name 'station' is the station's key"),
+    ("robots:\n  - {name: a}\n", "robots[0]: missing required key 'start'"),
+])
+def test_a_bad_robots_list_names_the_field(write_scenario, capsys, robots, message):
+    from mission.cli import main
+
+    head = ("name: t\nsite: {bounds: [0, 0, 10, 10], origin: {latitude: 39.0, longitude: -77.0}}\n"
+            "casualties:\n  - {name: A, position: [5, 5]}\n")
+    assert main(["validate", write_scenario(head + robots)]) == 2
+    assert message in capsys.readouterr().err

@@ -41,6 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="record the ARKit stream into DIR (headers.jsonl + JPEGs) for triage arkit-play")
     p.add_argument("--resume", action="store_true",
                    help="continue the server: block's outbox: send what is queued, skip casualties it holds")
+    p.add_argument("--fleet", metavar="STATION.yaml", default=None,
+                   help="join the fleet the station file names: work only on what the station gives (docs/fleet.md)")
     MissionOutputs.add_arguments(p, default_speed=None)
     p.set_defaults(handler=run)
 
@@ -117,6 +119,9 @@ def run(args: argparse.Namespace) -> int:
         print("error: --time-scale: only simulated devices can run faster than real time", file=sys.stderr)
         return 2
     clock = WallClock(time_scale=scale)
+    fleet = _fleet_file(args, robot.name)
+    if fleet is False:
+        return 2
     try:
         opened = open_robot(robot, clock)
     except (ValueError, OSError) as exc:  # a backend refusing its devices' fields, a device path gone
@@ -145,9 +150,23 @@ def run(args: argparse.Namespace) -> int:
         delivered = True
         with stop_on_signals(stop), quit_key(stop), outputs:
             ctx, tree = build_mission(inputs, outputs.event)
-            outcome = run_loop(ctx, tree, WallPacing(clock), steppers=opened.steppers(), observers=outputs.observers,
+            pacing, link = WallPacing(clock), None
+            if fleet is not None:  # the station's outbox reports; the robot's own server: block is not used
+                from mission.fleet.field_link import FleetPacing, join_fleet
+                try:
+                    link, transport = join_fleet(fleet, robot.name, odom_to_site=inputs.odom_to_site,
+                                                 budget_s=robot.mission.params.time_budget_s)
+                except (ImportError, ConnectionError) as exc:
+                    print(f"error: {fleet.path}: {exc}", file=sys.stderr)
+                    return 2
+                link.attach(ctx)
+                pacing = FleetPacing(pacing, link)
+            outcome = run_loop(ctx, tree, pacing, steppers=opened.steppers(), observers=outputs.observers,
                                limit_s=robot.mission.params.time_budget_s + 120.0, stop=stop, budget_s=TICK_S / scale)
             ctx.journal({"t": round(clock.now(), 3), "event": "tick_stats", **outcome.stats.summary()})
+            if link is not None:
+                link.after_tick(finished=True)
+                transport.close()
             result = mission_result(ctx, outcome, opened.truth(), robot.mission.site.origin)
             if session is not None:
                 counts, lines = session.finish()
@@ -158,3 +177,21 @@ def run(args: argparse.Namespace) -> int:
         return 0 if written and not verdict(result) and delivered else 1
     finally:
         opened.close()
+
+
+def _fleet_file(args: argparse.Namespace, robot_name: str):
+    """The ``--fleet`` station file (None without one), or False after its error (bad file, bad robot name)."""
+    if args.fleet is None:
+        return None
+    from mission.fleet.keys import check_name
+    from mission.fleet.station_file import load_or_explain
+
+    station = load_or_explain(args.fleet, sys.stderr)
+    if station is None:
+        return False
+    try:
+        check_name("robot", robot_name)
+    except ValueError as exc:
+        print(f"error: --fleet: the robot file's {exc}", file=sys.stderr)
+        return False
+    return station

@@ -22,8 +22,8 @@ from mission.fleet.station import Station
 from mission.loop import TICK_S, StopRequest
 
 SYNC_S = 0.25  # mission seconds per lockstep tick: five mission ticks between barriers
-JOIN_WAIT_S = 120.0  # wall seconds the station waits for every robot process to start and join
 STEP_WAIT_S = 60.0  # wall seconds without any message before a robot (or the station) is given up as hung
+HUNG_S = 900.0  # a robot whose process still runs is waited for this long (a loaded machine imports slowly)
 
 
 class LockstepPacing:
@@ -86,6 +86,7 @@ class StationLockstep:
     sync_s: float = SYNC_S
     limit_s: float = 1e9
     on_tick: Callable[[int, float], None] = lambda k, t: None
+    running: Callable[[str], bool] = lambda robot: False  # whether its process still runs (then it is slow, not hung)
     gone: set[str] = field(default_factory=set)
     done: set[str] = field(default_factory=set)
     ticks: int = 0
@@ -114,7 +115,7 @@ class StationLockstep:
         k = 0
         team = self.station.config.team
         while True:
-            self._barrier(k, JOIN_WAIT_S if k == 0 else STEP_WAIT_S)
+            self._barrier(k)
             now = k * self.sync_s
             for claims in self.station.step(now):
                 self.put(keys.robot_key(team, claims.robot, "claims"), claims.encode())
@@ -129,8 +130,13 @@ class StationLockstep:
             if end:
                 return
 
-    def _barrier(self, k: int, wait_s: float) -> None:
-        """Wait until each robot not gone or done has stepped ``k`` and all it sent before has arrived."""
+    def _barrier(self, k: int) -> None:
+        """Wait until each robot not gone or done has stepped ``k`` and all it sent before has arrived.
+
+        A robot whose token vanished is gone at once; one silent for STEP_WAIT_S is gone unless its process
+        still runs (a loaded machine), which is waited for up to HUNG_S.
+        """
+        silent_s = 0.0
         while True:
             self._arrived.clear()
             for s in self.station.take_stepped():
@@ -149,7 +155,11 @@ class StationLockstep:
                     pending.append(r)
             if not pending:
                 return
-            if not self._arrived.wait(wait_s):  # wall-clock bound: a robot hung without its token going
+            if self._arrived.wait(STEP_WAIT_S / 6):  # wall-clock bounds on a peer that hung with its token there
+                silent_s = 0.0
+                continue
+            silent_s += STEP_WAIT_S / 6
+            hung = [r for r in pending if silent_s >= (HUNG_S if self.running(r) else STEP_WAIT_S)]
+            if hung:
                 with self._lock:
-                    self.gone.update(pending)
-                return
+                    self.gone.update(hung)
