@@ -67,11 +67,12 @@ def run_fleet(scenario: Scenario, overrides: Sequence[tuple[str, str]] = (), *, 
               reporter: Reporter | None = None, team: str | None = None, silence_timeout_s: float = 30.0,
               cuts: dict[str, list[tuple[float, float]]] | None = None,
               on_tick: Callable[[int, float, dict[str, subprocess.Popen]], None] = lambda k, t, procs: None,
-              endpoint_out: list[str] | None = None) -> FleetResult:
+              endpoint_out: list[str] | None = None, view: Callable[[Any], None] | None = None) -> FleetResult:
     """Run the scenario's fleet to its end; ``cuts`` maps a robot to simulated link outages (start, seconds).
 
     ``on_tick(k, t, processes)`` runs at each lockstep tick (a bench kills a robot from it); ``endpoint_out``
-    receives the station's endpoint and team (a test publishes foreign messages there).
+    receives the station's endpoint and team (a test publishes foreign messages there); ``view(station)`` is
+    called every simulated second (the live station view).
     """
     from mission.fleet.lockstep import StationLockstep
     from mission.fleet.station import Station, StationConfig
@@ -96,7 +97,8 @@ def run_fleet(scenario: Scenario, overrides: Sequence[tuple[str, str]] = (), *, 
     procs: dict[str, subprocess.Popen] = {}
     try:
         driver = StationLockstep(station, transport.put, names, limit_s=scenario.mission.time_budget_s + GRACE_S,
-                                 on_tick=lambda k, t: on_tick(k, t, procs))
+                                 on_tick=lambda k, t: (on_tick(k, t, procs), view and k % 4 == 0 and view(station)),
+                                 running=lambda name: name in procs and procs[name].poll() is None)
         for topic in ("detections", "state", "results", "tree", "stepped"):
             transport.subscribe(every_robot(team, topic), driver.receive)
         transport.watch_presence(alive_key(team, "*"), driver.presence)
@@ -241,11 +243,21 @@ def fleet_command(scenario: Scenario, overrides: Sequence[tuple[str, str]], args
             print(f"error: {exc}", file=sys.stderr)
             return 2
         session.start()
+    live = None
+    if not args.headless and sys.stdout.isatty():  # the station's view, refreshed every simulated second
+        from rich.live import Live
+        from mission.fleet.station_view import render
+        live = Live(refresh_per_second=4)
+        live.__enter__()
     try:
-        result = run_fleet(scenario, overrides, reporter=session.reporter if session else None)
+        result = run_fleet(scenario, overrides, reporter=session.reporter if session else None,
+                           view=(lambda station: live.update(render(station))) if live else None)
     except (ConnectionError, ImportError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    finally:
+        if live is not None:
+            live.__exit__(None, None, None)
     delivered = True
     if session is not None:
         counts, lines = session.finish()

@@ -16,6 +16,8 @@ import math
 import threading
 from typing import Any, Callable, Sequence
 
+import py_trees
+
 from hardware.geometry import SE2
 from mission.context import MissionContext
 from mission.fleet import keys
@@ -209,9 +211,11 @@ class RobotLink:
         pose = self.ctx.devices.base.odom_pose()
         x, y = self.odom_to_site.to_world(pose.x, pose.y)
         self._last_state, self._sent_inspecting = now, inspecting
+        window = py_trees.blackboard.Blackboard.storage.get("/mission/window") or {}  # the capture window's timer
         state = State(team=self.team, robot=self.name, seq=self._next(), t=now, x=round(x, 3), y=round(y, 3),
                       yaw=round(math.remainder(pose.yaw + self.odom_to_site.yaw, math.tau), 4),
                       remaining_s=round(self.budget_s - now, 3), behaviour=self.behaviour()[:200],
+                      window=str(window.get("name", ""))[:40], window_left_s=window.get("remaining_s"),
                       gimbal_yaw=round(math.remainder(self.ctx.devices.gimbal.joint_angles().yaw, math.tau), 4),
                       inspecting=inspecting, exploration_done=self.ctx.exploration_done, finished=finished,
                       queued_results=len(self.unacked), reconnected=self._reconnected, dropped=self.drops.total)
