@@ -19,24 +19,19 @@ views could not show; the gap to 100 % in the second is the estimator's own.
 mission's (:class:`Capture`); the default draws are unchanged, so a seed gives the same cases as before.
 
 The last line says what the sample can tell: a 95 % interval for the exact share and a 95 % upper bound on
-the false-amputation rate. Zero false amputations in 1200 cases still allows 25 in 10 000; the rate this
-pipeline showed over 128 000 cases (seeds 501-680 and 701-842) is about 2 in 10 000, before an amputation was
-held back when it looks intact without any one of most of its stump's views (``intact_without_one``), which
-took those of seeds 863-922 (24 000 cases) from 11 to 8; on seeds 883-922 it changed no other verdict. From
-one side, an amputation no run without one of those views calls again is held back too (``one_side_survivors``):
-on seeds 863-942 that took the one-sided false amputations from 2 to 0, and on seeds 903-942 (16 000 cases) it
-changed only one-sided verdicts, 50 of the 2559 stumps found there (not testable is right from one side, so the
-exact share stays; in DTC points each is a +1 lost, ``--set one_side_survivors=0`` to weigh that).
-``--jobs 0`` spreads the cases over every core; the table is the same for any number of jobs.
+the false-amputation rate.
 
-``--set NAME=VALUE`` runs with one of :class:`AmputationConfig`'s thresholds changed (a pair as ``A,B``), to
-measure what it costs: on those 128 000 cases ``short_reach=0.78`` takes the false amputations from 27 to 18
-and the exact share from 98.2 % to 98.1 %, ``min_views_amputation=5`` to 21 and 98.0 %.
+``--sets A,B`` (the default) then prints the same figures for these cases and for the frozen out-of-family
+sets (``bench/offfamily/multiview_sets.py``: a generator written apart from the simulator) side by side;
+``--sets none`` skips them. ``--jobs 0`` spreads the cases over every core; the table is the same for any
+number of jobs. ``--set NAME=VALUE`` runs with one of :class:`AmputationConfig`'s parameters changed
+(``method=thesis`` for the thesis' literal ratios), to measure what it costs.
 
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 1
     /work/venv/bin/python bench/amputation_eval.py --cases 400 --seed 201-220 --jobs 0   # 8000 cases
     /work/venv/bin/python bench/amputation_eval.py --height 0.3-0.6             # your own capture geometry
-    /work/venv/bin/python bench/amputation_eval.py --set short_reach=0.78       # a threshold's cost
+    /work/venv/bin/python bench/amputation_eval.py --set llr_normal=3           # a parameter's cost
+    /work/venv/bin/python bench/amputation_eval.py --set method=thesis          # the thesis' ratios, all sets
 """
 
 from __future__ import annotations
@@ -61,6 +56,7 @@ from scipy.stats import binomtest, chi2
 # (bench/mission.py) would shadow it: drop this directory so the project's packages are found.
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+sys.path.append(str(_HERE))  # after the project's packages: the out-of-family sets (offfamily/)
 
 from hardware.geometry import look_at
 from hardware.frames import CameraFrame, Intrinsics
@@ -247,8 +243,8 @@ def _capture(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Captu
 
 
 def _thresholds(parser: argparse.ArgumentParser, settings: list[str]) -> AmputationConfig:
-    """The thresholds ``--set NAME=VALUE`` asks for (a pair as ``A,B``), or a parser error naming the one
-    that does not parse: what a threshold costs in false amputations and exact cases is measured here."""
+    """The parameters ``--set NAME=VALUE`` asks for, or a parser error naming the one that does not parse:
+    what a parameter costs in false amputations and exact cases is measured here."""
     defaults = AmputationConfig()
     names = sorted(f.name for f in fields(AmputationConfig) if f.name != "ransac")
     values: dict[str, object] = {}
@@ -257,13 +253,12 @@ def _thresholds(parser: argparse.ArgumentParser, settings: list[str]) -> Amputat
         if name not in names:
             parser.error(f"--set {setting!r}: takes NAME=VALUE, NAME one of {', '.join(names)}")
         default = getattr(defaults, name)
-        pair = isinstance(default, tuple)
         try:
-            value = tuple(float(v) for v in text.split(",")) if pair else type(default)(text)
+            value = type(default)(text) if name != "method" else text
         except ValueError:
-            value = None
-        if value is None or (pair and len(value) != len(default)):
-            parser.error(f"--set {setting!r}: {name} takes {'A,B' if pair else type(default).__name__}")
+            parser.error(f"--set {setting!r}: {name} takes {type(default).__name__}")
+        if name == "method" and value not in ("likelihood", "thesis"):
+            parser.error(f"--set {setting!r}: method takes likelihood or thesis")
         values[name] = value
     return replace(defaults, **values)  # type: ignore[arg-type]
 
@@ -332,7 +327,9 @@ def main() -> None:
     parser.add_argument("--pose-noise", default=None, help="largest camera-pose noise as DEG,METRES (default 0.5,0.02)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (0: one per core); the table is the same")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                        help="an AmputationConfig threshold for this run (repeatable), e.g. short_reach=0.78")
+                        help="an AmputationConfig parameter for this run (repeatable), e.g. llr_normal=3")
+    parser.add_argument("--sets", default="A,B", help="frozen out-of-family sets to print beside these cases "
+                        "(comma-separated, or none)")
     args = parser.parse_args()
     if args.cases < 1:
         parser.error(f"--cases takes 1 or more, got {args.cases}")
@@ -353,7 +350,8 @@ def main() -> None:
     start = time.perf_counter()
     with nullcontext() if args.jobs == 1 else ProcessPoolExecutor(args.jobs or os.cpu_count()) as pool:
         results = map(run, case_seeds) if pool is None else pool.map(run, case_seeds, chunksize=16)
-        for result in results:  # in case order whatever the jobs, so the table does not depend on them
+        results_kept = list(results)
+        for result in results_kept:  # in case order whatever the jobs, so the table does not depend on them
             tally(rows, result)
     elapsed = time.perf_counter() - start
     total = len(case_seeds)
@@ -370,6 +368,22 @@ def main() -> None:
               f"{r['missed_amp']:>8}{found:>11}{r['not_testable']:>14}{r['unseen']:>8}"
               f"{100 * r['exact_seen'] / r['cases']:>17.1f}")
     print(uncertainty(rows["all"]))
+    sets = [] if args.sets.lower() == "none" else [name.strip().upper() for name in args.sets.split(",")]
+    if sets:
+        side_by_side(results_kept, sets, config, args.jobs)
+
+
+def side_by_side(own: list[CaseResult], sets: list[str], config: AmputationConfig, jobs: int) -> None:
+    """The simulator's cases and the frozen out-of-family sets, the same figures for each, side by side."""
+    from offfamily import multiview_sets
+
+    rows = {"own sim": [{"seed": i, "posture": r.posture, "full": not r.one_sided, "views": 0, "truth": r.truth,
+                         "verdict": r.verdict, "seen": r.seen} for i, r in enumerate(own)]}
+    verdicts = partial(multiview_sets.pipeline_verdicts, config=config)
+    for name in sets:
+        rows[f"set {name}"] = multiview_sets.evaluate_set(name, verdicts, jobs=jobs)
+    print()
+    multiview_sets.print_table(rows)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
 The baseline, measured in the same process on the same inputs, is a plain DLT of every joint from all of
 its views (no robustness). The rows are the default consensus estimator, the same without mirror
-lending, and the thesis' RANSAC (48 iterations). Inputs are a supine casualty seen from a 2.5 m circle at
+lending, the thesis' RANSAC (48 iterations), and the whole pipeline (``assess_amputations``: the default
+triangulation, each joint's covariance and the per-limb likelihood decision; target 20 ms at 24 views). Inputs are a supine casualty seen from a 2.5 m circle at
 1.0 m height by the simulated keypoint model with 20 % confident wrong-limb predictions. The process is
 pinned to one core where the OS allows it.
 
@@ -30,6 +31,7 @@ from hardware.frames import CameraFrame, Intrinsics  # noqa: E402
 from hardware.sim.body import skeleton  # noqa: E402
 from hardware.sim.keypoint_model import SimKeypointModel  # noqa: E402
 from hardware.sim.world import Casualty  # noqa: E402
+from skills.physiology.amputation import assess_amputations  # noqa: E402
 from skills.physiology.keypoints import COCO_LIMB_MIRROR  # noqa: E402
 from skills.physiology.triangulation import Camera, RansacConfig, triangulate_dlt, triangulate_skeleton  # noqa: E402
 
@@ -80,6 +82,7 @@ def main() -> None:
         "consensus + mirror (default)": lambda c, k: triangulate_skeleton(c, k, mirror=COCO_LIMB_MIRROR),
         "consensus, no mirror": lambda c, k: triangulate_skeleton(c, k),
         "thesis RANSAC": lambda c, k: triangulate_skeleton(c, k, config=RansacConfig(method="thesis")),
+        "whole pipeline (decision)": lambda c, k: assess_amputations(c, k),
     }
     counts = (8, 16, 24)
     inputs = {n: views(n) for n in counts}

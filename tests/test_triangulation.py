@@ -20,7 +20,6 @@ from skills.physiology.triangulation import (
     to_opencv_pose,
     triangulate_dlt,
     triangulate_skeleton,
-    triangulate_within,
 )
 
 K = np.array([[600.0, 0.0, 320.0], [0.0, 610.0, 240.0], [0.0, 0.0, 1.0]])
@@ -119,28 +118,6 @@ def test_ransac_recovers_a_joint_with_30_percent_confident_outliers() -> None:
     assert not fit.inliers[bad].any()
     plain = triangulate_dlt(projections, pixels)
     assert np.linalg.norm(plain - target) > 0.03  # without RANSAC the outliers pull the point off
-
-
-def test_triangulation_within_reach_ignores_a_bigger_cluster_out_of_reach() -> None:
-    """Seven of 16 views put the label on a point 0.8 m away, four on the joint: the plain estimator takes the
-    seven. Told the joint lies within 0.4 m of its parent, it takes the four (and a view whose own label
-    misses the ball lends its mirror detection when that one is inside); with the ball where no two views
-    agree, there is no point, and the reason says so."""
-    target, far = np.array([4.0, 2.0, 0.3]), np.array([4.6, 2.5, 0.2])
-    parent = target + np.array([0.25, 0.0, 0.05])
-    cams = ring(target, 16)
-    own = np.zeros((16, 3))
-    lend = np.zeros((16, 3))
-    for v, cam in enumerate(cams):
-        own[v] = (*reproject(cam.projection[None], target if v in (0, 4, 8, 12) else far)[0][0], 0.9)
-    lend[2] = (*reproject(cams[2].projection[None], target)[0][0], 0.8)  # the mirror label on this joint
-    plain = ransac_triangulate(np.stack([c.projection for c in cams]), own[:, :2], own[:, 2])
-    assert np.linalg.norm(plain.point - far) < 0.01
-    fit = triangulate_within(cams, own, lend, parent[None], [0.4])
-    assert np.linalg.norm(fit.point - target) < 0.01
-    assert fit.inlier_count == 5 and np.flatnonzero(fit.swapped).tolist() == [2]
-    nowhere = triangulate_within(cams, own, lend, np.array([[4.0, 3.5, 0.3]]), [0.3])
-    assert nowhere.point is None and nowhere.reason
 
 
 def test_thesis_only_ransac_still_discards_far_outliers() -> None:

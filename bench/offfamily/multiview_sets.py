@@ -91,13 +91,16 @@ def verified_capture(case: dict[str, Any]) -> tuple[CaseSpec, Capture]:
 Verdicts = Callable[[np.ndarray, np.ndarray, np.ndarray], dict[str, str]]
 
 
-def pipeline_verdicts(intrinsics: np.ndarray, poses: np.ndarray, keypoints: np.ndarray) -> dict[str, str]:
-    """The project's pipeline (``assess_amputations``, default configuration) on one capture."""
+def pipeline_verdicts(intrinsics: np.ndarray, poses: np.ndarray, keypoints: np.ndarray, config: Any = None
+                      ) -> dict[str, str]:
+    """The project's pipeline (``assess_amputations``, default configuration unless ``config``) on one capture."""
     from skills.physiology.amputation import assess_amputations
+    from skills.physiology.amputation_config import AmputationConfig
     from skills.physiology.triangulation import Camera
 
     cameras = [Camera.from_pose(intrinsics, pose, convention="opencv") for pose in poses]
-    return {limb: a.status for limb, a in assess_amputations(cameras, keypoints).limbs.items()}
+    result = assess_amputations(cameras, keypoints, config=config or AmputationConfig())
+    return {limb: a.status for limb, a in result.limbs.items()}
 
 
 def run_case(case: dict[str, Any], verdicts: Verdicts = pipeline_verdicts) -> dict[str, Any]:

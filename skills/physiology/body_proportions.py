@@ -1,7 +1,14 @@
-"""What an adult body's limbs measure: the COCO joints of each limb, segment lengths as shares of stature
-(Drillis and Contini), and the distances between a skeleton's joints that the amputation checks read.
+"""What an adult body's limbs measure, and how much that varies from one adult to the next.
 
-Nothing here looks at views or thresholds; it is the anatomy the checks compare a skeleton with.
+Segment lengths are shares of stature after Drillis and Contini (1966), as tabulated by Winter,
+*Biomechanics and Motor Control of Human Movement* (4th ed., Fig. 4.1): upper arm 0.186, forearm 0.146,
+thigh 0.245, shank 0.246. The torso as a skeleton measures it (a shoulder to the hip joint on the same side)
+is the shoulder-to-hip height 0.288 leaning out by the shoulder's overhang (half the shoulder width 0.259
+less half the hip-joint spacing, some 0.08): a chord of 0.30. Stature itself is the ANSUR II (2012) adult
+spread, men and women pooled: mean 1.69 m, SD 0.09 m. How much a share varies between adults is the
+decision's ``segment_cv`` (its default and its source are there).
+
+Nothing here looks at views or thresholds; it is the anatomy the decision compares a skeleton with.
 """
 
 from __future__ import annotations
@@ -21,21 +28,20 @@ LIMBS: dict[str, tuple[str, str, str]] = {
     "right_leg": ("right_hip", "right_knee", "right_ankle"),
 }
 OTHER_SIDE = {"left_arm": "right_arm", "right_arm": "left_arm", "left_leg": "right_leg", "right_leg": "left_leg"}
-LIMB_PAIRS = (("left_arm", "right_arm"), ("left_leg", "right_leg"))
 SEGMENT_NAMES = {"arm": ("upper_arm", "forearm"), "leg": ("thigh", "shank")}
-#: Segment lengths as shares of stature (Drillis and Contini), the torso (shoulder to hip) being 0.288.
+#: Segment lengths as shares of stature (Drillis and Contini).
 SEGMENT_OF_STATURE = {"upper_arm": 0.186, "forearm": 0.146, "thigh": 0.245, "shank": 0.246}
-TORSO_OF_STATURE = 0.288
-#: Reach (upper plus lower segment) as a share of stature, and over torso length (the typical reach).
-REACH_OF_STATURE = {kind: sum(SEGMENT_OF_STATURE[s] for s in segs) for kind, segs in SEGMENT_NAMES.items()}
-TYPICAL_REACH = {kind: reach / TORSO_OF_STATURE for kind, reach in REACH_OF_STATURE.items()}
-#: No adult segment is longer than a person this tall would have.
-MAX_STATURE_M = 2.1
-#: Nor shorter than a person this tall would have (the shortest adult the checks expect).
-MIN_STATURE_M = 1.45
-TORSO_JOINTS = ("left_shoulder", "right_shoulder", "left_hip", "right_hip")
-#: Typical shoulder width over torso length (Drillis and Contini: 0.24 / 0.288 of stature).
-TYPICAL_SHOULDER_WIDTH = 0.83
+#: Same-side shoulder-to-hip-joint distance as a share of stature (see the module docstring).
+TORSO_OF_STATURE = 0.30
+#: Adult stature, pooled ANSUR II: mean and standard deviation (metres), and the range a torso may imply.
+STATURE_M = (1.69, 0.09)
+STATURE_RANGE_M = (1.30, 2.20)
+
+
+def segment_shares(limb: str) -> tuple[float, float]:
+    """The limb's (upper, lower) segment as shares of stature."""
+    upper, lower = SEGMENT_NAMES[limb.split("_")[1]]
+    return SEGMENT_OF_STATURE[upper], SEGMENT_OF_STATURE[lower]
 
 
 def segment_length(points: np.ndarray, a: str, b: str) -> float:
@@ -44,28 +50,7 @@ def segment_length(points: np.ndarray, a: str, b: str) -> float:
 
 
 def torso_length(points: np.ndarray) -> float:
-    """Mean same-side shoulder-to-hip distance: the scale segment lengths are normalised by (NaN if none)."""
+    """Mean same-side shoulder-to-hip distance (NaN if neither side has both joints)."""
     sides = [segment_length(points, f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
     sides = [t for t in sides if math.isfinite(t)]
     return float(np.mean(sides)) if sides else math.nan
-
-
-def adult_torso(length: float, margin: float) -> bool:
-    """Whether an adult between ``MIN_STATURE_M`` and ``MAX_STATURE_M`` tall has a torso this long (metres),
-    within ``margin`` either way."""
-    low, high = (TORSO_OF_STATURE * stature for stature in (MIN_STATURE_M, MAX_STATURE_M))
-    return (1.0 - margin) * low <= length <= (1.0 + margin) * high
-
-
-def expected_lower(limb: str, points: np.ndarray) -> float:
-    """The lower segment an intact limb with this upper segment would have (typical proportions)."""
-    seg_up, seg_low = SEGMENT_NAMES[limb.split("_")[1]]
-    return segment_length(points, *LIMBS[limb][:2]) * SEGMENT_OF_STATURE[seg_low] / SEGMENT_OF_STATURE[seg_up]
-
-
-def crossed(points: np.ndarray, limb: str, ratio: float = 0.7) -> bool:
-    """Whether the limb's middle joint lies much nearer the other side's root than its own (under ``ratio``
-    of the distance): an elbow or knee there is the detector's labels crossing, not a pose a casualty
-    holds. Straight legs put a knee at 0.9 of the distance to its own hip from the other."""
-    root, middle, _ = LIMBS[limb]
-    return segment_length(points, middle, LIMBS[OTHER_SIDE[limb]][0]) < ratio * segment_length(points, middle, root)

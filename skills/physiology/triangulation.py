@@ -368,6 +368,14 @@ def _consensus_joints(
         spent |= on_mirror & (mirror != np.arange(joints))[:, None]
     rivals, rival_points = _rivals(hyp, ok, dist, spent, points, mirror, tol)
 
+    return _joint_fits(p, points, used, swapped, pixels, has, usable, rivals, rival_points)
+
+
+def _joint_fits(p: np.ndarray, points: np.ndarray, used: np.ndarray, swapped: np.ndarray, pixels: np.ndarray,
+                has: np.ndarray, usable: np.ndarray, rivals: np.ndarray, rival_points: np.ndarray) -> list[JointFit]:
+    """One :class:`JointFit` per joint from the refined points: each inlier's pixel error, or no point when
+    fewer than two views agree or one of them sees it behind the camera."""
+    n, joints = usable.shape
     homogeneous = np.concatenate([np.nan_to_num(points), np.ones((joints, 1))], axis=1)
     projected = np.einsum("nik,jk->jni", p, homogeneous)  # every joint in every view at once: (J, n, 3)
     depth = projected[..., 2]
@@ -564,6 +572,19 @@ def _centred(cameras: Sequence[Camera]) -> tuple[np.ndarray, np.ndarray]:
     return origin, np.stack([cam.projection @ shift for cam in cameras])
 
 
+def _checked(cameras: Sequence[Camera], keypoints: np.ndarray, mirror: Sequence[int] | None
+             ) -> tuple[np.ndarray, np.ndarray | None]:
+    """The keypoints as a float array and the mirror map as indices, or a ValueError saying what is wrong."""
+    kp = np.asarray(keypoints, dtype=float)
+    if kp.ndim != 3 or kp.shape[0] != len(cameras) or kp.shape[2] != 3:
+        raise ValueError(f"keypoints must be views x joints x 3 for {len(cameras)} views, got {kp.shape}")
+    joints = kp.shape[1]
+    mirror_idx = None if mirror is None else np.asarray(mirror, dtype=int)
+    if mirror_idx is not None and (mirror_idx.shape != (joints,) or np.any(mirror_idx[mirror_idx] != np.arange(joints))):
+        raise ValueError(f"mirror must map each of the {joints} joints to its counterpart and back")
+    return kp, mirror_idx
+
+
 def triangulate_skeleton(
     cameras: Sequence[Camera],
     keypoints: np.ndarray,
@@ -580,13 +601,8 @@ def triangulate_skeleton(
     camera centre before the DLT so the system stays well conditioned when the site frame is far from its
     origin; points come back in the original frame.
     """
-    kp = np.asarray(keypoints, dtype=float)
-    if kp.ndim != 3 or kp.shape[0] != len(cameras) or kp.shape[2] != 3:
-        raise ValueError(f"keypoints must be views x joints x 3 for {len(cameras)} views, got {kp.shape}")
+    kp, mirror_idx = _checked(cameras, keypoints, mirror)
     joints = kp.shape[1]
-    mirror_idx = None if mirror is None else np.asarray(mirror, dtype=int)
-    if mirror_idx is not None and (mirror_idx.shape != (joints,) or np.any(mirror_idx[mirror_idx] != np.arange(joints))):
-        raise ValueError(f"mirror must map each of the {joints} joints to its counterpart and back")
     if not cameras:
         empty = JointFit(None, np.zeros(0, dtype=bool), np.zeros(0), 0, "0 confident view(s), need 2")
         return SkeletonFit(np.full((joints, 3), np.nan), (empty,) * joints)
@@ -604,46 +620,3 @@ def triangulate_skeleton(
         moved.append(fit)
     points = np.array([np.full(3, np.nan) if f.point is None else f.point for f in moved])
     return SkeletonFit(points, tuple(moved))
-
-
-def triangulate_within(
-    cameras: Sequence[Camera], own: np.ndarray, lend: np.ndarray, centres: np.ndarray, radii: Sequence[float], *,
-    config: RansacConfig = RansacConfig(), seed: int = 0,
-) -> JointFit:
-    """One joint again, knowing it lies within ``radii[k]`` of each ``centres[k]`` (the reach of the joints
-    next to it).
-
-    ``own`` and ``lend`` are views x (u, v, confidence): the joint's detections and its mirror joint's
-    (all-zero confidence where a mirror detection is the mirror joint's own evidence). Each view offers its
-    own detection when that ray passes through every ball, else its mirror detection when that one does
-    (``swapped``); the consensus estimator then picks among those rays alone, so a cluster the body cannot
-    reach (the detector's labels on a far limb) no longer outvotes the joint. No point, with the reason,
-    when the winner lies outside a ball; no rival when the rival does.
-    """
-    own, lend = np.asarray(own, dtype=float), np.asarray(lend, dtype=float)
-    if not cameras:
-        return _no_point(0, 0)
-    origin, p = _centred(cameras)
-    balls, limits = np.asarray(centres, dtype=float).reshape(-1, 3) - origin, np.asarray(radii, dtype=float)
-
-    def within(points: np.ndarray) -> bool:
-        return bool(np.all(np.linalg.norm(points - balls, axis=1) <= limits))
-
-    inside = []
-    for dets in (own, lend):
-        ok = usable_detections(dets[:, :2], dets[:, 2], config.min_confidence)
-        ray_centres, dirs = pixel_rays(p, dets[:, None, :2])
-        distances = ray_distances(np.broadcast_to(balls[None], (1,) + balls.shape), ray_centres, np.repeat(dirs, len(balls), axis=1))
-        inside.append(ok & np.all(distances[0] < limits[:, None], axis=0))
-    swapped = ~inside[0] & inside[1]
-    chosen = np.where(swapped[:, None], lend, own)
-    conf = np.where(inside[0] | swapped, chosen[:, 2], 0.0)
-    fit = _consensus_joints(p, chosen[:, None, :2], conf[:, None], None, config, np.random.default_rng(seed))[0]
-    if fit.point is None:
-        return fit
-    if not within(fit.point):
-        return JointFit(None, np.zeros(len(cameras), dtype=bool), np.full(len(cameras), np.nan), fit.candidates,
-                        "the views agree on no point within reach of the joints next to it")
-    rival = fit.rival_point if fit.rival_point is not None and within(fit.rival_point) else None
-    return JointFit(fit.point + origin, fit.inliers, fit.errors, fit.candidates, "", swapped & fit.inliers,
-                    0 if rival is None else fit.rival, None if rival is None else rival + origin)
