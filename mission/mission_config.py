@@ -22,6 +22,7 @@ class WindowTimes:
     chest_s: float = 20.0
     capture_fps: float = 15.0
     multiview_fps: float = 1.0
+    extra_view_s: float = 20.0  # extra views of limbs the multi-view window left not testable (0: none)
 
 
 @dataclass(frozen=True)
@@ -93,14 +94,15 @@ def read_site(node: Node, extra_keys: tuple[str, ...] = ()) -> tuple[SiteConfig,
 
 def read_windows(node: Node) -> WindowTimes:
     """The ``mission.windows`` section."""
-    e = node.mapping(["identify_s", "settle_s", "face_s", "chest_s", "capture_fps", "multiview_fps"])
+    e = node.mapping(["identify_s", "settle_s", "face_s", "chest_s", "capture_fps", "multiview_fps", "extra_view_s"])
     d = WindowTimes()
     pos = lambda n: n.number(positive=True)  # noqa: E731
     return WindowTimes(identify_s=optional(e, "identify_s", pos, d.identify_s),
                        settle_s=optional(e, "settle_s", lambda n: n.number(minimum=0), d.settle_s),
                        face_s=optional(e, "face_s", pos, d.face_s), chest_s=optional(e, "chest_s", pos, d.chest_s),
                        capture_fps=optional(e, "capture_fps", lambda n: n.number(positive=True, maximum=60), d.capture_fps),
-                       multiview_fps=optional(e, "multiview_fps", lambda n: n.number(positive=True, maximum=30), d.multiview_fps))
+                       multiview_fps=optional(e, "multiview_fps", lambda n: n.number(positive=True, maximum=30), d.multiview_fps),
+                       extra_view_s=optional(e, "extra_view_s", lambda n: n.number(minimum=0, maximum=300), d.extra_view_s))
 
 
 def read_mission(node: Node) -> MissionParams:

@@ -8,6 +8,7 @@ from py_trees.composites import Parallel, Selector, Sequence
 from py_trees.decorators import FailureIsSuccess
 
 from mission.behaviours.decorators import RepeatUntil, TimeBudget
+from mission.behaviours.extra_views import extra_views
 from mission.behaviours.device import Connect, DeviceCommand
 from mission.behaviours.georeference import TrackGeoreference
 from mission.behaviours.health import HealthGuard
@@ -42,6 +43,15 @@ def _multiview_window(fps: float) -> Sequence:
         capture, AnalyseWindow("Analyse multi-view", "multiview", ("trauma_upper_ext", "trauma_lower_ext"))])
 
 
+def _extra_views(duration_s: float, fps: float) -> FailureIsSuccess:
+    """After the multi-view window, more views of each limb it left not testable, for at most ``duration_s``."""
+    timer = WindowTimer("Extra-view timer", "extra views", duration_s)
+    check, children, again = extra_views(timer, ArmGaze("Extra-view gaze"), TrackJoint("Extra-view hip", "hip", MULTIVIEW_ZOOM),
+                                         fps, ("gimbal_camera", "hand_camera"))
+    capture = Parallel("Extra-view capture", policy=ParallelPolicy.SuccessOnOne(), children=children)
+    return FailureIsSuccess("Extra views if unsure", Sequence("Extra views", memory=True, children=[check, capture, again]))
+
+
 def build_mission_tree(ctx: MissionContext) -> py_trees.trees.BehaviourTree:
     """Setup, then explore and inspect until every casualty is reported or the budget is spent, then flush."""
     p, w = ctx.params, ctx.params.windows
@@ -57,6 +67,7 @@ def build_mission_tree(ctx: MissionContext) -> py_trees.trees.BehaviourTree:
         _timed_window("face", "face", FACE_ZOOM, w.face_s, w.settle_s, w.capture_fps, ("hr",)),
         _timed_window("chest", "chest", CHEST_ZOOM, w.chest_s, w.settle_s, w.capture_fps, ("rr", "respiratory_distress")),
         _multiview_window(w.multiview_fps),
+        _extra_views(w.extra_view_s, w.multiview_fps),
     ])
     casualty = Sequence("Next casualty", memory=True, children=[
         SelectCasualty("Select casualty"), FailureIsSuccess("Keep the report", inspect_steps),
