@@ -257,8 +257,8 @@ def decide_limbs(points: np.ndarray, joints: Sequence[JointUncertainty], config:
     """Every limb's decision by ``config.method``, and the body's scale.
 
     ``rivals`` maps a joint to a second point that ``min_views`` or more other views agree on: where the
-    joint is, is then a guess between two places, and a limb whose verdict differs with the joint at the
-    other place is ``not_testable``.
+    joint is, is then a guess between two places, and a limb called normal at one and amputated at the
+    other is ``not_testable``.
     """
     scale = body_scale(points, joints, config)
     if config.method == "thesis":
@@ -269,7 +269,7 @@ def decide_limbs(points: np.ndarray, joints: Sequence[JointUncertainty], config:
         for limb in pair:
             for joint, moved in _alternatives(limb, points, rivals or {}):
                 other = decide_pair(pair, moved, joints, scale, config)[limb]
-                if other.status != found[limb].status:
+                if {other.status, found[limb].status} == {"normal", "amputation"}:
                     d = found[limb]
                     found[limb] = LimbDecision(limb, "not_testable", (
                         f"the {joint} is ambiguous: {joints[KP[joint]].rival} views agree on another point, where "
