@@ -13,6 +13,19 @@ amputation is an intact limb called ``amputation``, a missed one an amputated li
 ``unseen`` counts the limbs some joint of which no more than two views show (in the image, not behind the
 torso): there ``not_testable`` is all any method can honestly say.
 
+Measured (``PYTHONPATH=$PWD python bench/amputation_eval.py --cases 200 --seed 1 --jobs 2``):
+
+    figure                          rule list, set A   likelihood, set A   likelihood, set B
+    right % (no limb wrong)                     95.4               100.0               100.0
+    false amputations                              0                   0                   0
+    missed amputations                            11                   0                   0
+    amputations found                        177/219             192/219             155/195
+    not testable % full circle                   6.2                10.4                13.1
+    not testable % full, seen                    4.0                 7.7                 8.3
+
+(The rule list on set B, measured by mistake before the change and never used to tune: 90.8 % right,
+0 false and 22 missed amputations, 8.1 % not testable on full circles.)
+
     python bench/offfamily/multiview_sets.py freeze            # (re)write both manifests: only when told to
     python bench/offfamily/multiview_sets.py eval A --jobs 2   # today's pipeline on set A
 """
