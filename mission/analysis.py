@@ -8,6 +8,7 @@ is; on a robot it polls and the tree keeps ticking.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Callable
 
 from mission.registry import CasualtyRecord
 from mission.skill_executor import SkillJob
@@ -23,6 +24,13 @@ class PendingAnalysis:
     job: SkillJob | None
     frames: int
     observed_at: float
+    evidence: SkillJob | None = None  # the debrief's cut of the frames, computed beside the skill
+    on_filed: Callable[[SkillOutcome, dict[str, Any]], None] | None = None  # journals outcome and evidence
+
+    @property
+    def ready(self) -> bool:
+        """Whether filing it now waits for nothing (the skill's job and the evidence's are done)."""
+        return self.job is None or (self.job.done and (self.evidence is None or self.evidence.done))
 
 
 def file_outcome(record: CasualtyRecord, pending: PendingAnalysis, outcome: SkillOutcome) -> None:
@@ -49,9 +57,22 @@ def resolve(pending: PendingAnalysis) -> SkillOutcome:
         return SkillOutcome(reasons={f: reason for f in pending.fields})
 
 
+def resolve_evidence(pending: PendingAnalysis) -> dict[str, Any]:
+    """The window's evidence for the debrief; its failure is said in it, and costs nothing else."""
+    if pending.evidence is None:
+        return {}
+    try:
+        return pending.evidence.result()
+    except Exception as exc:  # evidence is for people to look at later: never worth a lost field
+        return {"error": f"{type(exc).__name__}: {exc}"}
+
+
 def collect(record: CasualtyRecord, queue: list[PendingAnalysis], *, block: bool) -> bool:
     """File every finished analysis of ``queue`` (all of them when ``block``); True when none is left."""
-    while queue and (block or queue[0].job is None or queue[0].job.done):
+    while queue and (block or queue[0].ready):
         pending = queue.pop(0)
-        file_outcome(record, pending, resolve(pending))
+        outcome = resolve(pending)
+        file_outcome(record, pending, outcome)
+        if pending.on_filed is not None:
+            pending.on_filed(outcome, resolve_evidence(pending))
     return not queue

@@ -18,6 +18,7 @@ from hardware.clock import SimClock, Stopwatch, WallClock
 from hardware.command import CommandHandle
 from mission.behaviours.reporting import flush_unreported
 from mission.context import MissionContext
+from mission.debrief.record import end_event, final_map_event
 from mission.snapshot import status_changes, take_snapshot, tree_nodes
 
 TICK_S = 0.05  # 20 Hz: the gimbal tracker's command rate
@@ -205,6 +206,11 @@ def run_loop(ctx: MissionContext, tree: py_trees.trees.BehaviourTree, pacing: Pa
     if stop.reason and not status:
         outcome.status = "STOPPED"
         outcome.safe_stop = safe_stop(ctx, tree, pacing, steppers, f"stopped ({stop.reason})")
+    end = round(ctx.clock.now(), 3)
+    built = final_map_event(end, ctx.live_map, ctx.known_grid)
+    if built is not None:
+        ctx.journal(built)
+    ctx.journal(end_event(end, outcome.status, outcome.stopped))
     ctx.workers.shutdown()
     ctx.executor.shutdown()
     return outcome

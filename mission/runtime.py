@@ -16,6 +16,7 @@ from hardware.clock import Clock
 from hardware.devices import Devices
 from hardware.geometry import SE2
 from mission.context import MissionContext, Reporter, Workers
+from mission.debrief.record import site_event
 from mission.georeferencing import LiveGeoreference
 from mission.exploration import Exploration, FrontierExploration, LatticeExploration
 from mission.mapping import LiveMap
@@ -101,6 +102,7 @@ def build_mission(inputs: MissionInputs, journal: Journal = lambda e: None
                          known_grid=inputs.known_grid, live_map=live_map, reporter=inputs.reporter, executor=executor,
                          workers=workers, perception=perception, exploration=exploration,
                          skills=dict(inputs.skills), registry=CasualtyRegistry(), journal=journal)
+    journal(site_event(site, inputs.odom_to_site))
     for casualty_id, (lat, lon) in sorted(inputs.known_casualties.items()):  # a resumed run: reported before
         ctx.registry.add_known(casualty_id, *inputs.odom_to_site.to_local(*site.origin.to_local(lat, lon)))
     tree = build_mission_tree(ctx)

@@ -20,11 +20,15 @@ _DETECTOR = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.
 
 @dataclass(frozen=True)
 class TagSighting:
-    """One decoded tag: its id, where it lies on the ground (odom frame, or None), and when."""
+    """One decoded tag: its id, where it lies on the ground (odom frame, or None), and when.
+
+    ``corners`` are the tag's four image corners in pixels, so the mission can keep a crop of what it read.
+    """
 
     tag_id: int
     stamp: float
     ground_xy: tuple[float, float] | None
+    corners: tuple[tuple[float, float], ...] = ()
 
 
 def read_tags(frame: CameraFrame) -> list[TagSighting]:
@@ -43,7 +47,8 @@ def read_tags(frame: CameraFrame) -> list[TagSighting]:
         if ray[2] < -1e-6:
             t = -origin[2] / ray[2]
             ground = (float(origin[0] + t * ray[0]), float(origin[1] + t * ray[1]))
-        out.append(TagSighting(int(tag_id), frame.stamp, ground))
+        quad = tuple((float(cu), float(cv)) for cu, cv in tag_corners.reshape(-1, 2))
+        out.append(TagSighting(int(tag_id), frame.stamp, ground, quad))
     return out
 
 

@@ -15,12 +15,15 @@ class SkillOutcome:
     ``fields`` holds the DTC report fields this outcome supports (``{"rr": 14.2,
     "respiratory_distress": 0}``); a field the skill could not measure is absent and ``reasons`` says why,
     keyed by field name. ``diagnostics`` is JSON-serialisable and goes to the report's casualty notes.
+    ``signals`` holds short float series a person can look at (a pulse trace and its spectrum, a few hundred
+    values each): evidence for the debrief page, kept out of the report notes so those stay small.
     """
 
     fields: dict[str, float | int] = field(default_factory=dict)
     confidence: float = 0.0
     reasons: dict[str, str] = field(default_factory=dict)
     diagnostics: dict[str, Any] = field(default_factory=dict)
+    signals: dict[str, list[float]] = field(default_factory=dict)
 
 
 class WindowSkill(Protocol):

@@ -13,6 +13,7 @@ from skills.outcome import WindowSkill
 
 from backends.sim.backend import SimBackend
 from backends.sim.scenario import Scenario
+from backends.sim.truth import truth_event
 
 
 def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = None,
@@ -40,6 +41,7 @@ def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = N
     if reporter is not None:  # an outbox to a server; the in-memory inbox otherwise
         inputs.reporter = reporter
     ctx, tree = build_mission(inputs, journal)
+    journal(truth_event(scenario))
     outcome = run_loop(ctx, tree, SimPacing(clock), steppers=[backend.step], observers=observers,
                        limit_s=config.params.time_budget_s + grace_s, stop=stop)
     return mission_result(ctx, outcome, backend.truth(), config.site.origin)

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Any, Mapping
 
 from hardware.sim.world import Casualty
 from mission.scoring import Truth
+
+from backends.sim.scenario import Scenario
 
 
 def truth_fields(c: Casualty) -> dict[str, float | int]:
@@ -32,3 +34,12 @@ def truths(casualties: tuple[Casualty, ...],
     windows = golden_windows or {}
     return [Truth(c.name, c.x, c.y, truth_fields(c), tag_id=c.tag_id, golden_window_s=windows.get(c.name))
             for c in casualties]
+
+
+def truth_event(scenario: Scenario) -> dict[str, Any]:
+    """The simulated world as a journal event, so a debrief can draw truth beside what the robot reported:
+    each casualty's name, place and tag, and each obstacle's footprint (site metres)."""
+    world = scenario.world
+    return {"t": 0.0, "event": "truth", "scenario": scenario.name, "seed": scenario.seed,
+            "casualties": [{"name": c.name, "x": c.x, "y": c.y, "tag_id": c.tag_id} for c in world.casualties],
+            "obstacles": [[[round(x, 3), round(y, 3)] for x, y in box.corners()] for box in world.obstacles]}

@@ -7,8 +7,11 @@ import math
 import numpy as np
 from py_trees.common import Status
 
+from hardware.frames import CameraFrame
 from mission.behaviours.base import MissionBehaviour
 from mission.context import MissionContext
+from mission.debrief.evidence import tag_crop
+from mission.debrief.record import tag_event
 from mission.registry import FALLBACK_ID_BASE, CasualtyRecord
 from mission.skill_executor import SkillJob
 from skills.identification import TagVote, read_tags
@@ -86,13 +89,19 @@ class TagReader:
         self.vote = TagVote(near_xy=near_xy)
         self._last = -math.inf
         self._job: SkillJob | None = None
+        self._frame: CameraFrame | None = None
+        self.seen: dict[int, tuple[CameraFrame, tuple[tuple[float, float], ...]]] = {}  # id -> last frame, corners
         ctx.devices.gimbal_camera.read_new(max_frames=0, consumer="tags")
 
     def poll(self) -> int | None:
         """Count a finished decode, start the next if a frame is due; the confirmed tag id so far, if any."""
         if self._job is not None and self._job.done:
             try:
-                self.vote.add(self._job.result())
+                sightings = self._job.result()
+                self.vote.add(sightings)
+                for sighting in sightings:
+                    if sighting.corners and self._frame is not None:
+                        self.seen[sighting.tag_id] = (self._frame, sighting.corners)
             except Exception as exc:  # a decoder error costs one frame
                 self.ctx.journal({"t": round(self.ctx.clock.now(), 3), "event": "tag_decode_error", "error": str(exc)})
             self._job = None
@@ -101,6 +110,7 @@ class TagReader:
             frames = self.ctx.devices.gimbal_camera.read_new(max_frames=1, consumer="tags")
             if frames:
                 self._job = self.ctx.workers.tags.submit(read_tags, frames[-1])
+                self._frame = frames[-1]
                 self._last = now
         return self.vote.decided()
 
@@ -147,6 +157,9 @@ class ReadTag(MissionBehaviour):
                 return self._already_known(tag)
             rec.casualty_id, rec.id_source = tag, "tag"
             self.feedback_message = f"tag {tag}"
+            if tag in self._reader.seen:  # a crop of a small image: cheap enough for the tick
+                crop = tag_crop(*self._reader.seen[tag])
+                self.ctx.journal(tag_event(self.now, rec.track_id, tag, crop))
             return Status.SUCCESS
         if self.now - self._start >= self.ctx.params.windows.identify_s:
             seen = dict(self._reader.vote.counts)

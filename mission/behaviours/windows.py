@@ -18,6 +18,9 @@ from mission.analysis import PendingAnalysis, collect
 from mission.behaviours.base import MissionBehaviour
 from mission.behaviours.motion import MoveQueue, Plan
 from mission.behaviours.perception import aim_gimbal, release_gimbal
+from mission.debrief.evidence import window_evidence
+from mission.debrief.record import evidence_event
+from skills.outcome import SkillOutcome
 from skills.navigation.gimbal_tracking import HipTracker
 from skills.navigation.planning import astar
 from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, plan_polygon_walk
@@ -207,9 +210,16 @@ class AnalyseWindow(MissionBehaviour):
         frames = list(self.ctx.evidence.get(self.window, []))
         skill = self.ctx.skills.get(self.window)
         job = self.ctx.executor.submit(skill.analyse, frames) if skill is not None else None
+        evidence = self.ctx.executor.submit(window_evidence, self.window, frames) if job else None
         track = self.bb.get("target")
+        ctx, window, closed = self.ctx, self.window, self.now
+
+        def journal(outcome: SkillOutcome, kept: dict) -> None:
+            ctx.journal(evidence_event(closed, track, window, outcome, kept))
+
         self.ctx.analyses.setdefault(track, []).append(
-            PendingAnalysis(self.window, self.fields, job, len(frames), frames[-1].stamp if frames else self.now))
+            PendingAnalysis(self.window, self.fields, job, len(frames), frames[-1].stamp if frames else self.now,
+                            evidence=evidence, on_filed=journal if job else None))
         self.feedback_message = f"{len(frames)} frames submitted" if job else f"no skill registered for the {self.window} window"
         return Status.SUCCESS
 

@@ -107,6 +107,7 @@ class HeartRateEstimate:
     reason: str
     method: str
     diagnostics: dict[str, Any] = field(default_factory=dict)
+    signals: dict[str, list[float]] = field(default_factory=dict)  # the pulse and its spectrum, to look at
 
 
 # --------------------------------------------------------------------------------------------- skin
@@ -387,6 +388,11 @@ def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *
         "stability": round(stability, 3), "evidence": round(evidence, 2), "window_s": round(window_s, 2),
         "group_bpm": [round(b, 1) for b in group_bpm], "segment_bpm": [round(b, 1) for b in segment_bpm],
     }
+    stride = max(1, signals.shape[1] // 600)  # a few hundred samples: enough to see the beats
+    series = {"pulse_t_s": [round(float(v), 3) for v in np.arange(0, signals.shape[1], stride) / fs],
+              "pulse": [round(float(v), 5) for v in signals[0, ::stride]],
+              "spectrum_bpm": [round(60.0 * float(v), 2) for v in spectra.freqs],
+              "spectrum_power": [float(f"{v:.5g}") for v in welch[0]]}
     if confidence < config.min_confidence:
         shortfalls = {  # how far each piece of evidence is from its best, in evidence units
             f"spectral peak barely above noise (SNR {snr:.1f} dB, {excess:.1f} sd above chance)":
@@ -396,8 +402,9 @@ def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *
                 config.stability_weight * (1 - stability),
         }
         why = max(shortfalls, key=shortfalls.__getitem__)
-        return silent(f"low confidence {confidence:.2f}: {why}", confidence, **diagnostics)
-    return HeartRateEstimate(round(bpm, 1), confidence, "ok", method, diagnostics)
+        return HeartRateEstimate(None, confidence, f"low confidence {confidence:.2f}: {why}", method, diagnostics,
+                                 series)
+    return HeartRateEstimate(round(bpm, 1), confidence, "ok", method, diagnostics, series)
 
 
 class HeartRateSkill:
@@ -420,5 +427,6 @@ class HeartRateSkill:
                                 diagnostics={"method": self.config.method})
         if est.bpm is None:
             return SkillOutcome(fields={}, confidence=est.confidence, reasons={"hr": est.reason},
-                                diagnostics=est.diagnostics)
-        return SkillOutcome(fields={"hr": est.bpm}, confidence=est.confidence, diagnostics=est.diagnostics)
+                                diagnostics=est.diagnostics, signals=est.signals)
+        return SkillOutcome(fields={"hr": est.bpm}, confidence=est.confidence, diagnostics=est.diagnostics,
+                            signals=est.signals)
