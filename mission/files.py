@@ -46,7 +46,11 @@ def write_json_atomic(path: str, payload: Any) -> None:
     ``open`` would give it, or those of the file it replaces (mkstemp's are owner-only). Raises OSError (ENOSPC, EFBIG, EACCES...) with the
     temporary file removed.
     """
-    text = json.dumps(payload, indent=2, sort_keys=True) + "\n"
+    write_text_atomic(path, json.dumps(payload, indent=2, sort_keys=True) + "\n")
+
+
+def write_text_atomic(path: str, text: str) -> None:
+    """Write ``text`` (UTF-8) as :func:`write_json_atomic` writes its JSON: whole or not at all."""
     if is_special(path):
         with open(path, "w", encoding="utf-8") as fh:
             fh.write(text)

@@ -158,9 +158,13 @@ def snapshot_problem(record: dict[str, Any]) -> str:
 MAX_LINE_BYTES = 1 << 20
 
 
-def read_journal(path: str) -> Iterator[dict[str, Any]]:
+def read_journal(path: str, *, allow_cut: bool = False) -> Iterator[dict[str, Any]]:
     """Records of a journal file in order; raises JournalError naming the file and line of a bad record
-    (a snapshot is checked against :data:`SNAPSHOT_FIELDS`), of binary data or of a line over MAX_LINE_BYTES."""
+    (a snapshot is checked against :data:`SNAPSHOT_FIELDS`), of binary data or of a line over MAX_LINE_BYTES.
+
+    ``allow_cut``: a last line without its newline that does not parse (a run killed mid-write) ends the
+    records with ``{"type": "cut", "line": n}`` instead of an error; any other bad line is still one.
+    """
     try:
         fh = open(path, "rb")
     except OSError as exc:
@@ -186,6 +190,9 @@ def read_journal(path: str) -> Iterator[dict[str, Any]]:
             try:
                 record = json.loads(line)
             except json.JSONDecodeError as exc:
+                if allow_cut and not raw.endswith(b"\n") and not fh.read(1):
+                    yield {"type": "cut", "line": n}
+                    return
                 raise JournalError(f"{path}:{n}: not a JSON journal line ({exc.msg})") from None
             if not isinstance(record, dict) or "type" not in record:
                 raise JournalError(f"{path}:{n}: journal line without a 'type'")

@@ -14,6 +14,7 @@ import numpy as np
 from py_trees.common import Status
 
 from hardware.command import CommandHandle, CommandStatus
+from hardware.geometry import SE2
 from mission.analysis import PendingAnalysis, collect
 from mission.behaviours.base import MissionBehaviour
 from mission.behaviours.motion import MoveQueue, Plan
@@ -23,7 +24,7 @@ from mission.debrief.record import evidence_event
 from skills.outcome import SkillOutcome
 from skills.navigation.gimbal_tracking import HipTracker
 from skills.navigation.planning import astar
-from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, plan_polygon_walk
+from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, plan_polygon_walk, polygon_steps
 
 INSTRUCTIONS = {
     "face": "zoom in and hold the face in view",
@@ -183,7 +184,9 @@ class PolygonWalk(MoveQueue):
             walk = plan_polygon_walk(start, p.radius_m, p.polygon_steps, p.direction, free=grid.free,
                                      segment_free=keep_off.segment_free, route=lambda a, b: astar(keep_off, a, [b]))
             return Plan(moves=list(walk.moves), info={"track": track_id, "planned": p.polygon_steps,
-                                                      "visited": walk.visited, "lost": walk.lost})
+                                                      "visited": walk.visited, "lost": walk.lost,
+                                                      "vertices": planned_vertices(start, p.radius_m,
+                                                                                   p.polygon_steps, p.direction)})
         return compute
 
     def accept(self, plan: Plan) -> None:
@@ -192,9 +195,22 @@ class PolygonWalk(MoveQueue):
         if rec is not None:
             rec.windows["viewpoints"] = {"planned": info["planned"], "visited": info["visited"], "lost": info["lost"],
                                          "reason": "inside or behind an obstacle" if info["lost"] else ""}
+        self.ctx.journal({"t": round(self.now, 3), "event": "viewpoints", "track": info["track"],
+                          "vertices": info["vertices"], "visited": info["visited"], "lost": info["lost"]})
         if info["lost"]:
             self.ctx.journal({"t": round(self.now, 3), "event": "viewpoints_lost", "track": info["track"],
                               "lost": info["lost"]})
+
+
+def planned_vertices(start: SE2, radius_m: float, steps: int, direction: str) -> list[list[float]]:
+    """Where the polygon's viewpoints are planned (odometry metres), before any is moved out of an obstacle:
+    viewpoint i is reached by step i, as :func:`plan_polygon_walk` numbers them."""
+    pose, out = start, []
+    for step in polygon_steps(radius_m, steps, direction):
+        pose = pose.compose(step.forward)
+        out.append([round(pose.x, 3), round(pose.y, 3)])
+        pose = pose.compose(step.rotate)
+    return out
 
 
 class AnalyseWindow(MissionBehaviour):

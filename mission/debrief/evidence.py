@@ -92,8 +92,8 @@ def chest_motion(frames: Sequence[CameraFrame]) -> dict[str, list[float]]:
     slope = np.polyfit(times, trace, 1)
     trace = trace - np.polyval(slope, times)  # slow drift (the camera settling) is not breathing
     freqs_bpm = np.arange(BREATHING_BAND_BPM[0], BREATHING_BAND_BPM[1] + 0.25, 0.5)
-    power = lombscargle(times, trace, 2 * np.pi * freqs_bpm / 60.0, precenter=True) if np.ptp(trace) > 0 else \
-        np.zeros_like(freqs_bpm)
+    trace = trace - trace.mean()
+    power = lombscargle(times, trace, 2 * np.pi * freqs_bpm / 60.0) if np.ptp(trace) > 0 else np.zeros_like(freqs_bpm)
     return {"motion_t_s": [round(float(v), 3) for v in times], "motion_px": [round(float(v), 4) for v in trace],
             "spectrum_bpm": [round(float(v), 2) for v in freqs_bpm],
             "spectrum_power": [float(f"{v:.5g}") for v in power]}
