@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import json
+import math
 import os
 import re
 import shutil
@@ -21,12 +22,17 @@ import cv2
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hardware.frames import CameraFrame, Intrinsics
 from hardware.geodesy import GeoOrigin
+from hardware.geometry import SE2
+from mission.behaviours.windows import planned_vertices
 from mission.cli import main
-from mission.debrief.evidence import FRAMES_KEPT, MAX_EVIDENCE_BYTES, chest_motion
+from mission.debrief.evidence import FRAMES_KEPT, MAX_EVIDENCE_BYTES, chest_motion, tag_crop
 from mission.journal import JournalError, read_journal
+from skills.identification import read_tags
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO = REPO / "scenarios" / "demo.yaml"
@@ -257,3 +263,38 @@ def test_chromium_renders_the_page_offline_with_every_picture(page, tmp_path):
     assert len(np.unique(image.reshape(-1, 3)[::5], axis=0)) > 200
     red = (image[..., 2].astype(int) - image[..., 1].astype(int) > 100)
     assert red.sum() > 30  # the reported location and the pulse in the page's first screen
+
+
+# --- the viewpoints and the tag crop the run journals -----------------------------------------------------------
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(-50, 50), y=st.floats(-50, 50), yaw=st.floats(-math.pi, math.pi), radius=st.floats(0.5, 5.0),
+       steps=st.integers(3, 16), direction=st.sampled_from(["ccw", "cw"]))
+def test_planned_viewpoints_lie_on_the_inspection_circle_and_end_at_the_start(x, y, yaw, radius, steps, direction):
+    start = SE2(x, y, yaw)
+    side = 1.0 if direction == "ccw" else -1.0
+    cx, cy = start.to_world(0.0, side * radius)  # the casualty: on the robot's left (ccw) or right (cw)
+    vertices = planned_vertices(start, radius, steps, direction)
+    assert len(vertices) == steps
+    for vx, vy in vertices:
+        assert abs(math.hypot(vx - cx, vy - cy) - radius) < 0.01  # vertices are rounded to the millimetre
+    assert math.hypot(vertices[-1][0] - x, vertices[-1][1] - y) < 0.01
+
+
+def test_the_tag_crop_holds_the_tag_it_was_read_from():
+    marker = cv2.aruco.generateImageMarker(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11), 21, 80)
+    image = np.full((480, 640), 150, np.uint8)
+    image[300:400, 400:500] = 255  # the tag's white border
+    image[310:390, 410:490] = marker
+    frame = CameraFrame(3.0, cv2.cvtColor(image, cv2.COLOR_GRAY2BGR), Intrinsics(500.0, 500.0, 320.0, 240.0, 640, 480),
+                        np.eye(4))
+    (sighting,) = read_tags(frame)
+    assert sighting.tag_id == 21
+    crop = tag_crop(frame, sighting.corners)
+    left, top, right, bottom = crop["box_px"]
+    assert left <= 410 and top <= 310 and right >= 490 and bottom >= 390  # the whole tag, with a margin
+    assert right - left <= 2 * 100 and bottom - top <= 2 * 100  # and not the whole frame
+    small = cv2.imdecode(np.frombuffer(base64.b64decode(crop["jpeg"]), np.uint8), cv2.IMREAD_COLOR)
+    assert small.shape[1] <= 96
+    big = cv2.resize(small, None, fx=4, fy=4, interpolation=cv2.INTER_NEAREST)
+    assert [s.tag_id for s in read_tags(CameraFrame(0.0, big, frame.intrinsics, np.eye(4)))] == [21]

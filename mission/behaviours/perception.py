@@ -114,6 +114,12 @@ class TagReader:
                 self._last = now
         return self.vote.decided()
 
+    def journal_crop(self, tag: int, track: int) -> None:
+        """Journal the crop of the last frame ``tag`` was read in (for the debrief); a small image's crop is
+        cheap enough for the tick."""
+        if tag in self.seen:
+            self.ctx.journal(tag_event(self.ctx.clock.now(), track, tag, tag_crop(*self.seen[tag])))
+
     def close(self) -> None:
         """Drop a decode still queued."""
         if self._job is not None:
@@ -157,9 +163,7 @@ class ReadTag(MissionBehaviour):
                 return self._already_known(tag)
             rec.casualty_id, rec.id_source = tag, "tag"
             self.feedback_message = f"tag {tag}"
-            if tag in self._reader.seen:  # a crop of a small image: cheap enough for the tick
-                crop = tag_crop(*self._reader.seen[tag])
-                self.ctx.journal(tag_event(self.now, rec.track_id, tag, crop))
+            self._reader.journal_crop(tag, rec.track_id)
             return Status.SUCCESS
         if self.now - self._start >= self.ctx.params.windows.identify_s:
             seen = dict(self._reader.vote.counts)
@@ -228,6 +232,7 @@ class WatchForTag(MissionBehaviour):
             rec.casualty_id, rec.id_source = tag, "tag"
             rec.reasons.pop("casualty_id", None)
             self.ctx.journal({"t": round(self.now, 3), "event": "tag_read_late", "track": rec.track_id, "tag": tag})
+            self._reader.journal_crop(tag, rec.track_id)
             self.feedback_message = f"tag {tag} read on the walk"
         else:
             self.feedback_message = "looking for the tag"

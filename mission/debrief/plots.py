@@ -16,6 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
+from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Affine2D
 
 from mission.debrief.model import INSPECTION_PHASES, PHASES, Debrief
@@ -30,6 +31,18 @@ SCORE_RADIUS_M = 2.0  # the DTC location rule: a report within 2 m of the casual
 DPI = 100
 
 
+def _title(ax: Any, text: str, fontsize: float = 9) -> None:
+    """A title above the axes, placed by hand: ``set_title`` lays every axis' ticks out again to place its own."""
+    ax.text(0.5, 1.02, text, transform=ax.transAxes, ha="center", va="bottom", fontsize=fontsize)
+
+
+def _few_ticks(*axes: Any, n: int = 5) -> None:
+    """At most ``n`` ticks an axis: ticks are most of what a small plot costs to draw."""
+    for ax in axes:
+        ax.xaxis.set_major_locator(MaxNLocator(n))
+        ax.yaxis.set_major_locator(MaxNLocator(n))
+
+
 def _png(fig: Figure) -> str:
     canvas = FigureCanvasAgg(fig)
     buf = io.BytesIO()
@@ -37,14 +50,17 @@ def _png(fig: Figure) -> str:
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
-def site_map(model: Debrief, size_in: tuple[float, float] = (10.0, 7.0)) -> tuple[str, dict[str, Any]]:
+def site_map(model: Debrief, width_in: float = 10.0) -> tuple[str, dict[str, Any]]:
     """The site: fence, the robot's map, obstacles, the path by phase, detections, casualties, viewpoints.
 
     Returns the PNG and the drawing as data: each reported casualty's site metres and the pixel (from the
     image's top-left) its marker's centre was drawn at, read from the axes' own transform after drawing.
     """
-    fig = Figure(figsize=size_in, dpi=DPI)
-    ax = fig.add_axes((0.06, 0.07, 0.62, 0.88))
+    x0, x1, y0, y1 = _extent(model)
+    axes_w = 0.62 * width_in  # the legend takes the right third
+    height_in = min(max(axes_w * (y1 - y0) / max(x1 - x0, 1e-6) + 0.9, 4.5), 14.0)
+    fig = Figure(figsize=(width_in, height_in), dpi=DPI)
+    ax = fig.add_axes((0.06, 0.6 / height_in, 0.62, 1 - 0.8 / height_in))
     _draw_map_image(ax, model)
     if model.site:
         ax.add_patch(Polygon(model.site["fence"], closed=True, fill=False, ec="black", lw=1.5, ls="--",
@@ -78,7 +94,8 @@ def site_map(model: Debrief, size_in: tuple[float, float] = (10.0, 7.0)) -> tupl
     ax.set_aspect("equal")
     ax.set_xlabel("site x (m, east)")
     ax.set_ylabel("site y (m, north)")
-    _frame_axes(ax, model)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
@@ -94,18 +111,15 @@ def site_map(model: Debrief, size_in: tuple[float, float] = (10.0, 7.0)) -> tupl
     return _png(fig), data
 
 
-def _frame_axes(ax: Any, model: Debrief) -> None:
-    """Show the whole fence (and whatever was drawn outside it) with a small margin."""
+def _extent(model: Debrief) -> tuple[float, float, float, float]:
+    """x0, x1, y0, y1 (site metres) showing the fence, the path and every report, with a small margin."""
+    pts = [(s.x, s.y) for s in model.samples] + [c.site_xy for c in model.casualties if c.site_xy]
     if model.site:
-        xs, ys = zip(*model.site["fence"])
-        x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
-        pts = [(s.x, s.y) for s in model.samples] + [c.site_xy for c in model.casualties if c.site_xy]
-        if pts:
-            px, py = zip(*pts)
-            x0, x1, y0, y1 = min(x0, *px), max(x1, *px), min(y0, *py), max(y1, *py)
-        pad = 0.03 * max(x1 - x0, y1 - y0)
-        ax.set_xlim(x0 - pad, x1 + pad)
-        ax.set_ylim(y0 - pad, y1 + pad)
+        pts += [tuple(p) for p in model.site["fence"]]
+    xs, ys = zip(*pts)
+    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    pad = 0.03 * max(x1 - x0, y1 - y0, 1.0)
+    return x0 - pad, x1 + pad, y0 - pad, y1 + pad
 
 
 def _draw_map_image(ax: Any, model: Debrief) -> None:
@@ -197,12 +211,13 @@ def pulse(series: dict[str, Sequence[float]], hr_bpm: float | None) -> str:
     a, b = fig.add_axes((0.08, 0.22, 0.50, 0.68)), fig.add_axes((0.66, 0.22, 0.32, 0.68))
     a.plot(series["pulse_t_s"], series["pulse"], color="#d62728", lw=1)
     a.set_xlabel("s from the window's start")
-    a.set_title("pulse (skin colour, band-passed)", fontsize=9)
+    _title(a, "pulse (skin colour, band-passed)", fontsize=9)
     b.plot(series["spectrum_bpm"], series["spectrum_power"], color="#333333", lw=1)
     if hr_bpm is not None:
         b.axvline(hr_bpm, color="#d62728", ls="--", lw=1)
     b.set_xlabel("BPM")
-    b.set_title("spectrum" + (f" (reported {hr_bpm:g})" if hr_bpm is not None else ""), fontsize=9)
+    _few_ticks(a, b)
+    _title(b, "spectrum" + (f" (reported {hr_bpm:g})" if hr_bpm is not None else ""), fontsize=9)
     b.set_yticks([])
     return _png(fig)
 
@@ -217,12 +232,13 @@ def breathing(series: dict[str, Sequence[float]], removed: Sequence[Sequence[flo
     if removed:
         a.legend(fontsize=7, loc="upper right")
     a.set_xlabel("s from the window's start")
-    a.set_title("chest motion (px, main axis)", fontsize=9)
+    _title(a, "chest motion (px, main axis)", fontsize=9)
     b.plot(series["spectrum_bpm"], series["spectrum_power"], color="#333333", lw=1)
     if rr_bpm is not None:
         b.axvline(rr_bpm, color="#1f77b4", ls="--", lw=1)
     b.set_xlabel("breaths per minute")
-    b.set_title("spectrum" + (f" (reported {rr_bpm:g})" if rr_bpm is not None else ""), fontsize=9)
+    _few_ticks(a, b)
+    _title(b, "spectrum" + (f" (reported {rr_bpm:g})" if rr_bpm is not None else ""), fontsize=9)
     b.set_yticks([])
     return _png(fig)
 
@@ -265,14 +281,16 @@ def skeleton(points: Sequence[Sequence[float] | None], limbs: dict[str, str],
         if len(chain) >= 2:
             ring.plot(chain[:, 0], chain[:, 1], "-", color=VERDICT_COLOURS.get(limbs.get(limb, ""), "#999999"), lw=1.5)
     ring.set_aspect("equal", adjustable="datalim")
-    ring.set_title("the views (from above)", fontsize=9)
+    _title(ring, "the views (from above)", fontsize=9)
     ring.legend(fontsize=6, loc="lower left")
-    ring.tick_params(labelsize=7)
+    ring.set_xticks([])
+    ring.set_yticks([])
     top.set_aspect("equal", adjustable="datalim")
-    top.set_title("skeleton from above (odometry m)", fontsize=9)
+    _title(top, "skeleton from above (odometry m)", fontsize=9)
     side.set_aspect("equal", adjustable="datalim")
-    side.set_title("from the side (along the body; height m)", fontsize=9)
+    _title(side, "from the side (along the body; height m)", fontsize=9)
     top.legend(fontsize=6, loc="best")
     top.tick_params(labelsize=7)
     side.tick_params(labelsize=7)
+    _few_ticks(top, side, n=4)
     return _png(fig)
