@@ -15,6 +15,7 @@ from typing import Any
 from hardware.geodesy import GeoOrigin
 from hardware.geometry import SE2
 from mission.journal import JournalError, read_journal
+from mission.registry import FALLBACK_ID_BASE
 
 #: The tree's phases the path and the timeline are coloured by, the most specific first.
 PHASES = ("Approach", "Identify", "Tangent align", "Face window", "Chest window", "Multi-view window",
@@ -198,7 +199,7 @@ def check_same_run(model: Debrief, report: dict[str, Any], report_path: str) -> 
                            f"{model.journal_path}")
     if not ours and theirs and model.truth is not None:
         ids = {c.get("tag_id") for c in model.truth["casualties"]}
-        if not all(r.get("casualty_id") in ids or r.get("casualty_id", 0) >= 1000 for r in theirs):
+        if not all(r.get("casualty_id") in ids or r.get("casualty_id", 0) > FALLBACK_ID_BASE for r in theirs):
             raise DebriefError(f"{report_path}: not this run's report file: casualty ids the scenario does not have")
 
 
