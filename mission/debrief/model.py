@@ -15,7 +15,6 @@ from typing import Any
 from hardware.geodesy import GeoOrigin
 from hardware.geometry import SE2
 from mission.journal import JournalError, read_journal
-from mission.registry import FALLBACK_ID_BASE
 
 #: The tree's phases the path and the timeline are coloured by, the most specific first.
 PHASES = ("Approach", "Identify", "Tangent align", "Face window", "Chest window", "Multi-view window",
@@ -198,6 +197,7 @@ def check_same_run(model: Debrief, report: dict[str, Any], report_path: str) -> 
         raise DebriefError(f"{report_path}: not this run's report file: {len(theirs)} reports there, {len(ours)} in "
                            f"{model.journal_path}")
     if not ours and theirs and model.truth is not None:
+        from mission.registry import FALLBACK_ID_BASE  # only here: the registry pulls in the body geometry
         ids = {c.get("tag_id") for c in model.truth["casualties"]}
         if not all(r.get("casualty_id") in ids or r.get("casualty_id", 0) > FALLBACK_ID_BASE for r in theirs):
             raise DebriefError(f"{report_path}: not this run's report file: casualty ids the scenario does not have")
