@@ -20,9 +20,12 @@ from mission.analysis import PendingAnalysis, collect
 from mission.behaviours.base import MissionBehaviour
 from mission.behaviours.motion import Move, MoveQueue, Plan
 from mission.behaviours.perception import aim_gimbal, release_gimbal
+from mission.debrief.evidence import window_evidence
+from mission.debrief.record import evidence_event
+from skills.outcome import SkillOutcome
 from skills.navigation.gimbal_tracking import HipTracker
 from skills.navigation.planning import astar
-from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, plan_polygon_walk
+from skills.navigation.polygon_traversal import gaze_target_odom, inspection_pace, plan_polygon_walk, polygon_steps
 
 INSTRUCTIONS = {
     "face": "zoom in and hold the face in view",
@@ -238,7 +241,9 @@ class PolygonWalk(MoveQueue):
             walk = plan_polygon_walk(start, p.radius_m, p.polygon_steps, p.direction, free=grid.free,
                                      segment_free=keep_off.segment_free, route=lambda a, b: astar(keep_off, a, [b]))
             return Plan(moves=list(walk.moves), info={"track": track_id, "planned": p.polygon_steps,
-                                                      "visited": walk.visited, "lost": walk.lost})
+                                                      "visited": walk.visited, "lost": walk.lost,
+                                                      "vertices": planned_vertices(start, p.radius_m,
+                                                                                   p.polygon_steps, p.direction)})
         return compute
 
     def accept(self, plan: Plan) -> None:
@@ -247,6 +252,8 @@ class PolygonWalk(MoveQueue):
         if rec is not None:
             rec.windows["viewpoints"] = {"planned": info["planned"], "visited": info["visited"], "lost": info["lost"],
                                          "reason": "inside or behind an obstacle" if info["lost"] else ""}
+        self.ctx.journal({"t": round(self.now, 3), "event": "viewpoints", "track": info["track"],
+                          "vertices": info["vertices"], "visited": info["visited"], "lost": info["lost"]})
         if info["lost"]:
             self.ctx.journal({"t": round(self.now, 3), "event": "viewpoints_lost", "track": info["track"],
                               "lost": info["lost"]})
@@ -255,6 +262,17 @@ class PolygonWalk(MoveQueue):
 def _is_turn(move: Move) -> bool:
     """A turn on the spot: how the polygon walk ends at each viewpoint."""
     return isinstance(move, SE2) and math.hypot(move.x, move.y) < 1e-6
+
+
+def planned_vertices(start: SE2, radius_m: float, steps: int, direction: str) -> list[list[float]]:
+    """Where the polygon's viewpoints are planned (odometry metres), before any is moved out of an obstacle:
+    viewpoint i is reached by step i, as :func:`plan_polygon_walk` numbers them."""
+    pose, out = start, []
+    for step in polygon_steps(radius_m, steps, direction):
+        pose = pose.compose(step.forward)
+        out.append([round(pose.x, 3), round(pose.y, 3)])
+        pose = pose.compose(step.rotate)
+    return out
 
 
 class AnalyseWindow(MissionBehaviour):
@@ -270,9 +288,16 @@ class AnalyseWindow(MissionBehaviour):
         frames = list(self.ctx.evidence.get(self.window, []))
         skill = self.ctx.skills.get(self.window)
         job = self.ctx.executor.submit(skill.analyse, frames) if skill is not None else None
+        evidence = self.ctx.executor.submit(window_evidence, self.window, frames) if job else None
         track = self.bb.get("target")
+        ctx, window, closed = self.ctx, self.window, self.now
+
+        def journal(outcome: SkillOutcome, kept: dict) -> None:
+            ctx.journal(evidence_event(closed, track, window, outcome, kept))
+
         self.ctx.analyses.setdefault(track, []).append(
-            PendingAnalysis(self.window, self.fields, job, len(frames), frames[-1].stamp if frames else self.now))
+            PendingAnalysis(self.window, self.fields, job, len(frames), frames[-1].stamp if frames else self.now,
+                            evidence=evidence, on_filed=journal if job else None))
         self.feedback_message = f"{len(frames)} frames submitted" if job else f"no skill registered for the {self.window} window"
         return Status.SUCCESS
 
