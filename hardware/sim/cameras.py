@@ -19,6 +19,7 @@ from hardware.frames import CameraFrame, Intrinsics
 from hardware.interfaces import ArkitReading
 from hardware.lifecycle import DeviceLifecycle
 from hardware.sim.body import skeleton
+from hardware.sim.lazy_frame import LazyCameraFrame
 from hardware.sim.scene import render_scene
 from hardware.sim.world import World
 
@@ -103,13 +104,18 @@ class SimCamera:
             h, w = image.shape[:2]
             scale = w / self.model.width
             k = Intrinsics(k.fx * scale, k.fy * scale, w / 2.0, h / 2.0, w, h)
-            source = f"{self.name}:{view[1]}:{view[0]}"
-        else:
-            rng = np.random.default_rng((self.seed, index))
-            image = render_scene(self.world, true_pose, k, rng=rng, occluded_tags=self.occluded_tags)
-            source = f"{self.name}:scene"
-        return CameraFrame(stamp=stamp, image=image, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
-                           source=source)
+            return CameraFrame(stamp=stamp, image=image, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
+                               source=f"{self.name}:{view[1]}:{view[0]}")
+        # A scene frame is rendered when first read: the multi-view window keeps frames for their poses and a
+        # window's settling time drops its frames, so most are never looked at. The render depends only on
+        # what is fixed here (pose, lens, seed, index), so its bytes do not depend on when it runs.
+        world, seed, occluded = self.world, self.seed, self.occluded_tags
+
+        def render() -> np.ndarray:
+            return render_scene(world, true_pose, k, rng=np.random.default_rng((seed, index)), occluded_tags=occluded)
+
+        return LazyCameraFrame(stamp=stamp, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
+                               source=f"{self.name}:scene", render=render)
 
     def read_new(self, max_frames: int = 64, consumer: str = "") -> list[CameraFrame]:
         """Every frame exposed since ``consumer`` last read (the newest ``max_frames`` of them), oldest first.
@@ -139,6 +145,9 @@ class SimCamera:
         return frames[-1] if frames else None
 
 
+_MARGIN_M = 1e-3  # the pre-filter's slack: rounding in a 4x4 inverse is some 1e-13 m at site scale
+
+
 class SimArkit:
     """ARKit body tracking on the gimbal's iPhone: the casualty nearest the optical axis, with noise."""
 
@@ -154,24 +163,38 @@ class SimArkit:
         self.max_range_m = max_range_m
         self._bodies = [{"hip": b.hip_centre, "chest": b.chest, "face": b.face}
                         for b in (skeleton(c) for c in world.casualties)]
+        self._hips = np.array([b["hip"] for b in self._bodies]).reshape(-1, 3)
 
     def read(self) -> ArkitReading:
         """Joints of the body whose hip is nearest the optical axis, in the camera's OpenCV frame."""
         true_pose, odom_pose = self.camera.pose()
         now = self.clock.now()
-        world_to_cam = np.linalg.inv(true_pose)
         half_fov = math.radians(self.camera.model.horizontal_fov_deg) / 2.0  # ARKit tracks on the wide lens
         best, best_angle = None, math.inf
-        for body in self._bodies:
-            p = world_to_cam[:3, :3] @ body["hip"] + world_to_cam[:3, 3]
-            if p[2] <= 0 or float(np.linalg.norm(p)) > self.max_range_m:
-                continue
-            angle = math.atan2(math.hypot(p[0], p[1]), p[2])
-            if angle < half_fov and angle < best_angle:
-                best, best_angle = body, angle
+        candidates = self._candidates(true_pose)
+        if candidates:
+            world_to_cam = np.linalg.inv(true_pose)
+            for body in candidates:
+                p = world_to_cam[:3, :3] @ body["hip"] + world_to_cam[:3, 3]
+                if p[2] <= 0 or float(np.linalg.norm(p)) > self.max_range_m:
+                    continue
+                angle = math.atan2(math.hypot(p[0], p[1]), p[2])
+                if angle < half_fov and angle < best_angle:
+                    best, best_angle = body, angle
         joints: dict[str, np.ndarray] = {}
         if best is not None:
             rng = np.random.default_rng((self.seed, int(round(now * 1000))))
             for name, point in best.items():
                 joints[name] = world_to_cam[:3, :3] @ point + world_to_cam[:3, 3] + rng.normal(0.0, self.noise_m, 3)
         return ArkitReading(stamp=now, joints_in_camera=joints, camera_to_world=odom_pose)
+
+    def _candidates(self, true_pose: np.ndarray) -> list[dict[str, np.ndarray]]:
+        """The bodies whose hip may be in front of the camera and in range, in their original order.
+
+        A cheap test in the site frame on every body, with a margin far above rounding: the exact test in the
+        camera frame then runs only on these, so the choice is the same as testing every body exactly.
+        """
+        rel = self._hips - true_pose[:3, 3]
+        ahead = rel @ true_pose[:3, 2]
+        near = np.einsum("ij,ij->i", rel, rel) <= (self.max_range_m + _MARGIN_M) ** 2
+        return [self._bodies[i] for i in np.flatnonzero(near & (ahead > -_MARGIN_M))]

@@ -172,53 +172,81 @@ class ChestView:
 
     # ----------------------------------------------------------------- rendering
     @cached_property
-    def _grid(self) -> tuple[np.ndarray, np.ndarray]:
+    def _axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Output pixel coordinates about the image centre: x per column, y per row (float32)."""
         cfg = self.config
-        ys, xs = np.mgrid[0:cfg.height, 0:cfg.width].astype(np.float32)
-        return xs - (cfg.width - 1) / 2.0, ys - (cfg.height - 1) / 2.0
+        return (np.arange(cfg.width, dtype=np.float32) - (cfg.width - 1) / 2.0,
+                np.arange(cfg.height, dtype=np.float32) - (cfg.height - 1) / 2.0)
 
     def frame(self, t: float) -> np.ndarray:
-        """The H x W x 3 uint8 BGR image the camera records at time ``t`` (seconds)."""
+        """The H x W x 3 uint8 BGR image the camera records at time ``t`` (seconds).
+
+        Every step is the same IEEE operation on the same values as the plain full-grid formulas (kept in
+        ``tests/support/sim_reference``), so the bytes are identical; what is saved is work. Floor and body
+        coordinates are separable in x and y until the body rotates, so they are computed per row and per
+        column and only broadcast where they meet; temporaries are reused in place.
+        """
         cfg = self.config
-        qx, qy = self._grid
+        qx, qy = self._axes
         cx, cy = self.camera_offset(t)
-        wx = qx / cfg.zoom - cx  # world (floor) coordinates of every output pixel
+        wx = qx / cfg.zoom - cx  # world (floor) coordinates of every output column / row
         wy = qy / cfg.zoom - cy
-        floor = _sample(self._floor_tex, wx, wy)
+        floor = _sample(self._floor_tex, wx[None, :], wy[:, None])
 
         dx, dy, rot = self.body_offset(t)
         pivot_y = 1.5 * cfg.height
         c, s = np.cos(-rot), np.sin(-rot)
         px, py = wx - dx, wy - dy - pivot_y
-        bx, by = c * px - s * py, s * px + c * py + pivot_y  # body coordinates
-        ddx, ddy = self._breathing_displacement(bx, by, self.breath_wave(t))
-        body = _sample(self._body_tex, bx - ddx, by - ddy)
-        alpha = _sample(self._alpha, bx - ddx, by - ddy)[..., None]
-        image = alpha * body + (1.0 - alpha) * floor
+        if rot == 0.0:  # separable: s * px and s * py are zeros, whose sign no later sum can see
+            bx, by = (c * px)[None, :], (c * py + pivot_y)[:, None]
+        else:
+            bx = (c * px)[None, :] - (s * py)[:, None]  # body coordinates
+            by = (s * px)[None, :] + (c * py)[:, None] + pivot_y
+        mx, my = self._breathing_displacement(bx, by, self.breath_wave(t))
+        np.subtract(bx, mx, out=mx)
+        np.subtract(by, my, out=my)
+        body, alpha = _sample_pair(self._body_tex, self._alpha, mx, my)
+        alpha = alpha[..., None]
+        image = alpha * body
+        floor *= 1.0 - alpha
+        image += floor
 
         if cfg.noise > 0.0:
             rng = np.random.default_rng([cfg.seed, 104729, int(round(t * 1e4)) & 0x7FFFFFFF])
-            image = image + rng.normal(0.0, cfg.noise, size=image.shape).astype(np.float32)
-        out = np.clip(image + 0.5, 0, 255).astype(np.uint8)
+            image += rng.normal(0.0, cfg.noise, size=image.shape).astype(np.float32)
+        image += 0.5
+        out = np.clip(image, 0, 255, out=image).astype(np.uint8)
         if cfg.jpeg_quality is not None:
             ok, buf = cv2.imencode(".jpg", out, [int(cv2.IMWRITE_JPEG_QUALITY), int(cfg.jpeg_quality)])
             out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
         return out
 
     def _breathing_displacement(self, bx: np.ndarray, by: np.ndarray, wave: float) -> tuple[np.ndarray, np.ndarray]:
-        """Chest and abdomen expand about their centres and rise towards the (oblique) camera."""
+        """Chest and abdomen expand about their centres and rise towards the (oblique) camera.
+
+        ``bx`` and ``by`` broadcast to the image (a row and a column while the body does not rotate); the
+        displacements come back full size, as float64.
+        """
         cfg = self.config
         amp = cfg.depth * cfg.height * wave
-        ddx = np.zeros_like(bx)
-        ddy = np.zeros_like(by)
+        shape = np.broadcast_shapes(bx.shape, by.shape)
+        ddx, ddy = np.zeros(shape), np.zeros(shape)
+        g, term = np.empty(shape), np.empty(shape)
         for cx_f, cy_f, sig_f, gain in ((0.0, -0.12, 0.34, 1.0), (0.05, 0.38, 0.28, 0.7)):
             sig = sig_f * cfg.width
             ex, ey = bx - cx_f * cfg.width, by - cy_f * cfg.height
-            g = gain * amp * np.exp(-(ex * ex + ey * ey) / (2 * sig * sig))
-            ddx += g * 0.6 * ex / sig
-            ddy += g * (0.6 * ey / sig - 0.8)
+            np.add(ex * ex, ey * ey, out=g)
+            np.negative(g, out=g)
+            g /= 2 * sig * sig
+            np.exp(g, out=g)
+            g *= gain * amp
+            np.multiply(g, 0.6, out=term)
+            term *= ex
+            term /= sig
+            ddx += term
+            np.multiply(g, 0.6 * ey / sig - 0.8, out=term)
+            ddy += term
         return ddx, ddy
-
 
 def render_clip(config: ChestViewConfig, fps: float, duration_s: float, *, t0: float = 0.0,
                 jitter_s: float = 0.0) -> tuple[list[np.ndarray], np.ndarray]:
@@ -252,12 +280,26 @@ class _SmoothNoise:
         return float(v[0]), float(v[1])
 
 
+def _maps(shape: tuple[int, ...], x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Remap coordinates (float32, full size) of a centred texture of ``shape`` at body/world coordinates."""
+    h, w = shape[:2]
+    size = np.broadcast_shapes(x.shape, y.shape)
+    mx = np.ascontiguousarray(np.broadcast_to((x + (w - 1) / 2.0).astype(np.float32), size))
+    my = np.ascontiguousarray(np.broadcast_to((y + (h - 1) / 2.0).astype(np.float32), size))
+    return mx, my
+
+
 def _sample(texture: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Bilinear look-up of a centred float32 texture at body/world coordinates."""
-    h, w = texture.shape[:2]
-    mx = (x + (w - 1) / 2.0).astype(np.float32)
-    my = (y + (h - 1) / 2.0).astype(np.float32)
+    """Bilinear look-up of a centred float32 texture at body/world coordinates (broadcast to one shape)."""
+    mx, my = _maps(texture.shape, x, y)
     return cv2.remap(texture, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+
+
+def _sample_pair(first: np.ndarray, second: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two same-sized textures looked up at the same coordinates: the maps are built once."""
+    mx, my = _maps(first.shape, x, y)
+    return (cv2.remap(first, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT),
+            cv2.remap(second, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT))
 
 
 def _noise_field(rng: np.random.Generator, h: int, w: int, scales: tuple[float, ...]) -> np.ndarray:

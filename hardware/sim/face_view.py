@@ -151,11 +151,19 @@ class FaceView:
         level, gradient, drift = self._illumination(t)
         if c.exposure_jitter > 0.0:
             level *= float(np.exp(frame_rng.normal(0.0, c.exposure_jitter)))
-        light = (level * (1.0 + gradient * self._x_rel))[..., None] * drift
-        pulse = 1.0 + c.pulse_amplitude * self.pulse(t) * perfusion[..., None] * self._signature_bgr
-        image = (background * (1.0 - alpha) + face[..., :3] * pulse) * light
-        image = image + frame_rng.normal(0.0, c.sensor_noise, size=image.shape)
-        out = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+        # The same operations on the same values as the plain formulas (tests/support/sim_reference), done in
+        # place, and the light, which varies only along x, computed for one row and broadcast.
+        light = (level * (1.0 + gradient * self._x_rel[:1]))[..., None] * drift
+        pulse = c.pulse_amplitude * self.pulse(t) * perfusion[..., None] * self._signature_bgr
+        pulse += 1.0
+        pulse *= face[..., :3]
+        image = background * (1.0 - alpha)
+        image += pulse
+        image *= light
+        noisy = frame_rng.normal(0.0, c.sensor_noise, size=image.shape)
+        noisy += image
+        np.rint(noisy, out=noisy)
+        out = np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
         return _camera_output(out, c.source_scale, c.jpeg_quality)
 
 

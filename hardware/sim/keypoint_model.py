@@ -41,6 +41,7 @@ _BODY_JOINTS = np.arange(KP["left_shoulder"], 17)
 _OCCLUSION_MARGIN_M = 0.04
 _FACE_RADIUS_M = 0.03
 _RAY_SAMPLES = 40
+_PAIR_MARGIN_M = 0.01  # slack of the joint-capsule pre-filter; rounding is some 1e-15 m
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,55 @@ def _segment_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray)
     return np.linalg.norm(rel - t[..., None] * axis, axis=-1)
 
 
+class _Occluders:
+    """What of one body hides its own joints, computed once per body: the camera is all that changes per frame."""
+
+    def __init__(self, body: Skeleton) -> None:
+        parts = capsules(body)
+        self.points = body.points
+        self.starts = np.array([c.start for c in parts])
+        self.ends = np.array([c.end for c in parts])
+        self.radii = np.array([c.radius for c in parts])
+        endpoint = (np.linalg.norm(body.points[:, None] - self.starts, axis=-1) < 1e-3) | (
+            np.linalg.norm(body.points[:, None] - self.ends, axis=-1) < 1e-3)
+        self.own_radius = np.where(endpoint, self.radii, _FACE_RADIUS_M).max(axis=1)
+        self.axis = self.ends - self.starts
+        self.length2 = np.maximum(np.einsum("kd,kd->k", self.axis, self.axis), 1e-12)
+        self.centres = (self.starts + self.ends) / 2.0
+        self.reach = np.sqrt(self.length2) / 2.0 + self.radii  # bounding-sphere radius of each capsule
+        self.front = _front_normal(body)
+
+    def hidden(self, camera_centre: np.ndarray) -> np.ndarray:
+        """``self_occluded`` for this body: the exact test, run only on joint-capsule pairs that can meet.
+
+        A capsule can hide a joint only if the ray to the joint passes within the capsule's bounding sphere;
+        pairs farther than that (with a margin far above rounding) are skipped, which changes no answer.
+        """
+        towards = camera_centre - self.points
+        towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-9)
+        joints = self.points + self.own_radius[:, None] * towards
+        t = np.linspace(0.0, 1.0, _RAY_SAMPLES)[1:-1]
+        samples = camera_centre + t[None, :, None] * (joints[:, None, :] - camera_centre)
+        far_from_joint = np.linalg.norm(samples - joints[:, None, :], axis=-1) > _OCCLUSION_MARGIN_M
+        joint_dist = _segment_distances(joints, self.starts, self.ends)
+        effective = np.where(joint_dist >= self.radii, self.radii, np.maximum(joint_dist - _OCCLUSION_MARGIN_M, 0.0))
+        # distance from each capsule's centre to each camera-joint segment (17 x K)
+        ray = joints - camera_centre
+        ray_len2 = np.maximum(np.einsum("jd,jd->j", ray, ray), 1e-12)
+        rel_c = self.centres[None, :, :] - camera_centre
+        along = np.clip(np.einsum("jkd,jd->jk", rel_c, ray) / ray_len2[:, None], 0.0, 1.0)
+        gap = np.linalg.norm(rel_c - along[..., None] * ray[:, None, :], axis=-1)
+        jj, kk = np.nonzero(gap < self.reach[None, :] + _PAIR_MARGIN_M)
+        hidden = np.zeros(len(self.points), dtype=bool)
+        if jj.size:
+            rel = samples[jj] - self.starts[kk][:, None, :]
+            s = np.clip(np.einsum("pnd,pd->pn", rel, self.axis[kk]) / self.length2[kk][:, None], 0.0, 1.0)
+            dist = np.linalg.norm(rel - s[..., None] * self.axis[kk][:, None, :], axis=-1)
+            pair_hit = np.any((dist < effective[jj, kk][:, None]) & far_from_joint[jj], axis=1)
+            hidden[jj[pair_hit]] = True
+        return hidden
+
+
 def self_occluded(body: Skeleton, camera_centre: np.ndarray) -> np.ndarray:
     """Which of the 17 joints the body itself hides from a camera at ``camera_centre`` (site frame).
 
@@ -70,23 +120,7 @@ def self_occluded(body: Skeleton, camera_centre: np.ndarray) -> np.ndarray:
     point inside a capsule (a hip inside the torso) is hidden by it only when the ray passes closer to the
     capsule's axis than the point itself, i.e. from the far side.
     """
-    parts = capsules(body)
-    starts = np.array([c.start for c in parts])
-    ends = np.array([c.end for c in parts])
-    radii = np.array([c.radius for c in parts])
-    endpoint = (np.linalg.norm(body.points[:, None] - starts, axis=-1) < 1e-3) | (
-        np.linalg.norm(body.points[:, None] - ends, axis=-1) < 1e-3)
-    own_radius = np.where(endpoint, radii, _FACE_RADIUS_M).max(axis=1)
-    towards = camera_centre - body.points
-    towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-9)
-    joints = body.points + own_radius[:, None] * towards
-    t = np.linspace(0.0, 1.0, _RAY_SAMPLES)[1:-1]
-    samples = camera_centre + t[None, :, None] * (joints[:, None, :] - camera_centre)
-    far_from_joint = np.linalg.norm(samples - joints[:, None, :], axis=-1) > _OCCLUSION_MARGIN_M
-    joint_dist = _segment_distances(joints, starts, ends)
-    effective = np.where(joint_dist >= radii, radii, np.maximum(joint_dist - _OCCLUSION_MARGIN_M, 0.0))
-    inside = _segment_distances(samples, starts, ends) < effective[:, None, :]
-    return np.any(inside.any(axis=-1) & far_from_joint, axis=1)
+    return _Occluders(body).hidden(camera_centre)
 
 
 def _front_normal(body: Skeleton) -> np.ndarray:
@@ -125,6 +159,7 @@ class SimKeypointModel:
         min_person_px: float = 40.0,
     ) -> None:
         self._truth = [(c.height_m, skeleton(c)) for c in casualties]
+        self._occluders = [_Occluders(body) for _, body in self._truth]
         self._seed = int(seed)
         self._noise_frac = float(noise_frac)
         self._pixel_floor = float(pixel_floor)
@@ -136,14 +171,14 @@ class SimKeypointModel:
         """Detect every casualty the frame sees, each with 17 keypoints in image pixels."""
         rng = np.random.default_rng([self._seed, _stamp_seed(frame.stamp)])
         people = []
-        for height_m, body in self._truth:
-            person = self._detect_one(frame, height_m, body, rng)
+        for (height_m, body), occluders in zip(self._truth, self._occluders):
+            person = self._detect_one(frame, height_m, body, occluders, rng)
             if person is not None:
                 people.append(person)
         return people
 
     def _detect_one(
-        self, frame: CameraFrame, height_m: float, body: Skeleton, rng: np.random.Generator
+        self, frame: CameraFrame, height_m: float, body: Skeleton, occluders: _Occluders, rng: np.random.Generator
     ) -> SimPersonKeypoints | None:
         pose = np.asarray(frame.camera_to_world, dtype=float)
         rotation, centre = pose[:3, :3], pose[:3, 3]
@@ -161,11 +196,11 @@ class SimKeypointModel:
         true_uv = np.stack([intr.fx * cam[:, 0] / safe + intr.cx, intr.fy * cam[:, 1] / safe + intr.cy], axis=1)
 
         view_dir = centre - body.hip_centre
-        facing = abs(float(np.dot(view_dir / max(np.linalg.norm(view_dir), 1e-9), _front_normal(body))))
+        facing = abs(float(np.dot(view_dir / max(np.linalg.norm(view_dir), 1e-9), occluders.front)))
         grazing = 1.0 - facing
         small = max(0.0, 1.0 - scale_px / 150.0)
         sigma = self._noise_frac * scale_px * (1.0 + 0.8 * grazing) + self._pixel_floor
-        hidden = self_occluded(body, centre)
+        hidden = occluders.hidden(centre)
 
         uv = true_uv + rng.normal(0.0, sigma, size=(17, 2))
         conf = np.clip(0.92 - 0.2 * grazing - 0.3 * small + rng.normal(0.0, 0.04, size=17), 0.3, 0.99)

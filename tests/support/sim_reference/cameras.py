@@ -1,0 +1,177 @@
+"""Simulated cameras and ARKit: they render or measure what their true pose sees, and report odom poses.
+
+A camera picks what to draw from where it points: zoomed in on a casualty's face or chest it films the
+close-up renderer registered for that view (skin pulsing with the heart rate, a chest moving with the
+breath); otherwise it renders the scene. Frames carry the pose the robot believes (odometry), as a real
+camera's would.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from hardware.clock import Clock
+from hardware.frames import CameraFrame, Intrinsics
+from hardware.interfaces import ArkitReading
+from hardware.lifecycle import DeviceLifecycle
+from hardware.sim.body import skeleton
+from hardware.sim.scene import render_scene
+from hardware.sim.world import World
+
+PoseSource = Callable[[], tuple[np.ndarray, np.ndarray]]
+"""Returns (true camera_to_world, believed camera_to_odom), both 4x4 in the OpenCV optical convention."""
+
+CloseUp = Callable[[float], np.ndarray]
+"""A close-up renderer: seconds since the camera started filming this close-up -> BGR image."""
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Lens and sensor of a simulated camera at zoom 1."""
+
+    width: int = 640
+    height: int = 360
+    horizontal_fov_deg: float = 70.0
+    fps: float = 15.0
+    max_zoom: float = 4.0
+
+    def intrinsics(self, zoom: float) -> Intrinsics:
+        """Pinhole intrinsics at ``zoom``."""
+        fx = self.width / 2.0 / math.tan(math.radians(self.horizontal_fov_deg) / 2.0) * zoom
+        return Intrinsics(fx, fx, self.width / 2.0, self.height / 2.0, self.width, self.height)
+
+
+# Which close-up a zoomed camera films when that body point sits near the optical axis.
+CLOSE_UP_VIEWS: tuple[tuple[str, float, float], ...] = (("face", 2.5, 5.0), ("chest", 2.0, 6.0))
+"""(view, minimum zoom, maximum distance in metres)."""
+
+
+class SimCamera:
+    """Frames at a fixed rate, each rendered at its own timestamp; ``read_new`` returns those not yet read."""
+
+    def __init__(self, *, name: str, world: World, clock: Clock, model: CameraModel, pose: PoseSource,
+                 seed: int, occluded_tags: frozenset[str] = frozenset()) -> None:
+        self.name = name
+        self.lifecycle = DeviceLifecycle(name)
+        self.world = world
+        self.clock = clock
+        self.model = model
+        self.fps = model.fps
+        self.pose = pose
+        self.seed = seed
+        self.zoom = 1.0
+        self.occluded_tags = occluded_tags
+        self.close_ups: dict[tuple[str, str], CloseUp] = {}
+        self.dropout_until = -math.inf
+        self._cursors: dict[str, int] = {}
+        self._filming: tuple[tuple[str, str] | None, float] = (None, 0.0)  # close-up in view, since when
+        self._rendered: dict[int, CameraFrame] = {}
+        self._casualty_points = [(c.name, skeleton(c)) for c in world.casualties]
+
+    def set_zoom(self, zoom: float) -> None:
+        """Optical zoom, clipped to the lens' range."""
+        self.zoom = float(min(max(zoom, 1.0), self.model.max_zoom))
+
+    def _view(self, true_pose: np.ndarray) -> tuple[str, str] | None:
+        """The close-up (casualty, view) this camera is pointed at, if any."""
+        axis, origin = true_pose[:3, 2], true_pose[:3, 3]
+        half_fov = math.radians(self.model.horizontal_fov_deg) / 2.0 / self.zoom
+        for view, min_zoom, max_dist in CLOSE_UP_VIEWS:
+            if self.zoom < min_zoom:
+                continue
+            for name, body in self._casualty_points:
+                point = body.face if view == "face" else body.chest
+                ray = point - origin
+                dist = float(np.linalg.norm(ray))
+                if dist < max_dist and math.acos(float(np.clip(axis @ ray / dist, -1, 1))) < 0.5 * half_fov:
+                    if (name, view) in self.close_ups:
+                        return name, view
+        return None
+
+    def _render(self, stamp: float, index: int) -> CameraFrame:
+        true_pose, odom_pose = self.pose()
+        k = self.model.intrinsics(self.zoom)
+        view = self._view(true_pose)
+        if view != self._filming[0]:
+            self._filming = (view, stamp)
+        if view is not None:
+            image = self.close_ups[view](stamp - self._filming[1])
+            h, w = image.shape[:2]
+            scale = w / self.model.width
+            k = Intrinsics(k.fx * scale, k.fy * scale, w / 2.0, h / 2.0, w, h)
+            source = f"{self.name}:{view[1]}:{view[0]}"
+        else:
+            rng = np.random.default_rng((self.seed, index))
+            image = render_scene(self.world, true_pose, k, rng=rng, occluded_tags=self.occluded_tags)
+            source = f"{self.name}:scene"
+        return CameraFrame(stamp=stamp, image=image, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
+                           source=source)
+
+    def read_new(self, max_frames: int = 64, consumer: str = "") -> list[CameraFrame]:
+        """Every frame exposed since ``consumer`` last read (the newest ``max_frames`` of them), oldest first.
+
+        Each consumer has its own cursor, so a capture window and a tag reader can share one camera; a frame
+        two consumers read is rendered once.
+        """
+        now = self.clock.now()
+        last = int(math.floor(now * self.model.fps + 1e-9))
+        start = self._cursors.get(consumer, 0)
+        self._cursors[consumer] = last + 1
+        if now < self.dropout_until:
+            return []
+        frames = []
+        for i in range(max(start, last - max_frames + 1), last + 1):
+            if i not in self._rendered:
+                self._rendered[i] = self._render(i / self.model.fps, i)
+            frames.append(self._rendered[i])
+        oldest = min(self._cursors.values())
+        for i in [i for i in self._rendered if i < oldest or i < last - 2 * self.model.fps]:
+            del self._rendered[i]
+        return frames
+
+    def capture(self) -> CameraFrame | None:
+        """The newest frame, or None during a dropout."""
+        frames = self.read_new(max_frames=1, consumer="capture")
+        return frames[-1] if frames else None
+
+
+class SimArkit:
+    """ARKit body tracking on the gimbal's iPhone: the casualty nearest the optical axis, with noise."""
+
+    def __init__(self, *, world: World, clock: Clock, camera: SimCamera, seed: int,
+                 noise_m: float = 0.01, max_range_m: float = 8.0) -> None:
+        self.name = "arkit"
+        self.lifecycle = DeviceLifecycle("arkit")
+        self.world = world
+        self.clock = clock
+        self.camera = camera
+        self.seed = seed
+        self.noise_m = noise_m
+        self.max_range_m = max_range_m
+        self._bodies = [{"hip": b.hip_centre, "chest": b.chest, "face": b.face}
+                        for b in (skeleton(c) for c in world.casualties)]
+
+    def read(self) -> ArkitReading:
+        """Joints of the body whose hip is nearest the optical axis, in the camera's OpenCV frame."""
+        true_pose, odom_pose = self.camera.pose()
+        now = self.clock.now()
+        world_to_cam = np.linalg.inv(true_pose)
+        half_fov = math.radians(self.camera.model.horizontal_fov_deg) / 2.0  # ARKit tracks on the wide lens
+        best, best_angle = None, math.inf
+        for body in self._bodies:
+            p = world_to_cam[:3, :3] @ body["hip"] + world_to_cam[:3, 3]
+            if p[2] <= 0 or float(np.linalg.norm(p)) > self.max_range_m:
+                continue
+            angle = math.atan2(math.hypot(p[0], p[1]), p[2])
+            if angle < half_fov and angle < best_angle:
+                best, best_angle = body, angle
+        joints: dict[str, np.ndarray] = {}
+        if best is not None:
+            rng = np.random.default_rng((self.seed, int(round(now * 1000))))
+            for name, point in best.items():
+                joints[name] = world_to_cam[:3, :3] @ point + world_to_cam[:3, 3] + rng.normal(0.0, self.noise_m, 3)
+        return ArkitReading(stamp=now, joints_in_camera=joints, camera_to_world=odom_pose)

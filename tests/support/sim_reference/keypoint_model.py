@@ -1,0 +1,201 @@
+"""A simulated 2D keypoint detector that fails the way the thesis says real ones do (section 2.4).
+
+It projects each casualty's true COCO-17 skeleton through the frame's camera and then behaves like an
+off-the-shelf pose model trained on intact people:
+
+- a joint an amputation removed is still predicted, near the stump end (close to its parent joint), with
+  high confidence: the model takes the missing segment for a bent or foreshortened limb (Fig. 2.11);
+- a self-occluded joint (the ray to it passes through the torso, head or another limb) gets a low
+  confidence and a large error biased towards its parent joint, so a limb seen only from the wrong side
+  looks short (the thesis' own false amputation, Fig. 2.16);
+- now and then a joint is predicted confidently on the wrong limb (the left ankle on the right leg);
+- quality falls with distance (fewer pixels on the body) and with grazing views of the body's broad side;
+- joints outside the image or behind the camera get zero confidence.
+
+It satisfies ``skills.physiology.keypoints.KeypointDetector`` structurally, without importing skills.
+Output is a pure function of (casualties, seed, frame.stamp, frame pose and intrinsics).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from hardware.frames import CameraFrame
+from hardware.sim.body import KP, Skeleton, capsules, skeleton
+from hardware.sim.world import Casualty
+
+#: Joint -> the joint a detector collapses it towards when it cannot see it (its parent on the limb).
+PARENT = {
+    "left_elbow": "left_shoulder", "right_elbow": "right_shoulder",
+    "left_wrist": "left_elbow", "right_wrist": "right_elbow",
+    "left_knee": "left_hip", "right_knee": "right_hip",
+    "left_ankle": "left_knee", "right_ankle": "right_knee",
+}
+#: Joint -> its left/right mirror, the limb a detector most often confuses it with.
+_MIRROR = {KP[f"{a}_{j}"]: KP[f"{b}_{j}"] for j in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
+           for a, b in (("left", "right"), ("right", "left"))}
+_BODY_JOINTS = np.arange(KP["left_shoulder"], 17)
+_OCCLUSION_MARGIN_M = 0.04
+_FACE_RADIUS_M = 0.03
+_RAY_SAMPLES = 40
+
+
+@dataclass(frozen=True)
+class SimPersonKeypoints:
+    """One detected person: box (x1, y1, x2, y2) and keypoints 17 x (u, v, confidence), image pixels."""
+
+    box: tuple[float, float, float, float]
+    score: float
+    keypoints: np.ndarray
+
+
+def _segment_distances(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Distances (..., K) from points (..., 3) to K segments."""
+    axis = ends - starts
+    length2 = np.maximum(np.einsum("kd,kd->k", axis, axis), 1e-12)
+    rel = points[..., None, :] - starts
+    t = np.clip(np.einsum("...kd,kd->...k", rel, axis) / length2, 0.0, 1.0)
+    return np.linalg.norm(rel - t[..., None] * axis, axis=-1)
+
+
+def self_occluded(body: Skeleton, camera_centre: np.ndarray) -> np.ndarray:
+    """Which of the 17 joints the body itself hides from a camera at ``camera_centre`` (site frame).
+
+    A detector sees a joint through the surface around it, so the test point is the joint moved towards
+    the camera by the radius of its own limb (a few centimetres for the face). The joint is hidden when the
+    ray to that point passes through a body capsule more than a few centimetres before reaching it; a
+    point inside a capsule (a hip inside the torso) is hidden by it only when the ray passes closer to the
+    capsule's axis than the point itself, i.e. from the far side.
+    """
+    parts = capsules(body)
+    starts = np.array([c.start for c in parts])
+    ends = np.array([c.end for c in parts])
+    radii = np.array([c.radius for c in parts])
+    endpoint = (np.linalg.norm(body.points[:, None] - starts, axis=-1) < 1e-3) | (
+        np.linalg.norm(body.points[:, None] - ends, axis=-1) < 1e-3)
+    own_radius = np.where(endpoint, radii, _FACE_RADIUS_M).max(axis=1)
+    towards = camera_centre - body.points
+    towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-9)
+    joints = body.points + own_radius[:, None] * towards
+    t = np.linspace(0.0, 1.0, _RAY_SAMPLES)[1:-1]
+    samples = camera_centre + t[None, :, None] * (joints[:, None, :] - camera_centre)
+    far_from_joint = np.linalg.norm(samples - joints[:, None, :], axis=-1) > _OCCLUSION_MARGIN_M
+    joint_dist = _segment_distances(joints, starts, ends)
+    effective = np.where(joint_dist >= radii, radii, np.maximum(joint_dist - _OCCLUSION_MARGIN_M, 0.0))
+    inside = _segment_distances(samples, starts, ends) < effective[:, None, :]
+    return np.any(inside.any(axis=-1) & far_from_joint, axis=1)
+
+
+def _front_normal(body: Skeleton) -> np.ndarray:
+    """The body's broad-side normal (chest direction), from its shoulders and hips."""
+    p = body.points
+    lateral = p[KP["left_shoulder"]] - p[KP["right_shoulder"]] + p[KP["left_hip"]] - p[KP["right_hip"]]
+    shoulders = (p[KP["left_shoulder"]] + p[KP["right_shoulder"]]) / 2.0
+    normal = np.cross(lateral, shoulders - body.hip_centre)
+    return normal / max(float(np.linalg.norm(normal)), 1e-9)
+
+
+def _stamp_seed(stamp: float) -> int:
+    """The stamp's exact bits as a non-negative integer, so equal stamps give equal draws."""
+    return int(np.array(float(stamp), dtype=np.float64).view(np.uint64))
+
+
+class SimKeypointModel:
+    """Simulated pose model over the casualties' true skeletons.
+
+    ``noise_frac`` is the pixel noise as a share of the body's height in pixels for a square-on view (up to
+    1.8 times that edge-on), plus ``pixel_floor`` pixels; ``occluded_noise_frac`` the same for hidden
+    joints; ``outlier_rate`` the chance per joint and view of a confident prediction on the wrong limb
+    (half the time its left/right mirror, else another body joint); ``min_person_px`` the smallest body
+    height in pixels the model still detects.
+    """
+
+    def __init__(
+        self,
+        casualties: Sequence[Casualty],
+        *,
+        seed: int = 0,
+        noise_frac: float = 0.01,
+        pixel_floor: float = 1.0,
+        occluded_noise_frac: float = 0.06,
+        outlier_rate: float = 0.05,
+        min_person_px: float = 40.0,
+    ) -> None:
+        self._truth = [(c.height_m, skeleton(c)) for c in casualties]
+        self._seed = int(seed)
+        self._noise_frac = float(noise_frac)
+        self._pixel_floor = float(pixel_floor)
+        self._occluded_noise_frac = float(occluded_noise_frac)
+        self._outlier_rate = float(outlier_rate)
+        self._min_person_px = float(min_person_px)
+
+    def detect(self, frame: CameraFrame) -> list[SimPersonKeypoints]:
+        """Detect every casualty the frame sees, each with 17 keypoints in image pixels."""
+        rng = np.random.default_rng([self._seed, _stamp_seed(frame.stamp)])
+        people = []
+        for height_m, body in self._truth:
+            person = self._detect_one(frame, height_m, body, rng)
+            if person is not None:
+                people.append(person)
+        return people
+
+    def _detect_one(
+        self, frame: CameraFrame, height_m: float, body: Skeleton, rng: np.random.Generator
+    ) -> SimPersonKeypoints | None:
+        pose = np.asarray(frame.camera_to_world, dtype=float)
+        rotation, centre = pose[:3, :3], pose[:3, 3]
+        cam = (body.points - centre) @ rotation
+        depth = cam[:, 2]
+        hip_depth = float(np.mean(depth[[KP["left_hip"], KP["right_hip"]]]))
+        intr = frame.intrinsics
+        if hip_depth <= 0.1:
+            return None
+        scale_px = intr.fx * height_m / hip_depth
+        if scale_px < self._min_person_px:
+            return None
+        front = depth > 0.05
+        safe = np.where(front, depth, 1.0)
+        true_uv = np.stack([intr.fx * cam[:, 0] / safe + intr.cx, intr.fy * cam[:, 1] / safe + intr.cy], axis=1)
+
+        view_dir = centre - body.hip_centre
+        facing = abs(float(np.dot(view_dir / max(np.linalg.norm(view_dir), 1e-9), _front_normal(body))))
+        grazing = 1.0 - facing
+        small = max(0.0, 1.0 - scale_px / 150.0)
+        sigma = self._noise_frac * scale_px * (1.0 + 0.8 * grazing) + self._pixel_floor
+        hidden = self_occluded(body, centre)
+
+        uv = true_uv + rng.normal(0.0, sigma, size=(17, 2))
+        conf = np.clip(0.92 - 0.2 * grazing - 0.3 * small + rng.normal(0.0, 0.04, size=17), 0.3, 0.99)
+
+        for name, parent in PARENT.items():
+            j, p = KP[name], KP[parent]
+            if hidden[j]:
+                pull = rng.uniform(0.2, 1.0)
+                uv[j] = true_uv[p] + pull * (true_uv[j] - true_uv[p])
+        occ_sigma = self._occluded_noise_frac * scale_px
+        uv[hidden] += rng.normal(0.0, occ_sigma, size=(int(hidden.sum()), 2))
+        conf[hidden] = 0.8 * rng.beta(2.0, 4.0, size=int(hidden.sum()))
+
+        wrong = np.flatnonzero(rng.random(17) < self._outlier_rate)
+        for j in wrong.tolist():
+            mirror = _MIRROR.get(j)
+            other = mirror if mirror is not None and rng.random() < 0.5 else int(rng.choice(_BODY_JOINTS))
+            uv[j] = true_uv[other] + rng.normal(0.0, sigma, size=2)
+            conf[j] = rng.uniform(0.6, 0.97)
+
+        in_image = front & (true_uv[:, 0] >= 0) & (true_uv[:, 0] < intr.width)
+        in_image &= (true_uv[:, 1] >= 0) & (true_uv[:, 1] < intr.height)
+        if int(in_image.sum()) < 5:
+            return None
+        conf = np.where(in_image, conf, 0.0)
+        uv = np.where(front[:, None], uv, 0.0)
+        seen = true_uv[in_image]
+        margin = 0.08 * scale_px
+        x1, y1 = np.maximum(seen.min(axis=0) - margin, 0.0)
+        x2, y2 = np.minimum(seen.max(axis=0) + margin, (intr.width - 1.0, intr.height - 1.0))
+        keypoints = np.column_stack([uv, conf])
+        score = float(np.mean(conf[in_image]))
+        return SimPersonKeypoints(box=(float(x1), float(y1), float(x2), float(y2)), score=score, keypoints=keypoints)

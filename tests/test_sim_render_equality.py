@@ -1,0 +1,150 @@
+"""The faster simulator renders the same bytes as the plain one it replaced (frozen in tests/support/sim_reference).
+
+Each renderer is run through its new and its reference code path on the same inputs, a few poses and times
+each, covering every branch (a still, a rocking and a shifted body; zoom, odd sizes, no JPEG; frame jitter
+and exposure), and the outputs must be equal to the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from backends.sim import load_scenario
+from hardware.clock import SimClock
+from hardware.frames import CameraFrame
+from hardware.sim.cameras import CameraModel, SimArkit, SimCamera
+from hardware.sim.chest_view import ChestView, ChestViewConfig
+from hardware.sim.face_view import FaceView, FaceViewConfig
+from hardware.sim.keypoint_model import SimKeypointModel
+from hardware.sim.lazy_frame import LazyCameraFrame
+from hardware.sim.scene import render_scene
+from tests.support.sim_reference import cameras as ref_cameras
+from tests.support.sim_reference import chest_view as ref_chest
+from tests.support.sim_reference import face_view as ref_face
+from tests.support.sim_reference import keypoint_model as ref_keypoints
+from tests.support.sim_reference import scene as ref_scene
+
+SITE_12 = Path(__file__).resolve().parents[1] / "scenarios" / "site_12.yaml"
+TIMES = (0.0, 0.7, 5.9, 6.4, 9.33)  # rocking and shifting bodies move from 5 s
+
+CHEST_CONFIGS = [
+    {"seed": 3},
+    {"seed": 5, "pattern": "irregular", "body_motion": "rocking"},
+    {"seed": 7, "pattern": "apnoea", "body_motion": "shift", "zoom": 1.3},
+    {"seed": 9, "jpeg_quality": None, "noise": 0.0, "width": 97, "height": 61, "camera_shake": 2.0},
+]
+FACE_CONFIGS = [
+    {"seed": 3},
+    {"seed": 5, "heart_rate_bpm": 130.0, "skin_tone": 0.9, "head_motion_px": 3.0},
+    {"seed": 7, "frame_jitter_px": 1.5, "exposure_jitter": 0.2, "source_scale": 0.4},
+    {"seed": 9, "jpeg_quality": None, "sensor_noise": 0.0, "width": 97, "height": 61},
+]
+
+
+@pytest.mark.parametrize("kwargs", CHEST_CONFIGS)
+def test_chest_view_frames_equal_the_reference(kwargs: dict) -> None:
+    new, ref = ChestView(ChestViewConfig(**kwargs)), ref_chest.ChestView(ref_chest.ChestViewConfig(**kwargs))
+    for t in TIMES:
+        np.testing.assert_array_equal(new.frame(t), ref.frame(t), err_msg=f"{kwargs} t={t}")
+
+
+@pytest.mark.parametrize("kwargs", FACE_CONFIGS)
+def test_face_view_frames_equal_the_reference(kwargs: dict) -> None:
+    new, ref = FaceView(FaceViewConfig(**kwargs)), ref_face.FaceView(ref_face.FaceViewConfig(**kwargs))
+    for t in TIMES:
+        np.testing.assert_array_equal(new.frame(t), ref.frame(t), err_msg=f"{kwargs} t={t}")
+
+
+def _camera_poses(world, n: int, seed: int) -> list[np.ndarray]:
+    """Camera poses near the casualties, looking at or past them, level or pitched down (OpenCV optical frame)."""
+    rng = np.random.default_rng(seed)
+    poses = []
+    for i in range(n):
+        target = world.casualties[i % len(world.casualties)]
+        bearing = rng.uniform(-math.pi, math.pi)
+        dist = rng.uniform(1.5, 9.0)
+        eye = np.array([target.x + dist * math.cos(bearing), target.y + dist * math.sin(bearing), rng.uniform(0.6, 1.2)])
+        look = np.array([target.x, target.y, 0.0]) + rng.normal(0.0, 1.5, 3) * [1, 1, 0] - eye
+        z = look / np.linalg.norm(look)
+        x = np.cross(z, [0.0, 0.0, 1.0])
+        x /= np.linalg.norm(x)
+        pose = np.eye(4)
+        pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        pose[:3, 3] = eye
+        poses.append(pose)
+    return poses
+
+
+def test_scene_renders_equal_the_reference() -> None:
+    scenario = load_scenario(str(SITE_12))
+    world = scenario.world
+    model = CameraModel()
+    for n, pose in enumerate(_camera_poses(world, 6, seed=1)):
+        k = model.intrinsics(1.0 + 0.5 * (n % 3))
+        occluded = frozenset({world.casualties[n].name}) if n % 2 else frozenset()
+        new = render_scene(world, pose, k, rng=np.random.default_rng((4, n)), occluded_tags=occluded)
+        ref = ref_scene.render_scene(world, pose, k, rng=np.random.default_rng((4, n)), occluded_tags=occluded)
+        np.testing.assert_array_equal(new, ref, err_msg=f"pose {n}")
+
+
+def test_arkit_readings_equal_the_reference() -> None:
+    scenario = load_scenario(str(SITE_12))
+    world, clock = scenario.world, SimClock()
+    poses = _camera_poses(world, 40, seed=2)
+    state = {"pose": poses[0]}
+    camera = SimCamera(name="gimbal_camera", world=world, clock=clock, model=CameraModel(),
+                       pose=lambda: (state["pose"], state["pose"]), seed=1)
+    new = SimArkit(world=world, clock=clock, camera=camera, seed=3)
+    ref = ref_cameras.SimArkit(world=world, clock=clock, camera=camera, seed=3)
+    tracked = 0
+    for pose in poses:
+        state["pose"] = pose
+        clock.advance(0.05)
+        a, b = new.read(), ref.read()
+        assert a.stamp == b.stamp and sorted(a.joints_in_camera) == sorted(b.joints_in_camera)
+        for name in b.joints_in_camera:
+            np.testing.assert_array_equal(a.joints_in_camera[name], b.joints_in_camera[name])
+        tracked += bool(b.joints_in_camera)
+    assert 10 <= tracked < len(poses)  # both branches ran: a body in view, and none
+
+
+def test_scene_frames_render_only_when_read_and_give_the_same_bytes() -> None:
+    scenario = load_scenario(str(SITE_12))
+    world, clock = scenario.world, SimClock()
+    pose = _camera_poses(world, 1, seed=3)[0]
+    camera = SimCamera(name="hand_camera", world=world, clock=clock, model=CameraModel(), pose=lambda: (pose, pose),
+                       seed=11)
+    clock.advance(1.0)
+    frames = camera.read_new(consumer="a")
+    assert len(frames) == 16 and all(isinstance(f, LazyCameraFrame) and not f.rendered for f in frames)
+    frame = frames[7]
+    expected = render_scene(world, pose, frame.intrinsics, rng=np.random.default_rng((11, 7)))
+    np.testing.assert_array_equal(frame.image, expected)
+    assert frame.rendered and sum(f.rendered for f in frames) == 1
+    assert frame.image is frame.image  # rendered once, then kept
+    plain = pickle.loads(pickle.dumps(frames[3]))
+    assert type(plain) is CameraFrame and plain.stamp == frames[3].stamp
+    np.testing.assert_array_equal(plain.image, frames[3].image)
+
+
+def test_keypoint_model_detections_equal_the_reference() -> None:
+    scenario = load_scenario(str(SITE_12))
+    casualties = scenario.world.casualties
+    new, ref = SimKeypointModel(casualties, seed=12), ref_keypoints.SimKeypointModel(casualties, seed=12)
+    k = CameraModel().intrinsics(1.5)
+    people = hidden = 0
+    for i, pose in enumerate(_camera_poses(scenario.world, 60, seed=5)):
+        frame = CameraFrame(stamp=0.5 * i, image=np.zeros((1, 1, 3), np.uint8), intrinsics=k, camera_to_world=pose)
+        got, want = new.detect(frame), ref.detect(frame)
+        assert len(got) == len(want)
+        for a, b in zip(got, want):
+            assert a.box == b.box and a.score == b.score
+            np.testing.assert_array_equal(a.keypoints, b.keypoints)
+        people += len(want)
+        hidden += sum(int((p.keypoints[:, 2] < 0.8 * 0.75).sum()) for p in want)
+    assert people >= 60 and hidden > 0  # bodies seen, some joints self-occluded
