@@ -22,7 +22,9 @@ class WindowTimes:
     chest_s: float = 20.0
     capture_fps: float = 15.0
     multiview_fps: float = 1.0
-    extra_view_s: float = 20.0  # extra views of limbs the multi-view window left not testable (0: none)
+    # Extra views of limbs the multi-view window left not testable (0: none). Off by default: on site_12, 20 s
+    # per unsure casualty cost more in casualties left uninspected (score 176 to 160) than the limbs won back.
+    extra_view_s: float = 0.0
 
 
 @dataclass(frozen=True)
