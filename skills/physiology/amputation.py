@@ -23,7 +23,7 @@ from skills.physiology.body_proportions import KP, LIMBS, OTHER_SIDE, SEGMENT_NA
 from skills.physiology.joint_uncertainty import JointUncertainty, joint_uncertainties, json_number
 from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_LIMB_MIRROR, KeypointDetector, central_person
 from skills.physiology.limb_decision import LimbDecision, decide_limbs
-from skills.physiology.triangulation import Camera, SkeletonFit, triangulate_skeleton
+from skills.physiology.triangulation import Camera, JointFit, SkeletonFit, triangulate_skeleton
 
 LimbStatus = Literal["normal", "amputation", "not_testable"]
 EXTREMITY_LIMBS = {"trauma_upper_ext": ("left_arm", "right_arm"), "trauma_lower_ext": ("left_leg", "right_leg")}
@@ -125,6 +125,17 @@ def _assessment(decision: LimbDecision, others: dict[str, LimbDecision], joints:
         joints=tuple(joints[KP[j]] for j in LIMBS[decision.limb]), llr=decision.llr)
 
 
+#: A second cluster of views is an alternative point only when it holds at least this share of the views the
+#: joint rests on (and never fewer than ``min_views``): at 24 views or fewer that is ``min_views`` itself, but in a
+#: long capture (the mission's window gives 100 and more) a handful of confused views always agree somewhere.
+RIVAL_SHARE = 1.0 / 8.0
+
+
+def _rival_floor(fit: JointFit, min_views: int) -> float:
+    """How many views a rival cluster needs before it can make the joint ambiguous."""
+    return max(float(min_views), RIVAL_SHARE * float(np.count_nonzero(fit.inliers)))
+
+
 def assess_amputations(
     cameras: Sequence[Camera],
     keypoints: np.ndarray,
@@ -144,7 +155,7 @@ def assess_amputations(
     joints = joint_uncertainties(COCO_KEYPOINTS, skeleton, cameras, pixel_floor_px=config.pixel_floor_px,
                                  joint_floor_m=config.joint_floor_m)
     rivals = {j: fit.rival_point for j, fit in enumerate(skeleton.joints)
-              if fit.rival_point is not None and fit.rival >= config.min_views}
+              if fit.rival_point is not None and fit.rival >= _rival_floor(fit, config.min_views)}
     decisions, scale = decide_limbs(skeleton.points, joints, config, rivals)
     limbs = {name: _assessment(d, decisions, joints) for name, d in decisions.items()}
     torso = torso_length(skeleton.points)
