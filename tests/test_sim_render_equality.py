@@ -17,10 +17,8 @@ import pytest
 from backends.sim import load_scenario
 from hardware.clock import SimClock
 from hardware.frames import CameraFrame
-from hardware.sim.body import skeleton
 from hardware.sim.cameras import CameraModel, SimArkit, SimCamera
 from hardware.sim.chest_view import ChestView, ChestViewConfig
-from hardware.sim.close_ups import close_up_renderers
 from hardware.sim.face_view import FaceView, FaceViewConfig
 from hardware.sim.keypoint_model import SimKeypointModel
 from hardware.sim.lazy_frame import LazyCameraFrame
@@ -150,33 +148,3 @@ def test_keypoint_model_detections_equal_the_reference() -> None:
         people += len(want)
         hidden += sum(int((p.keypoints[:, 2] < 0.8 * 0.75).sum()) for p in want)
     assert people >= 60 and hidden > 0  # bodies seen, some joints self-occluded
-
-
-def test_close_up_frames_render_when_read_with_the_intrinsics_of_their_size() -> None:
-    scenario = load_scenario(str(SITE_12))
-    world, clock = scenario.world, SimClock()
-    casualty = world.casualties[0]
-    face = skeleton(casualty).face
-    eye = face + np.array([1.2, 0.0, 0.6])
-    z = (face - eye) / np.linalg.norm(face - eye)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-    pose[:3, 3] = eye
-    camera = SimCamera(name="gimbal_camera", world=world, clock=clock, model=CameraModel(), pose=lambda: (pose, pose),
-                       seed=1)
-    camera.close_ups = close_up_renderers(world, scenario.seed)
-    clock.advance(1.0)
-    assert {f.source for f in camera.read_new(consumer="face window")} == {"gimbal_camera:scene"}  # zoom 1: no close-up
-    camera.set_zoom(3.0)
-    clock.advance(2.0)
-    frames = camera.read_new(consumer="face window")
-    assert len(frames) == 30 and frames[0].stamp > 1.0 and {f.source for f in frames} == {f"gimbal_camera:face:{casualty.name}"}
-    assert not any(f.rendered for f in frames)
-    view = FaceView(FaceViewConfig(heart_rate_bpm=casualty.vitals.heart_rate_bpm, skin_tone=casualty.skin_tone,
-                                   seed=scenario.seed * 1000))
-    for frame in (frames[0], frames[17]):
-        np.testing.assert_array_equal(frame.image, view.frame(frame.stamp - frames[0].stamp))
-        assert (frame.intrinsics.width, frame.intrinsics.height) == frame.image.shape[1::-1]
-    assert sum(f.rendered for f in frames) == 2

@@ -8,7 +8,6 @@ camera's would.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -101,22 +100,15 @@ class SimCamera:
         if view != self._filming[0]:
             self._filming = (view, stamp)
         if view is not None:
-            renderer, since = self.close_ups[view], stamp - self._filming[1]
-            size = getattr(renderer, "size", None)  # known: render when read; else render now to learn it
-            image = renderer(since) if size is None else None
-            w, h = size if size is not None else (image.shape[1], image.shape[0])
+            image = self.close_ups[view](stamp - self._filming[1])
+            h, w = image.shape[:2]
             scale = w / self.model.width
             k = Intrinsics(k.fx * scale, k.fy * scale, w / 2.0, h / 2.0, w, h)
-            source = f"{self.name}:{view[1]}:{view[0]}"
-            if image is not None:
-                return CameraFrame(stamp=stamp, image=image, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
-                                   source=source)
-            return LazyCameraFrame(stamp=stamp, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom, source=source,
-                                   render=functools.partial(renderer, since))
-        # A frame is rendered when first read: the multi-view window keeps scene frames for their poses and a
-        # window's settling time drops its frames, so many are never looked at. A render depends only on what
-        # is fixed here (pose, lens, seed, index, time since filming began), so its bytes do not depend on when
-        # or on which thread it runs.
+            return CameraFrame(stamp=stamp, image=image, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
+                               source=f"{self.name}:{view[1]}:{view[0]}")
+        # A scene frame is rendered when first read: the multi-view window keeps frames for their poses and a
+        # window's settling time drops its frames, so most are never looked at. The render depends only on
+        # what is fixed here (pose, lens, seed, index), so its bytes do not depend on when it runs.
         world, seed, occluded = self.world, self.seed, self.occluded_tags
 
         def render() -> np.ndarray:
