@@ -297,6 +297,7 @@ class SpotRobot:
                                              f"{explain(exc, self.config.where)}", ("base", "arm", "hand_camera"))
                 continue
             self._poll_feedback()
+            # wall time on purpose: a held velocity lapses on the robot's (wall) clock, so it is renewed on it
             if time.monotonic() - last_renewal >= VELOCITY_RENEW_S:
                 last_renewal = time.monotonic()
                 self._renew_velocity()

@@ -212,13 +212,7 @@ def pulse(series: dict[str, Sequence[float]], hr_bpm: float | None) -> str:
     a.plot(series["pulse_t_s"], series["pulse"], color="#d62728", lw=1)
     a.set_xlabel("s from the window's start")
     _title(a, "pulse (skin colour, band-passed)", fontsize=9)
-    b.plot(series["spectrum_bpm"], series["spectrum_power"], color="#333333", lw=1)
-    if hr_bpm is not None:
-        b.axvline(hr_bpm, color="#d62728", ls="--", lw=1)
-    b.set_xlabel("BPM")
-    _few_ticks(a, b)
-    _title(b, "spectrum" + (f" (reported {hr_bpm:g})" if hr_bpm is not None else ""), fontsize=9)
-    b.set_yticks([])
+    _spectrum(a, b, series, hr_bpm, "#d62728", "BPM")
     return _png(fig)
 
 
@@ -233,14 +227,19 @@ def breathing(series: dict[str, Sequence[float]], removed: Sequence[Sequence[flo
         a.legend(fontsize=7, loc="upper right")
     a.set_xlabel("s from the window's start")
     _title(a, "chest motion (px, main axis)", fontsize=9)
-    b.plot(series["spectrum_bpm"], series["spectrum_power"], color="#333333", lw=1)
-    if rr_bpm is not None:
-        b.axvline(rr_bpm, color="#1f77b4", ls="--", lw=1)
-    b.set_xlabel("breaths per minute")
-    _few_ticks(a, b)
-    _title(b, "spectrum" + (f" (reported {rr_bpm:g})" if rr_bpm is not None else ""), fontsize=9)
-    b.set_yticks([])
+    _spectrum(a, b, series, rr_bpm, "#1f77b4", "breaths per minute")
     return _png(fig)
+
+
+def _spectrum(a, b, series: dict[str, Sequence[float]], reported: float | None, colour: str, unit: str) -> None:
+    """The right-hand panel the pulse and breathing plots share: the spectrum, the reported rate marked."""
+    b.plot(series["spectrum_bpm"], series["spectrum_power"], color="#333333", lw=1)
+    if reported is not None:
+        b.axvline(reported, color=colour, ls="--", lw=1)
+    b.set_xlabel(unit)
+    _few_ticks(a, b)
+    _title(b, "spectrum" + (f" (reported {reported:g})" if reported is not None else ""), fontsize=9)
+    b.set_yticks([])
 
 
 def skeleton(points: Sequence[Sequence[float] | None], limbs: dict[str, str],
