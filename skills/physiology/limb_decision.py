@@ -144,6 +144,21 @@ def _hypotheses(config: AmputationConfig) -> tuple[np.ndarray, np.ndarray, np.nd
     return mult, var, logw, np.arange(1 + 2 * LEVELS) > 0
 
 
+def _gaussian_terms(cov: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mahalanobis distance and log-determinant of every combination's Gaussian (C, d, d) at once, by a
+    Cholesky factorisation written out over the d <= 4 columns: LAPACK's batched solve and slogdet pay a
+    call per 4x4 matrix, which cost more than the rest of the decision."""
+    d = cov.shape[-1]
+    low = np.zeros_like(cov)
+    z = np.zeros_like(residual)
+    for j in range(d):
+        diag = np.sqrt(cov[:, j, j] - np.einsum("ck,ck->c", low[:, j, :j], low[:, j, :j]))
+        low[:, j, j] = diag
+        low[:, j + 1:, j] = (cov[:, j + 1:, j] - np.einsum("cik,ck->ci", low[:, j + 1:, :j], low[:, j, :j])) / diag[:, None]
+        z[:, j] = (residual[:, j] - np.einsum("ck,ck->c", low[:, j, :j], z[:, :j])) / diag
+    return np.einsum("ci,ci->c", z, z), 2.0 * np.log(np.einsum("cii->ci", low)).sum(axis=1)
+
+
 def _pair_loglik(limbs: Sequence[str], segments: Sequence[Segments], scale: Scale, config: AmputationConfig
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Log-likelihood of the measured limbs (one or both of a pair) under every combination of hypotheses,
@@ -168,9 +183,7 @@ def _pair_loglik(limbs: Sequence[str], segments: Sequence[Segments], scale: Scal
         measured[2 * i:2 * i + 2, 2 * i:2 * i + 2] = seg.covariance
     cov = cov + measured
     residual = np.concatenate([s.lengths for s in segments])[None] - mean
-    solved = np.linalg.solve(cov, residual[..., None])[..., 0]
-    maha = np.einsum("ci,ci->c", residual, solved)
-    _, logdet = np.linalg.slogdet(cov)
+    maha, logdet = _gaussian_terms(cov, residual)
     loglik = -0.5 * (maha + logdet + 2 * k * math.log(2 * math.pi)) + logw[combos].sum(axis=1)
     return loglik.reshape((h,) * k), maha.reshape((h,) * k)
 

@@ -273,21 +273,26 @@ def pixel_rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centres, d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+def ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray, *, squared: bool = False) -> np.ndarray:
     """Distances (J, H, n) from points (J, H, 3) to the rays (centres (n, 3), dirs (n, J, 3)); inf behind.
 
     Expanded into matrix products (|w|^2 - (w.d)^2 with w = X - C) so no (J, H, n, 3) array is formed, and
     computed in place: for the consensus' every-pair proposals each (J, H, n) temporary costs as much as
-    the arithmetic (fresh pages), so the fewer the faster.
+    the arithmetic (fresh pages), so the fewer the faster. ``squared`` skips the square root (the consensus
+    scores by the squared distance).
     """
-    along = points @ dirs.transpose(1, 2, 0)  # (J, H, n)
+    along = np.matmul(points, dirs.transpose(1, 2, 0))  # (J, H, n)
     along -= np.einsum("nd,njd->jn", centres, dirs)[:, None, :]
-    w2 = np.sum(points**2, axis=-1)[..., None] - 2.0 * (points @ centres.T)  # |X - C|^2, points' shape
-    w2 += np.sum(centres**2, axis=1)
-    dist = w2 - np.square(along)
+    behind = np.flatnonzero(~(along > 0.0))  # few: indexing them beats a masked write over the whole array
+    n = len(centres)
+    dist = np.matmul(points.reshape(-1, 3), -2.0 * centres.T).reshape(points.shape[:-1] + (n,))  # |X - C|^2
+    dist += np.einsum("...d,...d->...", points, points)[..., None]
+    dist += np.einsum("nd,nd->n", centres, centres)
+    dist = np.subtract(dist, np.square(along, out=along), out=dist if dist.shape == along.shape else None)
     np.maximum(dist, 0.0, out=dist)
-    np.sqrt(dist, out=dist)
-    dist[~(along > 0.0)] = np.inf
+    if not squared:
+        np.sqrt(dist, out=dist)
+    dist.reshape(-1)[behind] = np.inf
     return dist
 
 
@@ -344,13 +349,12 @@ def _consensus_joints(
         return [_no_point(n, int(usable[:, j].sum())) for j in range(joints)]
     hyp, ok = _pair_midpoints(centres, dirs, first, second, np.sin(np.radians(config.min_pair_angle_deg)))
     ok &= usable[first].T & usable[second].T
-    dist = ray_distances(hyp, centres, dirs)  # (J, P, n); in place from here on, as in ray_distances
-    np.copyto(dist, np.inf, where=~usable.T[:, None, :])
-    closeness = dist / tol
-    np.square(closeness, out=closeness)
+    closeness = ray_distances(hyp, centres, dirs, squared=True)  # (J, P, n); in place from here on
+    near = (closeness < tol**2) & usable.T[:, None, :]
+    closeness *= 1.0 / tol**2
     np.subtract(1.0, closeness, out=closeness)
-    np.maximum(closeness, 0.0, out=closeness)
-    score = np.where(ok, np.einsum("jpn,jn->jp", closeness, weight), -1.0)
+    np.maximum(closeness, 0.0, out=closeness)  # an unusable view's weight is zero
+    score = np.where(ok, np.matmul(closeness, weight[:, :, None])[..., 0], -1.0)
     best = np.argmax(score, axis=1)
     starts = hyp[np.arange(joints), best]
     has = score[np.arange(joints), best] > 0.0
@@ -366,7 +370,7 @@ def _consensus_joints(
     if mirror is not None:
         on_mirror = ray_distances(np.nan_to_num(points[mirror], nan=1e9)[:, None], centres, dirs)[:, 0] < tol
         spent |= on_mirror & (mirror != np.arange(joints))[:, None]
-    rivals, rival_points = _rivals(hyp, ok, dist, spent, points, mirror, tol)
+    rivals, rival_points = _rivals(hyp, ok, near, spent, points, mirror, tol)
 
     return _joint_fits(p, points, used, swapped, pixels, has, usable, rivals, rival_points)
 
@@ -529,7 +533,7 @@ def _distinct(points: np.ndarray, support: np.ndarray, radius: float) -> np.ndar
 
 
 def _rivals(
-    hyp: np.ndarray, ok: np.ndarray, dist: np.ndarray, spent: np.ndarray, points: np.ndarray,
+    hyp: np.ndarray, ok: np.ndarray, near: np.ndarray, spent: np.ndarray, points: np.ndarray,
     mirror: np.ndarray | None, tol: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each joint's strongest proposal more than two tolerances from its point, counted over the views
@@ -546,7 +550,7 @@ def _rivals(
         reach[np.arange(joints), mirror] = 2.0 * tol
     reach[np.arange(joints), np.arange(joints)] = 2.0 * tol
     far = ok & np.all(gap > reach[:, None, :], axis=2)
-    counts = np.where(far, ((dist < tol) & ~spent[:, None, :]).sum(axis=2), 0)
+    counts = np.where(far, (near & ~spent[:, None, :]).sum(axis=2), 0)
     k = np.argmax(counts, axis=1)
     best = counts[np.arange(joints), k]
     return best, np.where((best > 0)[:, None], hyp[np.arange(joints), k], np.nan)
