@@ -9,7 +9,7 @@ from radon.complexity import cc_visit
 
 PHYSIOLOGY = Path(__file__).resolve().parents[1] / "skills" / "physiology"
 MODULES = ("amputation.py", "amputation_config.py", "body_proportions.py", "joint_uncertainty.py",
-           "limb_decision.py", "triangulation.py")
+           "limb_decision.py", "triangulation.py", "view_registration.py")
 RULE_LIST_LINES = 1980
 MAX_COMPLEXITY = 15
 

@@ -24,6 +24,7 @@ from skills.physiology.joint_uncertainty import JointUncertainty, joint_uncertai
 from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_LIMB_MIRROR, KeypointDetector, central_person
 from skills.physiology.limb_decision import LimbDecision, decide_limbs
 from skills.physiology.triangulation import Camera, JointFit, SkeletonFit, triangulate_skeleton
+from skills.physiology.view_registration import misregistered, reregistered
 
 LimbStatus = Literal["normal", "amputation", "not_testable"]
 EXTREMITY_LIMBS = {"trauma_upper_ext": ("left_arm", "right_arm"), "trauma_lower_ext": ("left_leg", "right_leg")}
@@ -77,6 +78,7 @@ class AmputationAssessment:
     torso_m: float
     views: int
     stature_m: float = math.nan
+    reregistered: tuple[int, ...] = ()  # views whose camera pose was fitted to the skeleton
 
     def extremity(self, field_name: str) -> ExtremityCall:
         """Combine two limbs into one DTC field.
@@ -152,6 +154,7 @@ def assess_amputations(
     if kp.ndim != 3 or kp.shape[1:] != (len(COCO_KEYPOINTS), 3) or kp.shape[0] != len(cameras):
         raise ValueError(f"keypoints must be {len(cameras)} views x 17 x 3, got {kp.shape}")
     skeleton = triangulate_skeleton(cameras, kp, config=config.ransac, mirror=COCO_LIMB_MIRROR, seed=seed)
+    cameras, skeleton, moved = _with_views_reregistered(cameras, kp, skeleton, config, seed)
     joints = joint_uncertainties(COCO_KEYPOINTS, skeleton, cameras, pixel_floor_px=config.pixel_floor_px,
                                  joint_floor_m=config.joint_floor_m)
     rivals = {j: fit.rival_point for j, fit in enumerate(skeleton.joints)
@@ -165,7 +168,30 @@ def assess_amputations(
         for seg, length in zip(SEGMENT_NAMES[kind], (a.upper_m, a.lower_m)):
             segments[f"{side}_{seg}"] = {"length_m": json_number(length), "normalised": json_number(_ratio(length, torso))}
     return AmputationAssessment(limbs=limbs, skeleton=skeleton, segments=segments, torso_m=torso,
-                                views=len(cameras), stature_m=scale.mean)
+                                views=len(cameras), stature_m=scale.mean, reregistered=moved)
+
+
+def _with_views_reregistered(cameras: Sequence[Camera], keypoints: np.ndarray, skeleton: SkeletonFit,
+                             config: AmputationConfig, seed: int) -> tuple[Sequence[Camera], SkeletonFit, tuple[int, ...]]:
+    """The cameras and skeleton after fitting the misregistered views' poses (:mod:`~skills.physiology.
+    view_registration`), and which views were moved; unchanged when none is, or when no moved view then
+    agrees with most of the joints it detects."""
+    ransac = config.ransac
+    if ransac.method != "consensus":
+        return cameras, skeleton, ()
+    views = misregistered(skeleton, keypoints, ransac.min_confidence)
+    if not views:
+        return cameras, skeleton, ()
+    moved = reregistered(cameras, keypoints, skeleton, views, ransac.min_confidence, ransac.tolerance_m)
+    again = triangulate_skeleton(moved, keypoints, config=ransac, mirror=COCO_LIMB_MIRROR, seed=seed)
+    still = set(misregistered(again, keypoints, ransac.min_confidence))
+    kept = tuple(v for v in views if v not in still)
+    if not kept:
+        return cameras, skeleton, ()
+    if len(kept) < len(views):  # the views that did not fit go back to the poses they came with
+        moved = [moved[v] if v in kept else cam for v, cam in enumerate(cameras)]
+        again = triangulate_skeleton(moved, keypoints, config=ransac, mirror=COCO_LIMB_MIRROR, seed=seed)
+    return moved, again, kept
 
 
 def frames_to_views(

@@ -72,18 +72,16 @@ def joint_uncertainties(names: Sequence[str], skeleton: SkeletonFit, cameras: Se
     rays /= np.maximum(np.linalg.norm(rays, axis=-1, keepdims=True), 1e-12)
     cosines = np.where(used[:, :, None] & used[:, None, :], np.einsum("jad,jbd->jab", rays, rays), 1.0)
     spread = np.degrees(np.arccos(np.clip(cosines.min(axis=(1, 2)), -1.0, 1.0)))
+    eig = np.linalg.eigvalsh(info)  # all joints in one call: a call per 3x3 matrix costs more than its work
+    posed = eig[:, 0] > 1e-12 * np.maximum(eig[:, -1], 1e-300)
+    covariances = sigma[:, None, None] ** 2 * np.linalg.inv(np.where(posed[:, None, None], info, np.eye(3)))
+    covariances += joint_floor_m**2 * np.eye(3)
     out = []
     for j, (name, fit) in enumerate(zip(names, skeleton.joints)):
         swapped = 0 if fit.swapped is None else int(fit.swapped.sum())
         if fit.point is None:
             out.append(JointUncertainty(name, 0, 0, 0, 0.0, math.nan, nan, fit.reason))
             continue
-        eig = np.linalg.eigvalsh(info[j])
-        if eig[0] <= 1e-12 * max(eig[-1], 1e-300):
-            out.append(JointUncertainty(name, int(count[j]), swapped, fit.rival, float(spread[j]), float(rms[j]), nan,
-                                        "its rays are parallel"))
-            continue
-        covariance = sigma[j] ** 2 * np.linalg.inv(info[j]) + joint_floor_m**2 * np.eye(3)
         out.append(JointUncertainty(name, int(count[j]), swapped, fit.rival, float(spread[j]), float(rms[j]),
-                                    covariance, ""))
+                                    covariances[j] if posed[j] else nan, "" if posed[j] else "its rays are parallel"))
     return out

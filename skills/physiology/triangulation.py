@@ -23,6 +23,7 @@ Two robust estimators pick the views a joint's final DLT uses:
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import Literal, Sequence
 
@@ -38,6 +39,8 @@ CONVENTIONS: tuple[str, ...] = ("opencv", "arkit")
 MAX_PIXEL = 1e6
 #: ARKit camera axes (x right, y up, z towards the viewer) -> OpenCV camera axes (x right, y down, z forward).
 _ARKIT_TO_OPENCV = np.diag([1.0, -1.0, -1.0, 1.0])
+#: Per-thread memory the consensus reuses between calls (:func:`_workspace`).
+_WORKSPACE = threading.local()
 
 
 def to_opencv_pose(camera_to_world: np.ndarray, convention: CameraConvention) -> np.ndarray:
@@ -273,19 +276,22 @@ def pixel_rays(p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centres, d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray, *, squared: bool = False) -> np.ndarray:
+def ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray, *, squared: bool = False,
+                  workspace: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """Distances (J, H, n) from points (J, H, 3) to the rays (centres (n, 3), dirs (n, J, 3)); inf behind.
 
     Expanded into matrix products (|w|^2 - (w.d)^2 with w = X - C) so no (J, H, n, 3) array is formed, and
-    computed in place: for the consensus' every-pair proposals each (J, H, n) temporary costs as much as
-    the arithmetic (fresh pages), so the fewer the faster. ``squared`` skips the square root (the consensus
-    scores by the squared distance).
+    computed in place: for the consensus' every-pair proposals each fresh (J, H, n) array costs as much as
+    the arithmetic (new pages fault in), so the fewer the faster, and ``workspace`` (two arrays of the
+    result's shape, the first returned) reuses memory instead. ``squared`` skips the square root.
     """
-    along = np.matmul(points, dirs.transpose(1, 2, 0))  # (J, H, n)
+    n = len(centres)
+    shape = points.shape[:-1] + (n,)
+    dist, along = workspace if workspace is not None else (np.empty(shape), None)
+    along = np.matmul(points, dirs.transpose(1, 2, 0), out=along)  # (J, H, n)
     along -= np.einsum("nd,njd->jn", centres, dirs)[:, None, :]
     behind = np.flatnonzero(~(along > 0.0))  # few: indexing them beats a masked write over the whole array
-    n = len(centres)
-    dist = np.matmul(points.reshape(-1, 3), -2.0 * centres.T).reshape(points.shape[:-1] + (n,))  # |X - C|^2
+    np.matmul(points.reshape(-1, 3), -2.0 * centres.T, out=dist.reshape(-1, n))  # |X - C|^2 from here
     dist += np.einsum("...d,...d->...", points, points)[..., None]
     dist += np.einsum("nd,nd->n", centres, centres)
     dist = np.subtract(dist, np.square(along, out=along), out=dist if dist.shape == along.shape else None)
@@ -294,6 +300,15 @@ def ray_distances(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray, *, 
         np.sqrt(dist, out=dist)
     dist.reshape(-1)[behind] = np.inf
     return dist
+
+
+def _workspace(shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Two arrays of ``shape`` kept per thread between calls, for the consensus' largest arrays."""
+    kept = getattr(_WORKSPACE, "arrays", None)
+    if kept is None or kept[0].shape != shape:
+        kept = (np.empty(shape), np.empty(shape))
+        _WORKSPACE.arrays = kept
+    return kept
 
 
 def _ray_intersection(centres: np.ndarray, dirs: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -349,7 +364,7 @@ def _consensus_joints(
         return [_no_point(n, int(usable[:, j].sum())) for j in range(joints)]
     hyp, ok = _pair_midpoints(centres, dirs, first, second, np.sin(np.radians(config.min_pair_angle_deg)))
     ok &= usable[first].T & usable[second].T
-    closeness = ray_distances(hyp, centres, dirs, squared=True)  # (J, P, n); in place from here on
+    closeness = ray_distances(hyp, centres, dirs, squared=True, workspace=_workspace(hyp.shape[:2] + (n,)))
     near = (closeness < tol**2) & usable.T[:, None, :]
     closeness *= 1.0 / tol**2
     np.subtract(1.0, closeness, out=closeness)
