@@ -12,7 +12,7 @@ Two robust estimators pick the views a joint's final DLT uses:
 - ``"consensus"`` (the default): every pair of confident views proposes the midpoint of its two rays; the
   proposal that the most views' rays pass close to (in metres at the joint, weighted by confidence) wins.
   A detector's commonest confident error is the mirror joint (the left ankle on the right leg), so a
-  left/right pair is placed together (:func:`_assign_pair`), and a view whose own detection misses the
+  left/right pair is placed together (:func:`_assign_pairs`), and a view whose own detection misses the
   winner may lend its mirror detection instead, when that detection lies on this joint's ray and its own
   joint does not need it. The strongest proposal far from the winner, over views not spent on the
   joint or its mirror, is kept as the ``rival``: a second cluster of agreeing views means the joint is
@@ -374,10 +374,10 @@ def _consensus_joints(
     starts = hyp[np.arange(joints), best]
     has = score[np.arange(joints), best] > 0.0
     if mirror is not None:
-        for j in np.flatnonzero(mirror > np.arange(joints)).tolist():
-            pair = _assign_pair(hyp, score, centres, dirs, weight, j, int(mirror[j]), tol)
+        pairs = np.array([(j, int(mirror[j])) for j in np.flatnonzero(mirror > np.arange(joints))], dtype=int).reshape(-1, 2)
+        for (j, m), pair in zip(pairs, _assign_pairs(hyp, score, centres, dirs, weight, pairs, tol)):
             if pair is not None:
-                starts[[j, mirror[j]]], has[[j, mirror[j]]] = pair
+                starts[[j, m]], has[[j, m]] = pair
     lend = mirror if (mirror is not None and config.use_mirror) else None
     refined = _refine(p, x, weight, centres, dirs, usable, starts, has, lend, tol, config.refinements)
     points, used, swapped, pixels = refined
@@ -457,11 +457,12 @@ def _refine(
     return points, used, swapped, pixels
 
 
-def _assign_pair(
+def _assign_pairs(
     hyp: np.ndarray, score: np.ndarray, centres: np.ndarray, dirs: np.ndarray, weight: np.ndarray,
-    j: int, m: int, tol: float, top: int = 32,
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """Place a left/right pair of joints together: the two points, and whether each has support.
+    pairs: np.ndarray, tol: float, top: int = 32,
+) -> list[tuple[np.ndarray, np.ndarray] | None]:
+    """Place each left/right pair of joints (``pairs`` (P, 2)) together: the two points, and whether each has
+    support (None where the pair has no two candidates).
 
     A detector's commonest confident error is the mirror joint, so each label's proposals hold both
     joints' clusters. The pair is chosen jointly from the ``top`` proposals of either label, each moved to
@@ -471,67 +472,115 @@ def _assign_pair(
     not evidence against the pair). Each point then takes the label whose own detections agree with it
     more. Picking the joints one at a time instead lets one cluster win both labels, and pushing the
     loser away by a fixed gap loses the real joint when the two lie close (the knees of a body lying
-    straight).
+    straight). All pairs are scored at once, the candidates padded to the longest list (a pair's numpy
+    calls cost more than its arithmetic).
     """
-    pair_dirs = dirs[:, [j, m]]
-    cands = _pair_candidates(hyp, score, centres, pair_dirs, weight, j, m, tol, top)
-    if len(cands) < 2:
-        return None
-    near = ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)  # (2, C, n)
-    agree = ((near < tol) + 0.1 * np.clip(1.0 - (near / tol) ** 2, 0.0, None)) * weight[[j, m]][:, None, :]
-    straight = agree[0][:, None] + agree[1][None]  # point a as j, point b as m, per view
-    crossed = agree[0][None] + agree[1][:, None]
+    cands = _pair_candidates(hyp, score, centres, dirs, weight, pairs, tol, top)
+    out: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(pairs)
+    live = [i for i, c in enumerate(cands) if len(c) >= 2]
+    if not live:
+        return out
+    points, valid = _padded([cands[i] for i in live])
+    agree = _agreement(points, valid, centres, dirs, weight, pairs[live], tol)  # (P, 2, C, n)
+    total = _pair_totals(points, valid, agree, centres, dirs[:, pairs[live]], tol)
+    for k, i in enumerate(live):
+        a, b = np.unravel_index(int(np.argmax(total[k])), total[k].shape)
+        if total[k][a, b] <= 0.0:
+            continue
+        ag = agree[k]
+        if ag[0][b].sum() + ag[1][a].sum() > ag[0][a].sum() + ag[1][b].sum():
+            a, b = b, a
+        views = [(np.maximum(ag[0][a], ag[1][a]) > 0).sum(), (np.maximum(ag[0][b], ag[1][b]) > 0).sum()]
+        out[i] = np.stack([points[k, a], points[k, b]]), np.array(views) >= 2
+    return out
+
+
+def _padded(lists: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Point lists (C_i, 3) as one (P, C, 3) array, NaN-padded, and which entries are real (P, C)."""
+    c = max(len(x) for x in lists)
+    points = np.full((len(lists), c, 3), np.nan)
+    valid = np.zeros((len(lists), c), dtype=bool)
+    for i, x in enumerate(lists):
+        points[i, :len(x)], valid[i, :len(x)] = x, True
+    return points, valid
+
+
+def _pair_rays(points: np.ndarray, centres: np.ndarray, dirs: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """Distances (P, 2, C, n) from each pair's candidates (P, C, 3) to either label's rays."""
+    p, c = points.shape[:2]
+    return ray_distances(np.repeat(points, 2, axis=0), centres, dirs[:, pairs.ravel()]).reshape(p, 2, c, len(centres))
+
+
+def _agreement(points: np.ndarray, valid: np.ndarray, centres: np.ndarray, dirs: np.ndarray, weight: np.ndarray,
+               pairs: np.ndarray, tol: float) -> np.ndarray:
+    """How much each view's detection of either label backs each candidate (P, 2, C, n): its weight if its ray
+    passes within ``tol``, and a tenth of it more the closer it passes."""
+    near = _pair_rays(points, centres, dirs, pairs)
+    agree = ((near < tol) + 0.1 * np.clip(1.0 - (near / tol) ** 2, 0.0, None)) * weight[pairs][:, :, None, :]
+    return np.where(valid[:, None, :, None], agree, 0.0)
+
+
+def _pair_totals(points: np.ndarray, valid: np.ndarray, agree: np.ndarray, centres: np.ndarray,
+                 pair_dirs: np.ndarray, tol: float) -> np.ndarray:
+    """Every candidate pair's support (P, C, C): -1 for pairs closer than two tolerances (see
+    :func:`_assign_pairs`)."""
+    n = len(centres)
+    straight = agree[:, 0][:, :, None] + agree[:, 1][:, None]  # point a as j, point b as m, per view
+    crossed = agree[:, 0][:, None] + agree[:, 1][:, :, None]
     hit = agree > 0.0
     as_straight = straight >= crossed
-    views_a = np.where(as_straight, hit[0][:, None], hit[1][:, None])
-    views_b = np.where(as_straight, hit[1][None], hit[0][None])
+    views_a = np.where(as_straight, hit[:, 0][:, :, None], hit[:, 1][:, :, None])
+    views_b = np.where(as_straight, hit[:, 1][:, None], hit[:, 0][:, None])
     # A view whose two labels sit on one spot (the detector put both on one joint) is one observation:
     # it may back one point, not two (two points along its ray would otherwise both take it).
-    spread = np.arccos(np.clip(np.einsum("nd,nd->n", pair_dirs[:, 0], pair_dirs[:, 1]), -1.0, 1.0))
-    depth = np.median(cdist(cands, centres), axis=0)
-    single = spread * depth < tol
-    best = agree.max(axis=0)  # (C, n): either label's support of each point
-    a_wins = best[:, None] >= best[None]
-    per_view = np.where(single, np.maximum(best[:, None], best[None]), np.maximum(straight, crossed))
-    views_a = np.where(single, a_wins & (best[:, None] > 0.0), views_a).sum(axis=2)
-    views_b = np.where(single, ~a_wins & (best[None] > 0.0), views_b).sum(axis=2)
+    spread = np.arccos(np.clip(np.einsum("npd,npd->pn", pair_dirs[:, :, 0], pair_dirs[:, :, 1]), -1.0, 1.0))
+    depth = np.nanmedian(np.linalg.norm(points[:, :, None] - centres[None, None], axis=-1), axis=1)  # (P, n)
+    single = (spread * depth < tol)[:, None, None, :]
+    best = agree.max(axis=1)  # (P, C, n): either label's support of each point
+    a_wins = best[:, :, None] >= best[:, None]
+    per_view = np.where(single, np.maximum(best[:, :, None], best[:, None]), np.maximum(straight, crossed))
+    views_a = np.where(single, a_wins & (best[:, :, None] > 0.0), views_a).sum(axis=-1)
+    views_b = np.where(single, ~a_wins & (best[:, None] > 0.0), views_b).sum(axis=-1)
     # Any two rays pass close to some point, so a point backed by two views proves little: prefer pairs
     # whose points both have three or more views, then the most support.
-    total = per_view.sum(axis=2) + len(centres) * ((views_a >= 3).astype(float) + (views_b >= 3))
-    apart = cdist(cands, cands) >= 2.0 * tol
-    total = np.where(apart, total, -1.0)
-    a, b = np.unravel_index(int(np.argmax(total)), total.shape)
-    if total[a, b] <= 0.0:
-        return None
-    if agree[0][b].sum() + agree[1][a].sum() > agree[0][a].sum() + agree[1][b].sum():
-        a, b = b, a
-    views = [(np.maximum(agree[0][a], agree[1][a]) > 0).sum(), (np.maximum(agree[0][b], agree[1][b]) > 0).sum()]
-    return np.stack([cands[a], cands[b]]), np.array(views) >= 2
+    total = per_view.sum(axis=-1) + n * ((views_a >= 3).astype(float) + (views_b >= 3))
+    gaps = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1)
+    apart = (gaps >= 2.0 * tol) & valid[:, :, None] & valid[:, None]
+    return np.where(apart, total, -1.0)
 
 
 def _pair_candidates(
-    hyp: np.ndarray, score: np.ndarray, centres: np.ndarray, pair_dirs: np.ndarray, weight: np.ndarray,
-    j: int, m: int, tol: float, top: int,
-) -> np.ndarray:
-    """Distinct candidate points (C, 3) for a left/right pair: both labels' ``top`` proposals, each moved to
-    the middle of the rays of either label near it (a two-view midpoint is noisy)."""
-    proposed = [hyp[k][np.argsort(-score[k])[:top]] for k in (j, m) if np.any(score[k] > 0.0)]
-    if not proposed:  # neither label has two confident views agreeing anywhere
-        return np.zeros((0, 3))
-    cands = np.concatenate(proposed)
-    cands = cands[np.all(np.isfinite(cands), axis=1)]
-    cands = cands[_distinct(cands, np.zeros(len(cands)), 0.25 * tol)]
-    if len(cands) < 2:
-        return cands
-    n = len(centres)
-    near = ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)  # (2, C, n)
-    w = np.where(near < tol, weight[[j, m]][:, None, :], 0.0)
-    w = np.concatenate([w[0], w[1]], axis=1)  # (C, 2n): both labels' rays
-    label_dirs = np.concatenate([np.broadcast_to(pair_dirs[:, [k]], (n, len(cands), 3)) for k in (0, 1)])
-    moved = _ray_intersection(np.concatenate([centres, centres]), label_dirs, w)
-    cands = np.where((np.all(np.isfinite(moved), axis=1) & ((w > 0).sum(axis=1) >= 2))[:, None], moved, cands)
-    near = ray_distances(np.broadcast_to(cands, (2,) + cands.shape), centres, pair_dirs)
-    return cands[_distinct(cands, ((near < tol) * weight[[j, m]][:, None, :]).sum(axis=(0, 2)), 0.25 * tol)]
+    hyp: np.ndarray, score: np.ndarray, centres: np.ndarray, dirs: np.ndarray, weight: np.ndarray,
+    pairs: np.ndarray, tol: float, top: int,
+) -> list[np.ndarray]:
+    """Each pair's distinct candidate points (C_i, 3): both labels' ``top`` proposals, each moved to the
+    middle of the rays of either label near it (a two-view midpoint is noisy)."""
+    order = np.argsort(-score, axis=1)[:, :top]
+    firsts = []
+    for j, m in pairs:
+        proposed = [hyp[k][order[k]] for k in (j, m) if np.any(score[k] > 0.0)]
+        cands = np.concatenate(proposed) if proposed else np.zeros((0, 3))
+        cands = cands[np.all(np.isfinite(cands), axis=1)]
+        firsts.append(cands[_distinct(cands, np.zeros(len(cands)), 0.25 * tol)])
+    live = [i for i, c in enumerate(firsts) if len(c) >= 2]
+    if not live:
+        return firsts
+    points, valid = _padded([firsts[i] for i in live])
+    n, (p, c) = len(centres), points.shape[:2]
+    near = _pair_rays(points, centres, dirs, pairs[live])
+    w = np.where(near < tol, weight[pairs[live]][:, :, None, :], 0.0)
+    w = np.concatenate([w[:, 0], w[:, 1]], axis=-1).reshape(p * c, 2 * n)  # both labels' rays
+    label_dirs = np.concatenate([dirs[:, pairs[live, 0]], dirs[:, pairs[live, 1]]])  # (2n, P, 3)
+    label_dirs = np.repeat(label_dirs, c, axis=1)  # (2n, P * C, 3)
+    moved = _ray_intersection(np.concatenate([centres, centres]), label_dirs, w).reshape(p, c, 3)
+    keep = np.all(np.isfinite(moved), axis=-1) & ((w > 0).sum(axis=1) >= 2).reshape(p, c)
+    points = np.where(keep[..., None], moved, points)
+    near = _pair_rays(points, centres, dirs, pairs[live])
+    support = ((near < tol) * weight[pairs[live]][:, :, None, :]).sum(axis=(1, 3))
+    for k, i in enumerate(live):
+        cands = points[k, valid[k]]
+        firsts[i] = cands[_distinct(cands, support[k, valid[k]], 0.25 * tol)]
+    return firsts
 
 
 def _distinct(points: np.ndarray, support: np.ndarray, radius: float) -> np.ndarray:
