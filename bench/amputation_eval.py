@@ -23,7 +23,8 @@ the false-amputation rate.
 
 ``--sets A,B`` (the default) then prints the same figures for these cases and for the frozen out-of-family
 sets (``bench/offfamily/multiview_sets.py``: a generator written apart from the simulator) side by side;
-``--sets none`` skips them. ``--jobs 0`` spreads the cases over every core; the table is the same for any
+``--sets none`` skips them, and the thesis' literal ratios (``method=thesis``) are run on the same cases
+for columns of their own (``--no-thesis`` leaves them out). ``--jobs 0`` spreads the cases over every core; the table is the same for any
 number of jobs. ``--set NAME=VALUE`` runs with one of :class:`AmputationConfig`'s parameters changed
 (``method=thesis`` for the thesis' literal ratios), to measure what it costs.
 
@@ -330,6 +331,8 @@ def main() -> None:
                         help="an AmputationConfig parameter for this run (repeatable), e.g. llr_normal=3")
     parser.add_argument("--sets", default="A,B", help="frozen out-of-family sets to print beside these cases "
                         "(comma-separated, or none)")
+    parser.add_argument("--no-thesis", dest="thesis", action="store_false",
+                        help="leave out the columns of the thesis' literal ratios (method=thesis) on the same cases")
     args = parser.parse_args()
     if args.cases < 1:
         parser.error(f"--cases takes 1 or more, got {args.cases}")
@@ -370,18 +373,36 @@ def main() -> None:
     print(uncertainty(rows["all"]))
     sets = [] if args.sets.lower() == "none" else [name.strip().upper() for name in args.sets.split(",")]
     if sets:
-        side_by_side(results_kept, sets, config, args.jobs)
+        thesis = None
+        if args.thesis and config.method != "thesis":  # the thesis' literal ratios on the same cases, beside
+            thesis = replace(config, method="thesis")
+            with nullcontext() if args.jobs == 1 else ProcessPoolExecutor(args.jobs or os.cpu_count()) as pool:
+                again = partial(evaluate_case, capture=capture, config=thesis)
+                thesis_own = list(map(again, case_seeds) if pool is None else pool.map(again, case_seeds, chunksize=16))
+        side_by_side(results_kept, sets, config, args.jobs, None if thesis is None else (thesis, thesis_own))
 
 
-def side_by_side(own: list[CaseResult], sets: list[str], config: AmputationConfig, jobs: int) -> None:
-    """The simulator's cases and the frozen out-of-family sets, the same figures for each, side by side."""
+def _own_rows(own: list[CaseResult]) -> list[dict[str, object]]:
+    """The simulator's cases as the out-of-family table's rows."""
+    return [{"seed": i, "posture": r.posture, "full": not r.one_sided, "views": 0, "truth": r.truth,
+             "verdict": r.verdict, "seen": r.seen} for i, r in enumerate(own)]
+
+
+def side_by_side(own: list[CaseResult], sets: list[str], config: AmputationConfig, jobs: int,
+                 thesis: tuple[AmputationConfig, list[CaseResult]] | None = None) -> None:
+    """The simulator's cases and the frozen out-of-family sets, the same figures for each, side by side;
+    with ``thesis`` (its configuration and the simulator's cases under it) the thesis' ratios beside them."""
     from offfamily import multiview_sets
 
-    rows = {"own sim": [{"seed": i, "posture": r.posture, "full": not r.one_sided, "views": 0, "truth": r.truth,
-                         "verdict": r.verdict, "seen": r.seen} for i, r in enumerate(own)]}
+    rows = {"own sim": _own_rows(own)}
     verdicts = partial(multiview_sets.pipeline_verdicts, config=config)
     for name in sets:
         rows[f"set {name}"] = multiview_sets.evaluate_set(name, verdicts, jobs=jobs)
+    if thesis is not None:
+        rows["own, thesis"] = _own_rows(thesis[1])
+        for name in sets:
+            rows[f"{name}, thesis"] = multiview_sets.evaluate_set(
+                name, partial(multiview_sets.pipeline_verdicts, config=thesis[0]), jobs=jobs)
     print()
     multiview_sets.print_table(rows)
 

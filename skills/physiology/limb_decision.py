@@ -159,24 +159,33 @@ def _gaussian_terms(cov: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, 
     return np.einsum("ci,ci->c", z, z), 2.0 * np.log(np.einsum("cii->ci", low)).sum(axis=1)
 
 
+@functools.lru_cache(maxsize=16)
+def _combinations(config: AmputationConfig, shares: tuple[float, float], k: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What every combination of the ``k`` limbs' hypotheses (C of them) expects, whatever the body: each
+    measured length's share of stature (C, 2k), the products of the shares of the same true segment
+    (C, 2k, 2k; zero across segments), the stumps' own variance (C, 2k) and the log prior (C)."""
+    mult, stump_var, logw, _ = _hypotheses(config)
+    grids = np.meshgrid(*([np.arange(len(mult))] * k), indexing="ij")
+    combos = np.stack([g.ravel() for g in grids], axis=1)  # (C, k)
+    flat = (mult[combos] * np.array(shares)).reshape(len(combos), 2 * k)
+    pick = np.tile(np.eye(2), (1, k))  # which true segment each measured component is
+    same_segment = (flat[:, :, None] * flat[:, None, :]) * (pick.T @ pick)
+    return flat, same_segment, stump_var[combos].reshape(len(combos), 2 * k), logw[combos].sum(axis=1)
+
+
 def _pair_loglik(limbs: Sequence[str], segments: Sequence[Segments], scale: Scale, config: AmputationConfig
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Log-likelihood of the measured limbs (one or both of a pair) under every combination of hypotheses,
     weighted by its prior: an array with one axis per limb, and each combination's Mahalanobis distance."""
-    mult, stump_var, logw, _ = _hypotheses(config)
-    shares = np.array(segment_shares(limbs[0]))
-    k, h = len(limbs), len(mult)
-    grids = np.meshgrid(*([np.arange(h)] * k), indexing="ij")
-    combos = np.stack([g.ravel() for g in grids], axis=1)  # (C, k)
-    m = mult[combos] * shares  # (C, k, 2): each side's expected share of stature
-    flat = m.reshape(len(combos), 2 * k)
+    k, h = len(limbs), len(_hypotheses(config)[0])
+    flat, same_segment, stump_var, prior = _combinations(config, segment_shares(limbs[0]), k)
     mean = scale.mean * flat
     # True lengths: stature times the shares, each share varying between adults (shared by both sides) and
     # between the two sides of one body.
-    pick = np.tile(np.eye(2), (1, k))  # which true segment each measured component is
-    adult = (scale.mean * config.segment_cv) ** 2 * (flat[:, :, None] * flat[:, None, :]) * (pick.T @ pick)
+    adult = (scale.mean * config.segment_cv) ** 2 * same_segment
     cov = scale.var * flat[:, :, None] * flat[:, None, :] + adult
-    side = (scale.mean * config.side_cv * flat) ** 2 + stump_var[combos].reshape(len(combos), 2 * k)
+    side = (scale.mean * config.side_cv * flat) ** 2 + stump_var
     cov = cov + side[:, :, None] * np.eye(2 * k)
     measured = np.zeros((2 * k, 2 * k))
     for i, seg in enumerate(segments):
@@ -184,7 +193,7 @@ def _pair_loglik(limbs: Sequence[str], segments: Sequence[Segments], scale: Scal
     cov = cov + measured
     residual = np.concatenate([s.lengths for s in segments])[None] - mean
     maha, logdet = _gaussian_terms(cov, residual)
-    loglik = -0.5 * (maha + logdet + 2 * k * math.log(2 * math.pi)) + logw[combos].sum(axis=1)
+    loglik = -0.5 * (maha + logdet + 2 * k * math.log(2 * math.pi)) + prior
     return loglik.reshape((h,) * k), maha.reshape((h,) * k)
 
 

@@ -206,8 +206,8 @@ def usable_detections(pixels: np.ndarray, confidences: np.ndarray, min_confidenc
 
 
 def _sane(pixels: np.ndarray) -> np.ndarray:
-    """Which pixel coordinates are finite and under ``MAX_PIXEL``."""
-    return np.abs(np.nan_to_num(pixels, nan=np.inf)) < MAX_PIXEL
+    """Which pixel coordinates are finite and under ``MAX_PIXEL`` (NaN compares false)."""
+    return np.abs(pixels) < MAX_PIXEL
 
 
 def ransac_triangulate(
@@ -534,7 +534,7 @@ def _pair_totals(points: np.ndarray, valid: np.ndarray, agree: np.ndarray, centr
     # A view whose two labels sit on one spot (the detector put both on one joint) is one observation:
     # it may back one point, not two (two points along its ray would otherwise both take it).
     spread = np.arccos(np.clip(np.einsum("npd,npd->pn", pair_dirs[:, :, 0], pair_dirs[:, :, 1]), -1.0, 1.0))
-    depth = np.nanmedian(np.linalg.norm(points[:, :, None] - centres[None, None], axis=-1), axis=1)  # (P, n)
+    depth = _median_over_valid(np.linalg.norm(points[:, :, None] - centres[None, None], axis=-1), valid)  # (P, n)
     single = (spread * depth < tol)[:, None, None, :]
     best = agree.max(axis=1)  # (P, C, n): either label's support of each point
     a_wins = best[:, :, None] >= best[:, None]
@@ -547,6 +547,15 @@ def _pair_totals(points: np.ndarray, valid: np.ndarray, agree: np.ndarray, centr
     gaps = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1)
     apart = (gaps >= 2.0 * tol) & valid[:, :, None] & valid[:, None]
     return np.where(apart, total, -1.0)
+
+
+def _median_over_valid(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """The median over axis 1 of ``values`` (P, C, n) of its ``valid`` (P, C) entries (nanmedian's cost is
+    its Python loop)."""
+    ordered = np.sort(np.where(valid[..., None], values, np.inf), axis=1)
+    count = valid.sum(axis=1)
+    rows = np.arange(len(values))
+    return 0.5 * (ordered[rows, (count - 1) // 2] + ordered[rows, count // 2])
 
 
 def _pair_candidates(
