@@ -13,6 +13,7 @@ from hardware.frames import CameraFrame, Intrinsics
 from hardware.sim.body import KP, skeleton
 from hardware.sim.keypoint_model import SimKeypointModel
 from hardware.sim.world import LIMBS, Amputation, Casualty, Injuries
+from skills.physiology.amputation_config import AmputationConfig
 from skills.physiology.amputation import AmputationSkill, assess_amputations
 from skills.physiology.triangulation import Camera, reproject
 
@@ -202,18 +203,22 @@ def _wrist_views(c: Casualty, assignments: dict[int, np.ndarray], n: int = 16) -
     return cams, kps
 
 
-def test_a_joint_needs_three_agreeing_views_before_its_limb_is_tested() -> None:
-    """Of 24 views only two see the left wrist at a stump: too few to test the arm; three well spread decide it."""
+def test_a_joint_needs_two_agreeing_views_before_its_limb_is_tested() -> None:
+    """Of 24 views only one sees the left wrist: the arm cannot be tested; two well spread views decide it,
+    a stump and a whole forearm alike, each within 2 cm of its length; ``min_views=3`` asks for a third."""
     c = casualty("supine")
     body = skeleton(c)
     elbow, wrist = body.points[KP["left_elbow"]], body.points[KP["left_wrist"]]
     stump = elbow + 0.2 * (wrist - elbow)
+    one = assess_amputations(*_wrist_views(c, {0: stump}, n=24)).limbs["left_arm"]
+    assert one.status == "not_testable" and "left_wrist: 1 confident view(s), need 2" in one.reason
     two = assess_amputations(*_wrist_views(c, {v: stump for v in (0, 8)}, n=24)).limbs["left_arm"]
-    assert two.status == "not_testable" and "left_wrist: 2 views agree, need 3" in two.reason
-    three = assess_amputations(*_wrist_views(c, {v: stump for v in (0, 8, 16)}, n=24)).limbs["left_arm"]
-    assert three.status == "amputation" and three.lower_m == pytest.approx(0.2 * np.linalg.norm(wrist - elbow), abs=0.02)
-    whole = assess_amputations(*_wrist_views(c, {v: wrist for v in (0, 8, 16)}, n=24)).limbs["left_arm"]
+    assert two.status == "amputation" and two.lower_m == pytest.approx(0.2 * np.linalg.norm(wrist - elbow), abs=0.02)
+    whole = assess_amputations(*_wrist_views(c, {v: wrist for v in (0, 8)}, n=24)).limbs["left_arm"]
     assert whole.status == "normal" and whole.lower_m == pytest.approx(np.linalg.norm(wrist - elbow), abs=0.02)
+    strict = AmputationConfig(min_views=3)
+    three = assess_amputations(*_wrist_views(c, {v: stump for v in (0, 8)}, n=24), config=strict).limbs["left_arm"]
+    assert three.status == "not_testable" and "left_wrist: 2 views agree, need 3" in three.reason
 
 
 def test_three_well_spread_views_of_twelve_may_call_an_amputation() -> None:

@@ -12,6 +12,7 @@ import pytest
 
 from skills.physiology import amputation
 from skills.physiology.amputation import assess_amputations
+from skills.physiology.amputation_config import AmputationConfig
 from skills.physiology.keypoints import COCO_LIMB_MIRROR
 from skills.physiology.triangulation import Camera, triangulate_skeleton
 from skills.physiology.view_registration import misregistered, refit_pose
@@ -65,13 +66,15 @@ def test_a_misregistered_view_is_found_and_its_rays_fitted_back_onto_the_body(se
 @pytest.mark.parametrize("seed", [11, 13])
 def test_with_the_view_fitted_a_three_view_capture_is_decided(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
     """Three views, one misregistered: every joint has three agreeing views only once that view is fitted;
-    without the fit no limb is testable."""
+    asking for three (``min_views=3``), no limb is testable without the fit, and each is right with it."""
     shot, cameras = capture(seed, 3, [1])
-    result = assess_amputations(cameras, shot.keypoints)
+    strict = AmputationConfig(min_views=3)
+    result = assess_amputations(cameras, shot.keypoints, config=strict)
     assert result.reregistered == (1,)
     assert {name: a.status for name, a in result.limbs.items()} == LEFT_SHANK_STUMP
+    assert all(q.inliers == 3 for a in result.limbs.values() for q in a.joints)
     monkeypatch.setattr(amputation, "misregistered", lambda *args: [])
-    without = assess_amputations(cameras, shot.keypoints)
+    without = assess_amputations(cameras, shot.keypoints, config=strict)
     assert {a.status for a in without.limbs.values()} == {"not_testable"}
 
 

@@ -128,14 +128,17 @@ def _assessment(decision: LimbDecision, others: dict[str, LimbDecision], joints:
 
 
 #: A second cluster of views is an alternative point only when it holds at least this share of the views the
-#: joint rests on (and never fewer than ``min_views``): at 24 views or fewer that is ``min_views`` itself, but in a
-#: long capture (the mission's window gives 100 and more) a handful of confused views always agree somewhere.
+#: joint rests on, and never fewer than ``RIVAL_MIN_VIEWS``: at 24 views or fewer that is the floor itself, but in
+#: a long capture (the mission's window gives 100 and more) a handful of confused views always agree somewhere.
+#: Any two rays pass close to some point, so two confused views agreeing is chance, not a second place; the
+#: joint's own point may rest on two views (it is the best-supported one, and its covariance says how loose).
 RIVAL_SHARE = 1.0 / 8.0
+RIVAL_MIN_VIEWS = 3
 
 
-def _rival_floor(fit: JointFit, min_views: int) -> float:
+def _rival_floor(fit: JointFit) -> float:
     """How many views a rival cluster needs before it can make the joint ambiguous."""
-    return max(float(min_views), RIVAL_SHARE * float(np.count_nonzero(fit.inliers)))
+    return max(float(RIVAL_MIN_VIEWS), RIVAL_SHARE * float(np.count_nonzero(fit.inliers)))
 
 
 def assess_amputations(
@@ -158,7 +161,7 @@ def assess_amputations(
     joints = joint_uncertainties(COCO_KEYPOINTS, skeleton, cameras, pixel_floor_px=config.pixel_floor_px,
                                  joint_floor_m=config.joint_floor_m)
     rivals = {j: fit.rival_point for j, fit in enumerate(skeleton.joints)
-              if fit.rival_point is not None and fit.rival >= _rival_floor(fit, config.min_views)}
+              if fit.rival_point is not None and fit.rival >= _rival_floor(fit)}
     decisions, scale = decide_limbs(skeleton.points, joints, config, rivals)
     limbs = {name: _assessment(d, decisions, joints) for name, d in decisions.items()}
     torso = torso_length(skeleton.points)

@@ -14,7 +14,9 @@ DecisionMethod = Literal["likelihood", "thesis"]
 class AmputationConfig:
     """What the per-limb decision (:mod:`~skills.physiology.limb_decision`) needs: nine numbers.
 
-    - ``min_views`` (views): a joint needs this many agreeing views before its limb is tested at all.
+    - ``min_views`` (views): a joint needs this many agreeing views before its limb is tested at all. Two,
+      the least a point takes: how loosely two views fix it is the covariance's to say, and a short capture
+      (three or four views, one of them confused at a joint) is then decided instead of abstaining.
     - ``pixel_floor_px`` (pixels): the smallest detection noise a joint's covariance assumes, however
       tightly its few views happen to agree.
     - ``joint_floor_m`` (metres, one SD): how far a detector's joint may sit from the anatomical joint
@@ -35,7 +37,7 @@ class AmputationConfig:
     :mod:`~skills.physiology.limb_decision`, for comparison); ``ransac`` is the triangulation's.
     """
 
-    min_views: int = 3
+    min_views: int = 2
     pixel_floor_px: float = 2.0
     joint_floor_m: float = 0.015
     segment_cv: float = 0.05

@@ -278,7 +278,7 @@ def decide_limbs(points: np.ndarray, joints: Sequence[JointUncertainty], config:
                  rivals: dict[int, np.ndarray] | None = None) -> tuple[dict[str, LimbDecision], Scale]:
     """Every limb's decision by ``config.method``, and the body's scale.
 
-    ``rivals`` maps a joint to a second point that ``min_views`` or more other views agree on: where the
+    ``rivals`` maps a joint to a second point that enough other views agree on (the caller decides): where the
     joint is, is then a guess between two places, and a limb called normal at one and amputated at the
     other is ``not_testable``.
     """
