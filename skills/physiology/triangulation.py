@@ -400,16 +400,17 @@ def _joint_fits(p: np.ndarray, points: np.ndarray, used: np.ndarray, swapped: np
     depth = projected[..., 2]
     seen = np.where(used[..., None], pixels, 0.0)  # a view that is no inlier may hold garbage pixels
     pixel_errors = np.linalg.norm(projected[..., :2] / np.where(np.abs(depth) < 1e-12, 1e-12, depth)[..., None] - seen, axis=-1)
+    candidates = usable.sum(axis=0).tolist()
+    fit = has & np.all(np.isfinite(points), axis=1) & (used.sum(axis=1) >= 2) & ~np.any(used & (depth <= 0.0), axis=1)
+    errors = np.where(used, pixel_errors, np.nan)
     fits = []
     for j in range(joints):
-        candidates = int(usable[:, j].sum())
-        inliers, point = used[j], points[j]
-        if not (has[j] and np.all(np.isfinite(point)) and inliers.sum() >= 2) or np.any(depth[j][inliers] <= 0.0):
-            fits.append(_no_point(n, candidates))
+        if not fit[j]:
+            fits.append(_no_point(n, candidates[j]))
             continue
-        errors = np.where(inliers, pixel_errors[j], np.nan)
         rival_point = rival_points[j] if rivals[j] > 0 else None
-        fits.append(JointFit(point, inliers.copy(), errors, candidates, "", swapped[j].copy(), int(rivals[j]), rival_point))
+        fits.append(JointFit(points[j], used[j].copy(), errors[j].copy(), candidates[j], "", swapped[j].copy(), int(rivals[j]),
+                             rival_point))
     return fits
 
 
@@ -623,7 +624,8 @@ def _rivals(
         reach[np.arange(joints), mirror] = 2.0 * tol
     reach[np.arange(joints), np.arange(joints)] = 2.0 * tol
     far = ok & np.all(gap > reach[:, None, :], axis=2)
-    counts = np.where(far, (near & ~spent[:, None, :]).sum(axis=2), 0)
+    free = (~spent).astype(np.float32)[:, :, None]  # a count as a product: exact, and far faster than a bool sum
+    counts = np.where(far, np.matmul(near.astype(np.float32), free)[..., 0].astype(int), 0)
     k = np.argmax(counts, axis=1)
     best = counts[np.arange(joints), k]
     return best, np.where((best > 0)[:, None], hyp[np.arange(joints), k], np.nan)
