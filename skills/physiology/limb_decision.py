@@ -289,6 +289,8 @@ def decide_limbs(points: np.ndarray, joints: Sequence[JointUncertainty], config:
     for pair in PAIRS:
         found = decide_pair(pair, points, joints, scale, config)
         for limb in pair:
+            if found[limb].status == "not_testable":  # no alternative makes an undecided limb ambiguous
+                continue
             for joint, moved in _alternatives(limb, points, rivals or {}):
                 other = decide_pair(pair, moved, joints, scale, config)[limb]
                 if {other.status, found[limb].status} == {"normal", "amputation"}:

@@ -599,7 +599,7 @@ def _distinct(points: np.ndarray, support: np.ndarray, radius: float) -> np.ndar
     close = cdist(points, points) < radius
     suppressed = np.zeros(len(points), dtype=bool)
     kept = []
-    for i in np.argsort(-support, kind="stable"):
+    for i in np.argsort(-support, kind="stable").tolist():  # Python ints index a numpy array faster
         if not suppressed[i]:
             kept.append(i)
             suppressed |= close[i]
