@@ -8,6 +8,7 @@ triangulation, each joint's covariance and the per-limb likelihood decision; tar
 pinned to one core where the OS allows it.
 
     /work/venv/bin/python bench/amputation_speed.py --repeats 30
+    /work/venv/bin/python bench/amputation_speed.py --repeats 30 --clock cpu   # when others load the machine
 """
 
 from __future__ import annotations
@@ -59,14 +60,14 @@ def plain_dlt(cams: list[Camera], kps: np.ndarray) -> np.ndarray:
     return np.array([triangulate_dlt(projections, kps[:, j, :2]) for j in range(kps.shape[1])])
 
 
-def median_ms(fn: Callable[[], object], repeats: int) -> float:
-    """Median wall time of ``fn`` in milliseconds, after one warm-up call."""
+def median_ms(fn: Callable[[], object], repeats: int, clock: Callable[[], float] = time.perf_counter) -> float:
+    """Median time of ``fn`` in milliseconds by ``clock``, after one warm-up call."""
     fn()
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         fn()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return 1000.0 * float(np.median(times))
 
 
@@ -74,7 +75,11 @@ def main() -> None:
     """Measure and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                        help="wall time (default), or this process's CPU time: on a machine others load, wall time "
+                        "counts the waits for the core and CPU time does not")
     args = parser.parse_args()
+    clock = time.perf_counter if args.clock == "wall" else time.process_time
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     methods: dict[str, Callable[[list[Camera], np.ndarray], object]] = {
@@ -86,14 +91,14 @@ def main() -> None:
     }
     counts = (8, 16, 24)
     inputs = {n: views(n) for n in counts}
-    print(f"amputation_speed: 17 joints, median of {args.repeats} runs, one core")
+    print(f"amputation_speed: 17 joints, median {args.clock} time of {args.repeats} runs, one core")
     print(f"{'method':<30}" + "".join(f"{f'{n} views ms':>14}{'x base':>8}" for n in counts))
     baseline: dict[int, float] = {}
     for name, fn in methods.items():
         row = f"{name:<30}"
         for n in counts:
             cams, kps = inputs[n]
-            ms = median_ms(lambda: fn(cams, kps), args.repeats)
+            ms = median_ms(lambda: fn(cams, kps), args.repeats, clock)
             baseline.setdefault(n, ms)
             row += f"{ms:>14.2f}{ms / baseline[n]:>8.1f}"
         print(row)

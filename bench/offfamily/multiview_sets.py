@@ -23,6 +23,18 @@ Measured (``PYTHONPATH=$PWD python bench/amputation_eval.py --cases 200 --seed 1
     not testable % full circle                   6.2                10.4                13.1
     not testable % full, seen                    4.0                 7.7                 8.3
 
+With misregistered views fitted back (skills/physiology/view_registration.py) and joints on two views
+(``min_views`` 2), both found on generator seeds outside the two sets (50000-50799), and the thesis' literal
+ratios (``method=thesis``) on the same cases for comparison:
+
+    figure                          likelihood, A   likelihood, B   thesis, A   thesis, B
+    right % (no limb wrong)                 100.0           100.0        84.2        83.3
+    false amputations                           0               0           2           2
+    missed amputations                          0               0          39          40
+    amputations found                     197/219         164/195     178/219     152/195
+    not testable % full circle                6.3             9.2         1.8         4.0
+    not testable % full, seen                 4.9             5.8         0.5         0.5
+
 (The rule list on set B, measured by mistake before the change and never used to tune: 90.8 % right,
 0 false and 22 missed amputations, 8.1 % not testable on full circles.)
 
