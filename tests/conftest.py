@@ -1,7 +1,11 @@
-"""Shared fixtures (the repository's scenarios, a writer for small scenario files) and the hypothesis profiles."""
+"""Shared fixtures (the repository's scenarios, a writer for small scenario files, one headless demo run per
+session) and the hypothesis profiles."""
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import io
 import os
 from pathlib import Path
 
@@ -30,3 +34,31 @@ def write_scenario(tmp_path):
         path.write_text(text)
         return str(path)
     return write
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoRun:
+    """The files and the printed lines of one ``triage run scenarios/demo.yaml --headless`` (read them, never
+    write them: every test of the session that asks for the demo run gets these same files)."""
+
+    journal: Path
+    report: Path
+    stdout: str
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory) -> DemoRun:
+    """One real headless demo run (one casualty, ~2 simulated minutes, every skill), made once per session in
+    this process (as ``triage run`` makes it: ``mission.cli.main``): the debrief page, the replay, the
+    determinism check (which makes its second run in this same process, as it always did) and the field and
+    loopback runs' reference all read this one run instead of each making its own."""
+    from mission.cli import main
+
+    root = tmp_path_factory.mktemp("demo_run")
+    journal, report = root / "run.jsonl", root / "out.json"
+    printed, errors = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(errors):
+        code = main(["run", str(REPO / "scenarios" / "demo.yaml"), "--headless", "--journal", str(journal),
+                     "--report", str(report)])
+    assert code == 0, errors.getvalue()[-2000:]
+    return DemoRun(journal=journal, report=report, stdout=printed.getvalue())

@@ -1,7 +1,8 @@
 """``triage debrief``: the page of a real (short) run, its map read back against the report, a killed run's
 journal, bad input, the evidence the run journals (with known answers), and the page in headless Chromium.
 
-One demo run (one casualty, ~2 simulated minutes) is made per session and shared by every test here.
+One demo run (one casualty, ~2 simulated minutes) is made per session (``demo_run`` in conftest.py) and shared by
+every test here.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import re
 import shutil
 import struct
 import subprocess
-import sys
 from html import unescape
 from pathlib import Path
 
@@ -42,15 +42,9 @@ needs_chromium = pytest.mark.skipif(CHROMIUM is None and os.environ.get("HYPOTHE
 
 
 @pytest.fixture(scope="module")
-def run_files(tmp_path_factory) -> tuple[Path, Path]:
-    """The demo run's journal and report file (a real ``triage run``, headless)."""
-    root = tmp_path_factory.mktemp("debrief")
-    journal, report = root / "run.jsonl", root / "out.json"
-    out = subprocess.run([sys.executable, "-m", "mission.cli", "run", str(DEMO), "--headless", "--journal",
-                          str(journal), "--report", str(report)], cwd=REPO, capture_output=True, text=True,
-                         env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=600)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return journal, report
+def run_files(demo_run) -> tuple[Path, Path]:
+    """The demo run's journal and report file (a real ``triage run``, headless; the session's ``demo_run``)."""
+    return demo_run.journal, demo_run.report
 
 
 @pytest.fixture(scope="module")

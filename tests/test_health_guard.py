@@ -14,17 +14,23 @@ from hardware.geometry import SE2
 from hardware.sim.robot import Fault, RobotConfig
 from hardware.sim.world import Casualty, Site, World
 from mission.loop import SimPacing, run_loop
-from mission.mission_config import MissionParams
+from mission.mission_config import MissionParams, WindowTimes
 from mission.runtime import MissionInputs, build_mission
 
 ESTOP_AT, ESTOP_S = 8.0, 30.0
+
+
+# Short capture windows: the guard's pause and resume, not the windows, are under test (no window skills run),
+# and each casualty's inspection then takes seconds of the run instead of most of a minute.
+SHORT_WINDOWS = WindowTimes(identify_s=10.0, settle_s=0.5, face_s=2.0, chest_s=2.0)
 
 
 def _scenario(faults=(), mapping="truth") -> Scenario:
     world = World(site=Site(0, 0, 40, 20), origin=GeoOrigin(39.0, -77.0),
                   casualties=(Casualty("A", 30.0, 15.0, tag_id=4), Casualty("B", 8.0, 16.0, tag_id=5)))
     return Scenario(name="guard", path="<test>", seed=3, world=world, robot=RobotConfig(start=SE2(2.0, 2.0, 0.0)),
-                    mission=MissionParams(time_budget_s=500.0, mapping=mapping, exploration_spacing_m=6.0),
+                    mission=MissionParams(time_budget_s=500.0, mapping=mapping, exploration_spacing_m=6.0,
+                                          windows=SHORT_WINDOWS),
                     faults=tuple(faults))
 
 

@@ -1,6 +1,12 @@
-"""Faults and the real-run skill path: a bad window or a dead base costs a field, never the report."""
+"""Faults and the real-run skill path: a bad window or a dead base costs a field, never the report.
+
+The clean runs (with the heart-rate skill, and without skills) are made once per module and shared: each test
+asserts something different about the same run, and the faulty runs take their fault times from it.
+"""
 
 from __future__ import annotations
+
+import pytest
 
 from hardware.geometry import SE2
 from hardware.sim.robot import Fault, RobotConfig
@@ -11,27 +17,38 @@ from mission.mission_config import MissionParams
 from skills.physiology.heart_rate import HeartRateSkill
 
 
-def _scenario(faults=()) -> Scenario:
+def _scenario(faults=(), budget_s: float = 400.0) -> Scenario:
     casualty = Casualty("A", 10.0, 8.0, heading=0.3, tag_id=7, vitals=Vitals(heart_rate_bpm=84.0))
     world = World(site=Site(0, 0, 24, 20), origin=GeoOrigin(39.0, -77.0), casualties=(casualty,))
     return Scenario(name="faults", path="<test>", seed=5, world=world, robot=RobotConfig(start=SE2(2.0, 2.0, 0.0)),
-                    mission=MissionParams(time_budget_s=400.0), faults=tuple(faults))
+                    mission=MissionParams(time_budget_s=budget_s), faults=tuple(faults))
 
 
 def _face_window_start(result) -> float:
     return next(t for t, n, s in result.transitions if n == "Face timer" and s == "RUNNING")
 
 
-def test_heart_rate_reaches_the_report():
-    result = run_mission(_scenario(), skills={"face": HeartRateSkill()})
+@pytest.fixture(scope="module")
+def clean_hr():
+    """The fault-free run with the heart-rate skill, waiting for each analysis (the simulated path)."""
+    return run_mission(_scenario(), skills={"face": HeartRateSkill()})
+
+
+@pytest.fixture(scope="module")
+def clean():
+    """The fault-free run without window skills."""
+    return run_mission(_scenario())
+
+
+def test_heart_rate_reaches_the_report(clean_hr):
+    result = clean_hr
     hr = result.reports[0]["hr"]["value"]
     assert abs(hr - 84.0) < 5.0
     assert result.score["casualties"][0]["points"]["hr"] == 1
 
 
-def test_camera_dropout_over_the_face_window_leaves_hr_out_with_a_reason():
-    clean = run_mission(_scenario(), skills={"face": HeartRateSkill()})
-    start = _face_window_start(clean)
+def test_camera_dropout_over_the_face_window_leaves_hr_out_with_a_reason(clean_hr):
+    start = _face_window_start(clean_hr)
     faulty = run_mission(_scenario([Fault(at_s=start - 1.0, kind="camera_dropout", device="gimbal_camera", duration_s=40.0)]),
                          skills={"face": HeartRateSkill()})
     assert faulty.status == "SUCCESS"
@@ -41,18 +58,18 @@ def test_camera_dropout_over_the_face_window_leaves_hr_out_with_a_reason():
     assert notes["missing"]["hr"]
 
 
-def test_estop_mid_inspection_still_reports_the_casualty():
-    clean = run_mission(_scenario())
+def test_estop_mid_inspection_still_reports_the_casualty(clean):
     start = _face_window_start(clean)
-    result = run_mission(_scenario([Fault(at_s=start + 30.0, kind="estop")]))
+    # The e-stop is never released, so the mission holds until its budget: 40 s past the e-stop, not 400 s.
+    result = run_mission(_scenario([Fault(at_s=start + 30.0, kind="estop")], budget_s=start + 70.0))
     assert len(result.reports) == 1
     notes = result.casualties[0]
     assert any("e-stop" in f or "estopped" in f for f in notes["failures"]), notes["failures"]
     assert result.score["casualties"][0]["points"]["location"] == 5
 
 
-def test_polling_like_a_robot_gives_the_same_measurement_as_waiting():
-    waited = run_mission(_scenario(), skills={"face": HeartRateSkill()})
+def test_polling_like_a_robot_gives_the_same_measurement_as_waiting(clean_hr):
+    waited = clean_hr
     polled = run_mission(_scenario(), skills={"face": HeartRateSkill()}, wait_for_skills=False)
     assert polled.reports[0]["hr"]["value"] == waited.reports[0]["hr"]["value"]
     assert polled.casualties[0]["windows"]["face"]["frames"] == waited.casualties[0]["windows"]["face"]["frames"]
@@ -62,10 +79,9 @@ def test_polling_like_a_robot_gives_the_same_measurement_as_waiting():
     assert chest[0] < collect[0]
 
 
-def test_an_internal_error_mid_mission_still_sends_the_reports(monkeypatch):
+def test_an_internal_error_mid_mission_still_sends_the_reports(clean, monkeypatch):
     from hardware.sim.cameras import SimArkit
 
-    clean = run_mission(_scenario())
     start = _face_window_start(clean)
     real_read = SimArkit.read
 

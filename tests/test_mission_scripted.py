@@ -1,10 +1,13 @@
-"""Scripted missions on the simulated robot, on the simulated clock: what the tree did, in order."""
+"""Scripted missions on the simulated robot, on the simulated clock: what the tree did, in order.
+
+The plain one-casualty run is made once per module and read by the tests that ask different things of it."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
 
 from hardware.geodesy import GeoOrigin
 from hardware.sim.world import Box, Casualty, Site, World
@@ -28,8 +31,14 @@ def _first_success(transitions, name):
     return next(t for t, n, s in transitions if n == name and s == "SUCCESS")
 
 
-def test_one_casualty_passes_every_phase_in_order():
-    result = run_mission(_scenario([Casualty("A", 10.0, 8.0, heading=0.3, tag_id=7)]))
+@pytest.fixture(scope="module")
+def one_casualty():
+    """One tagged casualty in the open, no window skills: the run two tests read different things from."""
+    return run_mission(_scenario([Casualty("A", 10.0, 8.0, heading=0.3, tag_id=7)]))
+
+
+def test_one_casualty_passes_every_phase_in_order(one_casualty):
+    result = one_casualty
     times = [_first_success(result.transitions, name) for name in INSPECTION_ORDER]
     assert times == sorted(times)
     assert result.status == "SUCCESS"
@@ -41,8 +50,8 @@ def test_one_casualty_passes_every_phase_in_order():
     assert math.isclose(_first_success(result.transitions, "Face timer") - face_start, w.settle_s + w.face_s, abs_tol=0.06)
 
 
-def test_window_without_skill_leaves_fields_out_with_reason():
-    result = run_mission(_scenario([Casualty("A", 10.0, 8.0, tag_id=7)]))
+def test_window_without_skill_leaves_fields_out_with_reason(one_casualty):
+    result = one_casualty
     report, notes = result.reports[0], result.casualties[0]
     assert "hr" not in report and "rr" not in report
     assert notes["missing"]["hr"] == "no skill registered for the face window"
