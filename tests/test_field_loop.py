@@ -18,9 +18,8 @@ def _reports(path: Path) -> list[dict]:
     return json.loads(path.read_text())["reports"]
 
 
-def test_the_field_loop_reports_what_the_simulated_run_reports(tmp_path, capsys):
-    sim, field = tmp_path / "sim.json", tmp_path / "field.json"
-    assert main(["run", str(REPO / "scenarios" / "demo.yaml"), "--headless", "--report", str(sim)]) == 0
+def test_the_field_loop_reports_what_the_simulated_run_reports(demo_run, tmp_path, capsys):
+    sim, field = demo_run.report, tmp_path / "field.json"  # the simulated run: the session's headless demo run
     journal = tmp_path / "field.jsonl"
     assert main(["field", str(REPO / "robots" / "sim_demo.yaml"), "--headless", "--time-scale", "3",
                  "--report", str(field), "--journal", str(journal)]) == 0

@@ -8,8 +8,6 @@ import functools
 import json
 import math
 import socket
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -78,17 +76,14 @@ def rigid(r: np.ndarray, t) -> np.ndarray:
 
 # -- the acceptance line: triage run --backend loopback -----------------------------------------------------------
 
-def test_the_loopback_run_reports_the_demo_casualty_as_the_simulator_does(tmp_path, capsys):
-    """Same report fields as ``triage run`` on the simulator, the location within 0.5 m; the sim reference runs
-    in a subprocess beside the loopback run, so the two share the machine's two cores."""
-    sim, loop = tmp_path / "sim.json", tmp_path / "loopback.json"
-    reference = subprocess.Popen([sys.executable, "-m", "mission.cli", "run", str(DEMO), "--headless",
-                                  "--report", str(sim)], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+def test_the_loopback_run_reports_the_demo_casualty_as_the_simulator_does(demo_run, tmp_path, capsys):
+    """Same report fields as ``triage run`` on the simulator, the location within 0.5 m; the sim reference is
+    the session's headless demo run (conftest.py), made before this one, so the wall-clock loopback run has the
+    machine's cores to itself."""
+    sim, loop = demo_run.report, tmp_path / "loopback.json"
     journal = tmp_path / "loopback.jsonl"
     code = main(["run", str(DEMO), "--backend", "loopback", "--headless", "--report", str(loop),
                  "--journal", str(journal)])
-    _, err = reference.communicate(timeout=300)
-    assert reference.returncode == 0, err.decode()
     assert code == 0, capsys.readouterr().err
     [a], [b] = (json.loads(p.read_text())["reports"] for p in (sim, loop))
     assert a["casualty_id"] == b["casualty_id"] == 12
