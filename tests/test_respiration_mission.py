@@ -7,7 +7,7 @@ from hardware.sim.robot import RobotConfig
 from backends.sim import Scenario, run_mission
 from hardware.geodesy import GeoOrigin
 from hardware.sim.world import Casualty, Site, Vitals, World
-from mission.mission_config import MissionParams
+from mission.mission_config import MissionParams, WindowTimes
 from skills.physiology.respiration import RespirationSkill, estimate_respiration
 
 
@@ -19,11 +19,16 @@ class RecordingSkill(RespirationSkill):
         return super().analyse(frames)
 
 
+# The chest window as the mission times it (20 s at 15 frames a second); the face window before it and the
+# polygon walk after it are cut short, since only the chest clip is under test here.
+CHEST_FIRST = WindowTimes(face_s=1.0)
+
+
 def test_chest_window_reports_the_rate_of_the_clip_it_filmed():
     casualty = Casualty("A", 10.0, 8.0, heading=0.3, tag_id=7, vitals=Vitals(respiration_rate_bpm=13.0))
     world = World(site=Site(0, 0, 24, 20), origin=GeoOrigin(39.0, -77.0), casualties=(casualty,))
     scenario = Scenario(name="chest", path="<test>", seed=9, world=world, robot=RobotConfig(start=SE2(2.0, 2.0, 0.0)),
-                        mission=MissionParams(time_budget_s=300.0))
+                        mission=MissionParams(time_budget_s=300.0, polygon_steps=4, windows=CHEST_FIRST))
     skill = RecordingSkill()
     result = run_mission(scenario, skills={"chest": skill})
     report = result.reports[0]
