@@ -22,11 +22,13 @@ from hardware.sim.chest_view import ChestView, ChestViewConfig
 from hardware.sim.face_view import FaceView, FaceViewConfig
 from hardware.sim.keypoint_model import SimKeypointModel
 from hardware.sim.lazy_frame import LazyCameraFrame
+from hardware.sim.lidar import SimLidar
 from hardware.sim.scene import render_scene
 from tests.support.sim_reference import cameras as ref_cameras
 from tests.support.sim_reference import chest_view as ref_chest
 from tests.support.sim_reference import face_view as ref_face
 from tests.support.sim_reference import keypoint_model as ref_keypoints
+from tests.support.sim_reference import lidar as ref_lidar
 from tests.support.sim_reference import scene as ref_scene
 
 SITE_12 = Path(__file__).resolve().parents[1] / "scenarios" / "site_12.yaml"
@@ -148,3 +150,37 @@ def test_keypoint_model_detections_equal_the_reference() -> None:
         people += len(want)
         hidden += sum(int((p.keypoints[:, 2] < 0.8 * 0.75).sum()) for p in want)
     assert people >= 60 and hidden > 0  # bodies seen, some joints self-occluded
+
+
+def _lidar_poses(world, n: int, seed: int) -> list[np.ndarray]:
+    """Sensor poses over the site: level or tilted, beside casualties and behind walls, one below the ground."""
+    rng = np.random.default_rng(seed)
+    poses = []
+    for i in range(n):
+        near = world.casualties[i % len(world.casualties)]
+        yaw, tilt = rng.uniform(-math.pi, math.pi), rng.normal(0.0, 0.15) if i % 2 else 0.0
+        cy, sy, ct, st = math.cos(yaw), math.sin(yaw), math.cos(tilt), math.sin(tilt)
+        pose = np.eye(4)
+        pose[:3, :3] = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
+            [[ct, 0.0, st], [0.0, 1.0, 0.0], [-st, 0.0, ct]])
+        pose[:3, 3] = (near.x + rng.uniform(-6, 6), near.y + rng.uniform(-6, 6), -0.2 if i == 3 else 0.7)
+        poses.append(pose)
+    return poses
+
+
+def test_lidar_scans_equal_the_reference_and_hidden_bodies_are_skipped() -> None:
+    world = load_scenario(str(SITE_12)).world
+    new, ref = SimLidar(world, seed=4), ref_lidar.SimLidar(world, seed=4)
+    hidden = []
+    real_hidden = new._hidden
+
+    def counting(*args):
+        hidden.append(real_hidden(*args))
+        return hidden[-1]
+
+    new._hidden = counting
+    for n, pose in enumerate(_lidar_poses(world, 5, seed=2)):
+        a, b = new.scan(pose, 0.1 * n), ref.scan(pose, 0.1 * n)
+        for name in ("range_m", "signal", "near_ir", "reflectivity", "xyz", "sensor_to_world"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=f"pose {n} {name}")
+    assert 0 < sum(hidden) < len(hidden)  # both branches ran: bodies skipped behind walls, and bodies cast

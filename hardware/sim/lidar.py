@@ -40,6 +40,7 @@ MATERIAL_REFLECTIVITY: dict[str, float] = {
 }
 DEFAULT_REFLECTIVITY = 30.0  # an obstacle material not in the table
 GROUND_MATERIAL = "ground"
+_OCCLUSION_MARGIN_M = 1e-3  # far above the rounding of a ray's distance, so skipping a hidden body is exact
 SKIN_PARTS = frozenset({"head", "left_forearm", "right_forearm"})
 
 
@@ -102,6 +103,25 @@ class _Hits:
         self.reflectivity[r, c] = refl if np.isscalar(refl) else np.asarray(refl)[closer]
 
 
+def _pixels(rows: np.ndarray, cols: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column of the window's pixels ``idx`` (row-major flat indices: how :func:`_rays` orders them)."""
+    return rows[0] + idx // cols.size, cols[idx % cols.size]
+
+
+def _rays(dirs: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The window's ray directions, row-major, N x 3: a block gather, cheaper than one index pair per pixel."""
+    return dirs[rows[0] : rows[-1] + 1][:, cols].reshape(-1, 3)
+
+
+def _bounding_sphere(parts: list) -> tuple[np.ndarray, float]:
+    """A sphere holding every capsule of a body: the centre of their ends' box, the farthest end plus its radius."""
+    ends = np.array([p for part in parts for p in (part.start, part.end)])
+    centre = (ends.min(axis=0) + ends.max(axis=0)) / 2.0
+    reach = max(float(np.linalg.norm(part.start - centre)) + part.radius for part in parts)
+    reach = max(reach, max(float(np.linalg.norm(part.end - centre)) + part.radius for part in parts))
+    return centre, reach
+
+
 class SimLidar:
     """Ray-casts ``world`` from any sensor pose into :class:`LidarFrame` panoramas."""
 
@@ -115,6 +135,7 @@ class SimLidar:
         sun = np.asarray(sun_direction, dtype=float)
         self._sun = sun / np.linalg.norm(sun)
         self._bodies = [(c, capsules(skeleton(c)), casualty_reflectivity(c)) for c in world.casualties]
+        self._spheres = [_bounding_sphere(parts) for _, parts, _ in self._bodies]
 
     # ---- public -------------------------------------------------------------------------------------
     def scan(self, sensor_to_world: np.ndarray, stamp: float) -> LidarFrame:
@@ -130,7 +151,9 @@ class SimLidar:
         self._cast_ground(hits, origin, dirs_world)
         for box in self.world.obstacles:
             self._cast_box(hits, box, origin, rot, dirs_world)
-        for _, parts, clothing in self._bodies:
+        for (_, parts, clothing), (centre, radius) in zip(self._bodies, self._spheres):
+            if self._hidden(hits, centre, radius, origin, rot):
+                continue
             for part in parts:
                 refl = MATERIAL_REFLECTIVITY["skin"] if part.part in SKIN_PARTS else clothing
                 self._cast_capsule(hits, part.start, part.end, part.radius, refl, origin, rot, dirs_world)
@@ -167,13 +190,24 @@ class SimLidar:
             return rows, all_cols
         return rows, np.arange(u0, u1 + 1) % m.columns
 
+    def _hidden(self, hits: _Hits, centre: np.ndarray, radius: float, origin: np.ndarray, rot: np.ndarray) -> bool:
+        """Whether every ray that could meet the sphere already hit something nearer than the sphere's near side
+        (a body behind a wall): then none of its parts can change a pixel, and casting them is skipped."""
+        rows, cols = self._window(centre, radius, origin, rot)
+        if rows.size == 0:
+            return True
+        near = float(np.linalg.norm(centre - origin)) - radius - _OCCLUSION_MARGIN_M
+        return near > 0.0 and float(hits.t[rows[0] : rows[-1] + 1][:, cols].max()) < near
+
     def _cast_ground(self, hits: _Hits, origin: np.ndarray, dirs: np.ndarray) -> None:
+        """The ground is cast first, into an empty buffer: every ray that meets it is a hit, written in place."""
+        if not origin[2] > 0:
+            return
         dz = dirs[..., 2]
         down = dz < -1e-9
-        rows, cols = np.nonzero(down & (origin[2] > 0))
-        t = -origin[2] / dz[rows, cols]
-        normal = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (t.size, 3))
-        hits.merge(rows, cols, t, normal, MATERIAL_REFLECTIVITY[GROUND_MATERIAL])
+        np.divide(-origin[2], dz, out=hits.t, where=down)
+        hits.normal[down, 2] = 1.0
+        hits.reflectivity[down] = MATERIAL_REFLECTIVITY[GROUND_MATERIAL]
 
     def _cast_box(self, hits: _Hits, box: Box, origin: np.ndarray, rot: np.ndarray, dirs: np.ndarray) -> None:
         half = np.array([box.size_x / 2.0, box.size_y / 2.0, box.height / 2.0])
@@ -181,11 +215,10 @@ class SimLidar:
         rows, cols = self._window(centre, float(np.linalg.norm(half)), origin, rot)
         if rows.size == 0:
             return
-        rr, cc = (a.ravel() for a in np.meshgrid(rows, cols, indexing="ij"))
         c, s = math.cos(box.yaw), math.sin(box.yaw)
         to_box = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
         o = to_box @ (origin - centre)
-        d = dirs[rr, cc] @ to_box.T
+        d = _rays(dirs, rows, cols) @ to_box.T
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / d
             t_a, t_b = (-half - o) * inv, (half - o) * inv
@@ -201,7 +234,7 @@ class SimLidar:
         local_n = np.zeros((idx.size, 3))
         local_n[np.arange(idx.size), axis[idx]] = -np.sign(d[idx, axis[idx]])
         refl = MATERIAL_REFLECTIVITY.get(box.material, DEFAULT_REFLECTIVITY)
-        hits.merge(rr[idx], cc[idx], t_in[idx], local_n @ to_box, refl)
+        hits.merge(*_pixels(rows, cols, idx), t_in[idx], local_n @ to_box, refl)
 
     def _cast_capsule(self, hits: _Hits, a: np.ndarray, b: np.ndarray, radius: float, refl: float,
                       origin: np.ndarray, rot: np.ndarray, dirs: np.ndarray) -> None:
@@ -209,8 +242,7 @@ class SimLidar:
         rows, cols = self._window((a + b) / 2.0, float(np.linalg.norm(b - a)) / 2.0 + radius, origin, rot)
         if rows.size == 0:
             return
-        rr, cc = (x.ravel() for x in np.meshgrid(rows, cols, indexing="ij"))
-        rd = dirs[rr, cc]
+        rd = _rays(dirs, rows, cols)
         ba, oa = b - a, origin - a
         baba, baoa, oaoa = ba @ ba, ba @ oa, oa @ oa
         bard, rdoa = rd @ ba, rd @ oa
@@ -241,7 +273,7 @@ class SimLidar:
         along = np.clip(((p - a) @ ba) / baba, 0.0, 1.0)
         normal = p - (a + along[:, None] * ba)
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-9)
-        hits.merge(rr[ok], cc[ok], t[ok], normal, refl)
+        hits.merge(*_pixels(rows, cols, np.flatnonzero(ok)), t[ok], normal, refl)
 
     # ---- sensor physics -----------------------------------------------------------------------------
     def _channels(self, hits: _Hits, dirs_world: np.ndarray, pose: np.ndarray, stamp: float) -> LidarFrame:

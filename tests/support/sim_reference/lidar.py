@@ -1,0 +1,288 @@
+"""A simulated Ouster OS1-128: the world ray-cast into a destaggered 128 x 1024 four-channel panorama.
+
+Rays follow the real sensor's layout (row 0 the highest beam, column ``W/2`` looking along +x, columns
+turning clockwise seen from above, as ``ouster.sdk`` destaggers them), so detectors see the same image
+geometry on simulated and recorded frames. Each primitive (ground plane, box obstacles, the casualties'
+limb capsules) is intersected only with the rays inside its bounding cone, which keeps a frame well
+under 0.3 s with numpy alone. Channels follow the sensor's physics to first order:
+
+- RANGE: true distance plus Gaussian noise growing with range; dropouts at random, for weak returns
+  (dark, far or grazing surfaces) and beyond the maximum range (0 = no return).
+- REFLECTIVITY: the material's calibrated reflectivity (Ouster's scale, 0-100 for diffuse targets)
+  with a little texture; independent of range and lighting, which is why the thesis found it best.
+- SIGNAL: return strength, reflectivity x incidence cosine / range squared, with shot noise.
+- NEAR_IR: ambient sunlight reflected by the surface (and bright sky) by day, dark noise at night.
+
+The frame is a pure function of (world, seed, pose, stamp): the same inputs give the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from hardware.frames import LidarFrame
+from hardware.ouster.npz import save_npz
+from hardware.sim.body import capsules, skeleton
+from hardware.sim.world import Box, Casualty, World
+
+__all__ = ["LidarModel", "SimLidar", "MATERIAL_REFLECTIVITY", "casualty_reflectivity", "save_npz"]
+
+# Calibrated reflectivity (percent of a Lambertian target) at 865 nm, typical values.
+MATERIAL_REFLECTIVITY: dict[str, float] = {
+    "ground": 18.0, "asphalt": 10.0, "gravel": 22.0, "soil": 20.0, "grass": 45.0, "concrete": 28.0,
+    "brick": 32.0, "rubble": 25.0, "wood": 45.0, "metal": 12.0, "steel": 12.0, "plastic": 55.0,
+    "fabric": 40.0, "tarp": 50.0, "foliage": 60.0, "glass": 6.0, "retroreflector": 220.0,
+    "skin": 50.0, "clothing": 40.0,
+}
+DEFAULT_REFLECTIVITY = 30.0  # an obstacle material not in the table
+GROUND_MATERIAL = "ground"
+SKIN_PARTS = frozenset({"head", "left_forearm", "right_forearm"})
+
+
+def casualty_reflectivity(casualty: Casualty) -> float:
+    """Clothing reflectivity of one casualty, 25-70 %, fixed by its name so every scan agrees."""
+    return 25.0 + 45.0 * (zlib.crc32(casualty.name.encode()) % 1000) / 999.0
+
+
+@dataclass(frozen=True)
+class LidarModel:
+    """Sensor geometry and noise; the defaults are an OS1-128 in 1024x10 mode."""
+
+    rows: int = 128
+    columns: int = 1024
+    fov_up_deg: float = 22.5
+    fov_down_deg: float = -22.5
+    min_range_m: float = 0.3
+    max_range_m: float = 120.0
+    range_noise_m: float = 0.008
+    range_noise_per_m: float = 0.0008
+    dropout: float = 0.01
+    signal_gain: float = 2.0e5
+    min_signal: float = 2.0
+    day_ambient: float = 400.0
+    night_ambient: float = 1.5
+
+    def __post_init__(self) -> None:
+        if self.rows < 2 or self.columns < 4:
+            raise ValueError(f"LidarModel needs at least 2 rows and 4 columns, got {self.rows} x {self.columns}")
+        if not self.fov_up_deg > self.fov_down_deg:
+            raise ValueError(f"fov_up_deg ({self.fov_up_deg}) must exceed fov_down_deg ({self.fov_down_deg})")
+
+    def elevations(self) -> np.ndarray:
+        """Beam elevation per row (radians), row 0 the highest."""
+        return np.radians(np.linspace(self.fov_up_deg, self.fov_down_deg, self.rows))
+
+    def azimuths(self) -> np.ndarray:
+        """Azimuth per column (radians, counter-clockwise from +x): pi at column 0, 0 at W/2."""
+        return np.pi - 2.0 * np.pi * np.arange(self.columns) / self.columns
+
+    def directions(self) -> np.ndarray:
+        """Unit ray directions in the sensor frame, rows x columns x 3."""
+        el, az = self.elevations()[:, None], self.azimuths()[None, :]
+        return np.stack(np.broadcast_arrays(np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)), axis=-1)
+
+
+@dataclass
+class _Hits:
+    """Depth buffer while casting: nearest distance, its surface normal and reflectivity per pixel."""
+
+    t: np.ndarray
+    normal: np.ndarray
+    reflectivity: np.ndarray
+
+    def merge(self, rows: np.ndarray, cols: np.ndarray, t: np.ndarray, normal: np.ndarray, refl: float | np.ndarray) -> None:
+        closer = t < self.t[rows, cols]
+        r, c = rows[closer], cols[closer]
+        self.t[r, c] = t[closer]
+        self.normal[r, c] = normal[closer]
+        self.reflectivity[r, c] = refl if np.isscalar(refl) else np.asarray(refl)[closer]
+
+
+class SimLidar:
+    """Ray-casts ``world`` from any sensor pose into :class:`LidarFrame` panoramas."""
+
+    def __init__(self, world: World, seed: int = 0, *, model: LidarModel | None = None,
+                 sun_direction: tuple[float, float, float] = (0.4, 0.3, 0.87)) -> None:
+        self.world = world
+        self.seed = int(seed)
+        self.model = model or LidarModel()
+        self._dirs = self.model.directions()
+        self._el = self.model.elevations()
+        sun = np.asarray(sun_direction, dtype=float)
+        self._sun = sun / np.linalg.norm(sun)
+        self._bodies = [(c, capsules(skeleton(c)), casualty_reflectivity(c)) for c in world.casualties]
+
+    # ---- public -------------------------------------------------------------------------------------
+    def scan(self, sensor_to_world: np.ndarray, stamp: float) -> LidarFrame:
+        """One panorama seen from ``sensor_to_world`` (4x4) at ``stamp``; deterministic in (seed, stamp)."""
+        pose = np.asarray(sensor_to_world, dtype=float)
+        if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"sensor_to_world must be a finite 4x4 matrix, got shape {pose.shape}")
+        rot, origin = pose[:3, :3], pose[:3, 3]
+        m = self.model
+        hits = _Hits(t=np.full((m.rows, m.columns), np.inf), normal=np.zeros((m.rows, m.columns, 3)),
+                     reflectivity=np.zeros((m.rows, m.columns)))
+        dirs_world = self._dirs @ rot.T
+        self._cast_ground(hits, origin, dirs_world)
+        for box in self.world.obstacles:
+            self._cast_box(hits, box, origin, rot, dirs_world)
+        for _, parts, clothing in self._bodies:
+            for part in parts:
+                refl = MATERIAL_REFLECTIVITY["skin"] if part.part in SKIN_PARTS else clothing
+                self._cast_capsule(hits, part.start, part.end, part.radius, refl, origin, rot, dirs_world)
+        return self._channels(hits, dirs_world, pose, float(stamp))
+
+    # ---- geometry -----------------------------------------------------------------------------------
+    def _window(self, centre: np.ndarray, radius: float, origin: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel rows and columns whose rays can meet a sphere (the primitive's bounding sphere)."""
+        m = self.model
+        c = rot.T @ (centre - origin)
+        d = float(np.linalg.norm(c))
+        all_rows, all_cols = np.arange(m.rows), np.arange(m.columns)
+        if d <= radius * 1.01 + 1e-6:
+            return all_rows, all_cols
+        pad = 2.0 * np.pi / m.columns
+        half = math.asin(min(1.0, radius / d)) + pad
+        el_c = math.asin(c[2] / d)
+        up, down = math.radians(m.fov_up_deg), math.radians(m.fov_down_deg)
+        step = (up - down) / (m.rows - 1)
+        r0 = max(0, int(math.floor((up - (el_c + half)) / step)))
+        r1 = min(m.rows - 1, int(math.ceil((up - (el_c - half)) / step)))
+        if r0 > r1:
+            return all_rows[:0], all_cols[:0]
+        rows = np.arange(r0, r1 + 1)
+        dh = math.hypot(c[0], c[1])
+        if dh <= radius or abs(el_c) + half >= math.pi / 2:
+            return rows, all_cols
+        az_half = math.asin(min(1.0, radius / dh)) + pad
+        az_c = math.atan2(c[1], c[0])
+        per_col = m.columns / (2.0 * np.pi)
+        u0 = int(math.floor((math.pi - (az_c + az_half)) * per_col))
+        u1 = int(math.ceil((math.pi - (az_c - az_half)) * per_col))
+        if u1 - u0 + 1 >= m.columns:
+            return rows, all_cols
+        return rows, np.arange(u0, u1 + 1) % m.columns
+
+    def _cast_ground(self, hits: _Hits, origin: np.ndarray, dirs: np.ndarray) -> None:
+        dz = dirs[..., 2]
+        down = dz < -1e-9
+        rows, cols = np.nonzero(down & (origin[2] > 0))
+        t = -origin[2] / dz[rows, cols]
+        normal = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (t.size, 3))
+        hits.merge(rows, cols, t, normal, MATERIAL_REFLECTIVITY[GROUND_MATERIAL])
+
+    def _cast_box(self, hits: _Hits, box: Box, origin: np.ndarray, rot: np.ndarray, dirs: np.ndarray) -> None:
+        half = np.array([box.size_x / 2.0, box.size_y / 2.0, box.height / 2.0])
+        centre = np.array([box.x, box.y, box.height / 2.0])
+        rows, cols = self._window(centre, float(np.linalg.norm(half)), origin, rot)
+        if rows.size == 0:
+            return
+        rr, cc = (a.ravel() for a in np.meshgrid(rows, cols, indexing="ij"))
+        c, s = math.cos(box.yaw), math.sin(box.yaw)
+        to_box = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        o = to_box @ (origin - centre)
+        d = dirs[rr, cc] @ to_box.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d
+            t_a, t_b = (-half - o) * inv, (half - o) * inv
+        t_near, t_far = np.minimum(t_a, t_b), np.maximum(t_a, t_b)
+        t_near = np.where(np.isnan(t_near), -np.inf, t_near)
+        t_far = np.where(np.isnan(t_far), np.inf, t_far)
+        axis = np.argmax(t_near, axis=1)
+        t_in, t_out = t_near.max(axis=1), t_far.min(axis=1)
+        ok = (t_out >= np.maximum(t_in, 0.0)) & (t_in > 0.0)
+        if not np.any(ok):
+            return
+        idx = np.nonzero(ok)[0]
+        local_n = np.zeros((idx.size, 3))
+        local_n[np.arange(idx.size), axis[idx]] = -np.sign(d[idx, axis[idx]])
+        refl = MATERIAL_REFLECTIVITY.get(box.material, DEFAULT_REFLECTIVITY)
+        hits.merge(rr[idx], cc[idx], t_in[idx], local_n @ to_box, refl)
+
+    def _cast_capsule(self, hits: _Hits, a: np.ndarray, b: np.ndarray, radius: float, refl: float,
+                      origin: np.ndarray, rot: np.ndarray, dirs: np.ndarray) -> None:
+        """Ray-capsule intersection (cylinder body plus hemispherical caps), vectorised over the window."""
+        rows, cols = self._window((a + b) / 2.0, float(np.linalg.norm(b - a)) / 2.0 + radius, origin, rot)
+        if rows.size == 0:
+            return
+        rr, cc = (x.ravel() for x in np.meshgrid(rows, cols, indexing="ij"))
+        rd = dirs[rr, cc]
+        ba, oa = b - a, origin - a
+        baba, baoa, oaoa = ba @ ba, ba @ oa, oa @ oa
+        bard, rdoa = rd @ ba, rd @ oa
+        k2 = baba - bard * bard
+        k1 = baba * rdoa - baoa * bard
+        k0 = baba * oaoa - baoa * baoa - radius * radius * baba
+        disc = k1 * k1 - k2 * k0
+        t = np.full(rd.shape[0], np.inf)
+        hit = disc >= 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_body = (-k1 - np.sqrt(np.where(hit, disc, 0.0))) / k2
+        y = baoa + t_body * bard
+        body = hit & (y > 0.0) & (y < baba) & (k2 > 1e-12) & (t_body > 0.0)
+        t[body] = t_body[body]
+        for cap in (a, b):
+            oc = origin - cap
+            bq = rd @ oc
+            cq = oc @ oc - radius * radius
+            hq = bq * bq - cq
+            cap_hit = (hq >= 0.0) & ~body
+            t_cap = -bq - np.sqrt(np.where(cap_hit, hq, 0.0))
+            better = cap_hit & (t_cap > 0.0) & (t_cap < t)
+            t[better] = t_cap[better]
+        ok = np.isfinite(t) & (t > 0.0)
+        if not np.any(ok):
+            return
+        p = origin + rd[ok] * t[ok, None]
+        along = np.clip(((p - a) @ ba) / baba, 0.0, 1.0)
+        normal = p - (a + along[:, None] * ba)
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-9)
+        hits.merge(rr[ok], cc[ok], t[ok], normal, refl)
+
+    # ---- sensor physics -----------------------------------------------------------------------------
+    def _channels(self, hits: _Hits, dirs_world: np.ndarray, pose: np.ndarray, stamp: float) -> LidarFrame:
+        m = self.model
+        stamp_key = int(round(stamp * 1e6)) % (2**62)
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed & 0xFFFFFFFF, stamp_key]))
+        t = hits.t
+        finite = np.isfinite(t) & (t >= m.min_range_m) & (t <= m.max_range_m)
+        t_safe = np.where(finite, t, 1.0)
+        cos_inc = np.abs(np.einsum("hwk,hwk->hw", hits.normal, dirs_world))
+        refl_true = hits.reflectivity
+        expected_signal = m.signal_gain * (refl_true / 100.0) * cos_inc / np.maximum(t_safe, 1.0) ** 2
+        signal = expected_signal + np.sqrt(expected_signal + 1.0) * rng.standard_normal(t.shape)
+        returned = finite & (signal >= m.min_signal) & (rng.random(t.shape) >= m.dropout)
+        sigma = m.range_noise_m + m.range_noise_per_m * t_safe
+        measured = np.where(returned, t_safe + sigma * rng.standard_normal(t.shape), 0.0)
+        returned &= measured > 0.0
+        measured = np.where(returned, measured, 0.0)
+        texture = 1.0 + 0.06 * rng.standard_normal(t.shape)
+        reflectivity = np.where(returned, np.clip(refl_true * texture, 1.0, 255.0), 0.0)
+        signal = np.where(returned, np.clip(signal, 0.0, 65535.0), 0.0)
+        near_ir = self._ambient(hits, dirs_world, finite, rng)
+        xyz = self._dirs * measured[..., None]
+        return LidarFrame(
+            stamp=stamp,
+            range_m=measured.astype(np.float32),
+            signal=signal.astype(np.float32),
+            near_ir=near_ir.astype(np.float32),
+            reflectivity=reflectivity.astype(np.float32),
+            xyz=xyz.astype(np.float32),
+            sensor_to_world=pose.copy(),
+        )
+
+    def _ambient(self, hits: _Hits, dirs_world: np.ndarray, finite: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """NEAR_IR: sunlit surfaces and bright sky by day; only dark counts at night."""
+        m = self.model
+        if self.world.night:
+            level = np.full(finite.shape, m.night_ambient)
+        else:
+            lit = 0.25 + 0.75 * np.clip(hits.normal @ self._sun, 0.0, 1.0)
+            surface = m.day_ambient * (hits.reflectivity / 100.0) * lit
+            sky = m.day_ambient * (0.6 + 0.4 * np.clip(dirs_world[..., 2], 0.0, 1.0))
+            level = np.where(finite, surface, sky)
+        return np.clip(level + np.sqrt(level + 1.0) * rng.standard_normal(level.shape), 0.0, 65535.0)
