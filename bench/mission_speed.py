@@ -1,11 +1,12 @@
 """Wall time of a headless simulated mission against the simulated mission time it covers.
 
-    python bench/mission_speed.py [SCENARIO]     (default scenarios/site_12.yaml)
+    python bench/mission_speed.py [SCENARIO] [--thread]     (default scenarios/site_12.yaml)
 
 Prints one table: the mission's simulated seconds, the wall seconds it took, and their ratio, next to a
 baseline measured in the same process (the same scenario with no window skills registered), so the cost of
-the skills and of the tree can be read apart on a noisy shared machine. Target: 20 simulated minutes of
-site_12 in under 60 s.
+the skills and of the tree can be read apart on a noisy shared machine. The full mission runs its skills in
+a process, as ``triage run`` does; ``--thread`` adds a row with them on a thread (sharing the simulation's
+GIL), the way it was before. Target: 20 simulated minutes of site_12 in under 60 s.
 """
 
 from __future__ import annotations
@@ -20,12 +21,17 @@ from backends.sim import load_scenario, run_mission, simulated_skills  # noqa: E
 
 
 def main() -> int:
-    path = sys.argv[1] if len(sys.argv) > 1 else str(Path(__file__).resolve().parents[1] / "scenarios" / "site_12.yaml")
+    args = [a for a in sys.argv[1:] if a != "--thread"]
+    path = args[0] if args else str(Path(__file__).resolve().parents[1] / "scenarios" / "site_12.yaml")
     scenario = load_scenario(path)
     rows = []
-    for label, skills in (("baseline: no window skills", {}), ("full mission (default skills)", simulated_skills(scenario.world.casualties, scenario.seed))):
+    runs = [("baseline: no window skills", False, False), ("full mission (default skills)", True, True)]
+    if "--thread" in sys.argv[1:]:
+        runs.append(("full, skills on a thread", True, False))
+    for label, with_skills, in_process in runs:
+        skills = simulated_skills(scenario.world.casualties, scenario.seed) if with_skills else {}
         start = time.perf_counter()
-        result = run_mission(scenario, skills=skills)
+        result = run_mission(scenario, skills=skills, skill_process=in_process)
         wall = time.perf_counter() - start
         rows.append((label, result.end_time_s, wall, len(result.reports), result.score["total"]))
     base_wall = rows[0][2]

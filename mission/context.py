@@ -23,6 +23,7 @@ from mission.mission_config import MissionParams, SiteConfig
 from mission.perception import Perception
 from mission.registry import CasualtyRegistry
 from mission.skill_executor import SkillExecutor
+from mission.skill_process import ProcessSkillExecutor
 from mission.workers import Worker
 from skills.navigation.planning import OccupancyGrid
 from skills.outcome import WindowSkill
@@ -76,7 +77,7 @@ class MissionContext:
     georeference: LiveGeoreference
     known_grid: OccupancyGrid | None
     reporter: Reporter
-    executor: SkillExecutor
+    executor: SkillExecutor | ProcessSkillExecutor
     workers: Workers
     perception: Perception
     exploration: Exploration

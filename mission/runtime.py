@@ -25,6 +25,7 @@ from mission.mission_config import MissionConfig
 from mission.perception import Perception
 from mission.registry import CasualtyRegistry
 from mission.skill_executor import SkillExecutor
+from mission.skill_process import ProcessSkillExecutor
 from mission.trees.mission_tree import build_mission_tree
 from mission.workers import make_worker
 from skills.navigation.georeference import SurveyedPose
@@ -71,6 +72,7 @@ class MissionInputs:
     reporter: Reporter = field(default_factory=MemoryReporter)
     wait_for_skills: bool | None = None  # default: wait in lockstep (simulation), poll otherwise
     known_casualties: dict[int, tuple[float, float]] = field(default_factory=dict)  # id -> (lat, lon), from an outbox
+    skill_process: bool = False  # run the skills in a process (mission.skill_process): only skills that keep no state
 
 
 def build_mission(inputs: MissionInputs, journal: Journal = lambda e: None
@@ -95,7 +97,8 @@ def build_mission(inputs: MissionInputs, journal: Journal = lambda e: None
     if live_map is not None:  # frontiers mean something once a whole scan is in: mapped and searched for people
         exploration = FrontierExploration(lambda: live_map.frontiers, lambda: perception.scans > 0)
     block = inputs.lockstep if inputs.wait_for_skills is None else inputs.wait_for_skills
-    executor = SkillExecutor(block=block)
+    executor: SkillExecutor | ProcessSkillExecutor = (ProcessSkillExecutor(block=block) if inputs.skill_process
+                                                      else SkillExecutor(block=block))
     georeference = LiveGeoreference(inputs.odom_to_site, site.origin, gnss=inputs.devices.gnss, survey=inputs.survey,
                                     worker=workers.planner)
     recent = RecentEvents(journal)  # the journal, with the last few events kept for the operator view

@@ -8,7 +8,7 @@ false on a robot, where the tree keeps ticking and polls.
 from __future__ import annotations
 
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 
 class SkillJob:
@@ -41,6 +41,9 @@ class SkillExecutor:
     def submit(self, fn: Callable[..., Any], *args: Any) -> SkillJob:
         """Start ``fn(*args)`` on the worker."""
         return SkillJob(self._pool.submit(fn, *args))
+
+    def render_ahead(self, frames: Sequence[Any]) -> None:
+        """Nothing: on a thread, frames render where they are read (see ``ProcessSkillExecutor.render_ahead``)."""
 
     def shutdown(self) -> None:
         """Stop the workers, dropping jobs not started."""

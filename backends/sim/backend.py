@@ -27,10 +27,12 @@ class SimBackend:
 
     name = "sim"
 
-    def __init__(self, scenario: Scenario, clock: Clock) -> None:
+    def __init__(self, scenario: Scenario, clock: Clock, *, lazy_close_ups: bool = False) -> None:
+        """``lazy_close_ups``: the face and chest close-ups render when read (by a skill process), not when taken."""
         self.scenario = scenario
         self.robot = SimRobot(world=scenario.world, clock=clock, config=scenario.robot, seed=scenario.seed,
                               occluded_tags=scenario.occluded_tags, faults=scenario.faults)
+        self.robot.gimbal_camera.lazy_close_ups = lazy_close_ups
 
     @property
     def modelled_people(self) -> bool:

@@ -20,7 +20,8 @@ def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = N
                 observers: Sequence[Observer] = (), journal: Callable[[dict[str, Any]], None] = lambda e: None,
                 grace_s: float = 120.0, wait_for_skills: bool = True, stop: StopRequest | None = None,
                 reporter: Reporter | None = None,
-                known_casualties: dict[int, tuple[float, float]] | None = None) -> MissionResult:
+                known_casualties: dict[int, tuple[float, float]] | None = None,
+                skill_process: bool = False) -> MissionResult:
     """Tick the simulated mission to its end (or budget plus ``grace_s``) as fast as the machine allows.
 
     ``skills`` are the window skills to register (none by default; ``SimBackend.skills()`` gives the full set).
@@ -28,16 +29,18 @@ def run_mission(scenario: Scenario, *, skills: dict[str, WindowSkill] | None = N
     ``wait_for_skills`` (the default) lets the mission wait for them with the clock stopped, which keeps a
     simulated run deterministic; False polls as a real robot does, so timing then depends on the machine.
     ``reporter`` replaces the in-memory inbox (an outbox); ``known_casualties`` (id -> latitude, longitude) are
-    casualties an earlier run reported, which this one does not inspect again.
+    casualties an earlier run reported, which this one does not inspect again. ``skill_process`` runs the skills
+    in a process of their own (same results, the simulation's GIL left free): only for skills that keep no
+    state the caller reads afterwards, such as :func:`backends.sim.skills.simulated_skills`.
     """
     clock = SimClock()
-    backend = SimBackend(scenario, clock)
+    backend = SimBackend(scenario, clock, lazy_close_ups=skill_process)  # rendered where the skills read them
     config = scenario.mission_config()
     inputs = MissionInputs(config=config, devices=backend.devices(), clock=clock, lockstep=True,
                            skills=dict(skills or {}), people_detector=backend.people_detector(),
                            known_grid=backend.known_grid(config.params.standoff_clearance_m),
                            wait_for_skills=wait_for_skills,
-                           known_casualties=dict(known_casualties or {}))
+                           known_casualties=dict(known_casualties or {}), skill_process=skill_process)
     if reporter is not None:  # an outbox to a server; the in-memory inbox otherwise
         inputs.reporter = reporter
     ctx, tree = build_mission(inputs, journal)

@@ -51,6 +51,35 @@ CLOSE_UP_VIEWS: tuple[tuple[str, float, float], ...] = (("face", 2.5, 5.0), ("ch
 """(view, minimum zoom, maximum distance in metres)."""
 
 
+@dataclass(frozen=True, eq=False)
+class SceneRender:
+    """What one scene frame shows, rendered when called: a value, so a frame can travel unrendered to a skill
+    process (which renders it only if it reads it) and give the same bytes there."""
+
+    world: World
+    true_pose: np.ndarray
+    intrinsics: Intrinsics
+    seed: int
+    index: int
+    occluded_tags: frozenset[str]
+
+    def __call__(self) -> np.ndarray:
+        return render_scene(self.world, self.true_pose, self.intrinsics, rng=np.random.default_rng((self.seed, self.index)),
+                            occluded_tags=self.occluded_tags)
+
+
+@dataclass(frozen=True, eq=False)
+class CloseUpRender:
+    """One close-up frame, rendered when called: ``renderer`` at ``t`` seconds into the filming (a value that
+    travels to a skill process, as :class:`SceneRender` does)."""
+
+    renderer: CloseUp
+    t: float
+
+    def __call__(self) -> np.ndarray:
+        return self.renderer(self.t)
+
+
 class SimCamera:
     """Frames at a fixed rate, each rendered at its own timestamp; ``read_new`` returns those not yet read."""
 
@@ -67,6 +96,11 @@ class SimCamera:
         self.zoom = 1.0
         self.occluded_tags = occluded_tags
         self.close_ups: dict[tuple[str, str], CloseUp] = {}
+        # Close-ups render when read, like scene frames, where their reader is a skill process (it renders them
+        # there, off the simulation's GIL); otherwise at once, on the simulation's thread, which keeps a polling
+        # mission's skill thread from spending its time rendering.
+        self.lazy_close_ups = False
+        self._close_up_sizes: dict[tuple[str, str], tuple[int, int]] = {}
         self.dropout_until = -math.inf
         self._cursors: dict[str, int] = {}
         self._filming: tuple[tuple[str, str] | None, float] = (None, 0.0)  # close-up in view, since when
@@ -100,22 +134,26 @@ class SimCamera:
         if view != self._filming[0]:
             self._filming = (view, stamp)
         if view is not None:
-            image = self.close_ups[view](stamp - self._filming[1])
-            h, w = image.shape[:2]
+            render = CloseUpRender(self.close_ups[view], stamp - self._filming[1])
+            image = None
+            if not self.lazy_close_ups or view not in self._close_up_sizes:  # the first one tells the size
+                image = render()
+                self._close_up_sizes[view] = (image.shape[1], image.shape[0])
+            w, h = self._close_up_sizes[view]
             scale = w / self.model.width
             k = Intrinsics(k.fx * scale, k.fy * scale, w / 2.0, h / 2.0, w, h)
-            return CameraFrame(stamp=stamp, image=image, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
-                               source=f"{self.name}:{view[1]}:{view[0]}")
+            source = f"{self.name}:{view[1]}:{view[0]}"
+            if image is not None:
+                return CameraFrame(stamp=stamp, image=image, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
+                                   source=source)
+            return LazyCameraFrame(stamp=stamp, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom, source=source,
+                                   render=render, render_ahead=True)
         # A scene frame is rendered when first read: the multi-view window keeps frames for their poses and a
         # window's settling time drops its frames, so most are never looked at. The render depends only on
         # what is fixed here (pose, lens, seed, index), so its bytes do not depend on when it runs.
-        world, seed, occluded = self.world, self.seed, self.occluded_tags
-
-        def render() -> np.ndarray:
-            return render_scene(world, true_pose, k, rng=np.random.default_rng((seed, index)), occluded_tags=occluded)
-
         return LazyCameraFrame(stamp=stamp, intrinsics=k, camera_to_world=odom_pose, zoom=self.zoom,
-                               source=f"{self.name}:scene", render=render)
+                               source=f"{self.name}:scene",
+                               render=SceneRender(self.world, true_pose, k, self.seed, index, self.occluded_tags))
 
     def read_new(self, max_frames: int = 64, consumer: str = "") -> list[CameraFrame]:
         """Every frame exposed since ``consumer`` last read (the newest ``max_frames`` of them), oldest first.

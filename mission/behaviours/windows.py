@@ -136,10 +136,11 @@ class CaptureFrames(MissionBehaviour):
                 new = camera.read_new(max_frames=1, consumer="capture")
             else:
                 new = camera.read_new(consumer="capture")
-            for frame in new:
-                if frame.stamp >= self._start + self.settle_s:
-                    frames.append(frame)
-                    self._last[name] = frame.stamp
+            kept = [frame for frame in new if frame.stamp >= self._start + self.settle_s]
+            frames.extend(kept)
+            if kept:
+                self._last[name] = kept[-1].stamp
+                self.ctx.executor.render_ahead(kept)  # a skill process may render them while the window films
             self._watch(name, bool(new), min(self.fps, camera.fps))
         self.feedback_message = f"{len(frames)} frames"
         return Status.RUNNING

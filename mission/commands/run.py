@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     if scenario is None:
         return 2
     if args.backend == "sim":
-        return _run(args, sim, scenario, sim.run_mission)
+        return _run(args, sim, scenario, functools.partial(sim.run_mission, skill_process=True))  # its own skills
     loopback = load_backend(args.backend)
     try:  # the fakes start before any output file is opened: a fake that cannot start is one message
         scale = loopback.default_time_scale() if args.time_scale is None else args.time_scale

@@ -1,0 +1,158 @@
+"""Window skills in a worker process, so their Python work never holds the GIL the simulation ticks with.
+
+On a thread, a skill (optical flow, rPPG, triangulation, the keypoint model) and the simulator (LiDAR ray
+casting, rendering, the tree) take turns on one GIL, so two cores do the work of one. A process has its own
+GIL. The frames travel through shared memory (:mod:`mission.shared_arrays`): one copy of the images, a few
+kilobytes through the pipe, and frames no one has looked at travel as their recipe and render over there.
+
+Only for skills that keep no state the caller reads: the process works on a copy of the skill, so what
+``analyse`` writes into ``self`` stays there. The composition root says which skills those are
+(``skill_process`` in :class:`mission.runtime.MissionInputs`); a job that cannot be pickled (a lambda, a
+local class) runs on a thread instead. Results are the same values as on a thread: the same code on the same
+inputs, and the mission waits for them at the same simulated instants.
+
+One process serves every mission of this interpreter (it is started on the first job, from a forkserver
+that has imported numpy, OpenCV and SciPy once): a test session or a sweep pays the start-up once. As with any
+multiprocessing, a script that runs a mission does so under ``if __name__ == "__main__":``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import pickle
+import signal
+import threading
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Callable, Sequence
+
+from mission.shared_arrays import Packed, pack, unpack
+from mission.skill_executor import SkillJob
+
+#: What the forkserver imports once, so a worker starts with the heavy libraries loaded. Only installed
+#: libraries: Python 3.11's forkserver ignores the caller's sys.path, so this project's packages would come from
+#: wherever the bare interpreter finds them (another checkout); the worker imports them itself, on the caller's
+#: sys.path, with its first job.
+PRELOAD = ("numpy", "cv2", "scipy.signal", "scipy.ndimage", "scipy.interpolate")
+
+#: Frames rendered ahead per message: enough that a message's cost (a close-up renderer's textures travel with
+#: each) is small beside the rendering, few enough that the last batch of a window is rendered before it closes.
+RENDER_BATCH = 24
+
+_lock = threading.Lock()
+_pool: ProcessPoolExecutor | None = None
+
+
+def _shared_pool() -> ProcessPoolExecutor:
+    """The interpreter's skill process (one worker, so jobs run in submission order), started on first use."""
+    global _pool
+    with _lock:
+        if _pool is None or getattr(_pool, "_broken", False):
+            context = multiprocessing.get_context("forkserver")
+            context.set_forkserver_preload(list(PRELOAD))
+            _pool = ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_ignore_interrupts)
+        return _pool
+
+
+def _ignore_interrupts() -> None:
+    """In the worker: Ctrl-C reaches the whole process group, but stopping is the mission's call (a safe stop
+    still files what the worker computes), so the worker leaves SIGINT to its parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_packed(packed: Packed) -> Any:
+    """In the worker: unpack ``(fn, args)`` and return ``fn(*args)`` (an error travels back in the future)."""
+    (fn, args), block = unpack(packed)
+    try:
+        return fn(*args)
+    finally:
+        del fn, args
+        if block is not None:
+            try:
+                block.close()
+            except BufferError:  # the result still holds a view of a frame: the block closes with the process
+                pass
+
+
+def render_all(recipes: list[Callable[[], Any]]) -> list[Any]:
+    """In the worker: render each frame of a batch (what :meth:`ProcessSkillExecutor.render_ahead` sends)."""
+    return [render() for render in recipes]
+
+
+class ProcessSkillExecutor:
+    """A :class:`mission.skill_executor.SkillExecutor` whose jobs run in the shared skill process.
+
+    ``render_ahead`` lets the process render a window's close-ups while the window still films, in batches of
+    :data:`RENDER_BATCH`, instead of all at once when the window closes and the mission soon waits for it.
+    """
+
+    def __init__(self, *, block: bool) -> None:
+        self.block = block
+        self._futures: list[Future] = []
+        self._thread: ThreadPoolExecutor | None = None
+        self._ahead: list[Any] = []
+
+    def render_ahead(self, frames: Sequence[Any]) -> None:
+        """Have the process render these frames' images (those marked ``render_ahead`` and not yet rendered),
+        a batch at a time; each frame keeps its image when it comes back. A frame a job takes before then
+        travels as its recipe and renders in that job: the same bytes either way."""
+        self._ahead.extend(f for f in frames if getattr(f, "render_ahead", False) and f.recipe is not None)
+        if len(self._ahead) < RENDER_BATCH:
+            return
+        pairs = [(f, f.recipe) for f in self._ahead]
+        self._ahead = []
+        batch = [f for f, r in pairs if r is not None]  # not rendered meanwhile (read on this side)
+        try:
+            packed, block = pack((render_all, ([r for _, r in pairs if r is not None],)))
+        except (pickle.PicklingError, TypeError, AttributeError):
+            return  # a render that cannot travel: the frame renders where it is read
+        future = _submit(packed, block)
+        self._futures.append(future)
+
+        def keep(done: Future) -> None:
+            if not done.cancelled() and done.exception() is None:
+                for frame, image in zip(batch, done.result()):
+                    frame.provide(image)
+        future.add_done_callback(keep)
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> SkillJob:
+        """Start ``fn(*args)`` in the process; on a thread when the job cannot be pickled."""
+        try:
+            packed, block = pack((fn, args))
+        except (pickle.PicklingError, TypeError, AttributeError):  # what pickle raises for an unpicklable part
+            return self._on_thread(fn, *args)
+        future = _submit(packed, block)
+        self._futures.append(future)
+        return SkillJob(future)
+
+    def _on_thread(self, fn: Callable[..., Any], *args: Any) -> SkillJob:
+        if self._thread is None:
+            self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="skill")
+        future = self._thread.submit(fn, *args)
+        self._futures.append(future)
+        return SkillJob(future)
+
+    def shutdown(self) -> None:
+        """Drop this mission's jobs not started; the process stays for the interpreter's next mission."""
+        for future in self._futures:
+            future.cancel()
+        self._futures.clear()
+        if self._thread is not None:
+            self._thread.shutdown(wait=False, cancel_futures=True)
+
+
+def _submit(packed: Packed, block: Any) -> Future:
+    """``packed`` to the process (a new one if the last died: killed, out of memory); its block freed after."""
+    try:
+        future = _shared_pool().submit(run_packed, packed)
+    except BrokenProcessPool:
+        future = _shared_pool().submit(run_packed, packed)
+    if block is not None:
+        future.add_done_callback(lambda _: _release(block))
+    return future
+
+
+def _release(block: Any) -> None:
+    """The sender's end of a job's shared block: gone once the worker has answered."""
+    block.close()
+    block.unlink()
