@@ -13,8 +13,11 @@ rendered frame uses it to travel as its recipe, so a frame nobody looks at is ne
 
 from __future__ import annotations
 
+import errno
 import io
+import os
 import pickle
+import resource
 from dataclasses import dataclass
 from multiprocessing import shared_memory
 from typing import Any
@@ -23,6 +26,7 @@ import numpy as np
 
 #: Arrays at least this large go to shared memory; smaller ones are cheaper inline in the pickle.
 MIN_SHARED_BYTES = 1 << 14
+_SHM_DIR = "/dev/shm"  # where POSIX shared memory lives on Linux (elsewhere the check is the size limit only)
 _ALIGN = 64  # every array starts on a cache line, so the receiver's views are as fast as the sender's arrays
 
 
@@ -82,6 +86,7 @@ def pack(obj: Any) -> tuple[Packed, shared_memory.SharedMemory | None]:
     for array in pickler.arrays:
         places.append(ArrayPlace(offset, tuple(array.shape), array.dtype.str))
         offset += -(-array.nbytes // _ALIGN) * _ALIGN
+    _check_room(offset)
     block = shared_memory.SharedMemory(create=True, size=max(offset, 1))
     try:
         for array, place in zip(pickler.arrays, places):
@@ -93,6 +98,19 @@ def pack(obj: Any) -> tuple[Packed, shared_memory.SharedMemory | None]:
         block.unlink()
         raise
     return Packed(buffer.getvalue(), block.name, tuple(places)), block
+
+
+def _check_room(size: int) -> None:
+    """OSError unless a block of ``size`` bytes fits: shared memory is a file (in /dev/shm on Linux), so a file
+    size limit (``ulimit -f``) refuses it, and a tmpfs that fills up kills the writer with SIGBUS instead of an
+    error, so the free space is asked first (with room to spare for the blocks of jobs still in flight)."""
+    soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    if soft != resource.RLIM_INFINITY and size > soft:
+        raise OSError(errno.EFBIG, f"a {size} byte shared block is over the file size limit ({soft} bytes)")
+    if os.path.isdir(_SHM_DIR):
+        stats = os.statvfs(_SHM_DIR)
+        if size * 2 > stats.f_bavail * stats.f_frsize:
+            raise OSError(errno.ENOSPC, f"{_SHM_DIR} has no room for a {size} byte shared block")
 
 
 class _SharedUnpickler(pickle.Unpickler):

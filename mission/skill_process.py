@@ -91,11 +91,14 @@ class ProcessSkillExecutor:
         self._futures: list[Future] = []
         self._thread: ThreadPoolExecutor | None = None
         self._ahead: list[Any] = []
+        self._no_shared_memory = False
 
     def render_ahead(self, frames: Sequence[Any]) -> None:
         """Have the process render these frames' images (those marked ``render_ahead`` and not yet rendered),
         a batch at a time; each frame keeps its image when it comes back. A frame a job takes before then
         travels as its recipe and renders in that job: the same bytes either way."""
+        if self._no_shared_memory:
+            return
         self._ahead.extend(f for f in frames if getattr(f, "render_ahead", False) and f.recipe is not None)
         if len(self._ahead) < RENDER_BATCH:
             return
@@ -106,6 +109,9 @@ class ProcessSkillExecutor:
             packed, block = pack((render_all, ([r for _, r in pairs if r is not None],)))
         except (pickle.PicklingError, TypeError, AttributeError):
             return  # a render that cannot travel: the frame renders where it is read
+        except OSError:
+            self._no_shared_memory = True
+            return
         future = _submit(packed, block)
         self._futures.append(future)
 
@@ -116,10 +122,16 @@ class ProcessSkillExecutor:
         future.add_done_callback(keep)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> SkillJob:
-        """Start ``fn(*args)`` in the process; on a thread when the job cannot be pickled."""
+        """Start ``fn(*args)`` in the process; on a thread when the job cannot be pickled, or when shared memory
+        cannot be had (a full /dev/shm, a file size limit: it is a file), which is then not tried again."""
+        if self._no_shared_memory:
+            return self._on_thread(fn, *args)
         try:
             packed, block = pack((fn, args))
         except (pickle.PicklingError, TypeError, AttributeError):  # what pickle raises for an unpicklable part
+            return self._on_thread(fn, *args)
+        except OSError:
+            self._no_shared_memory = True
             return self._on_thread(fn, *args)
         future = _submit(packed, block)
         self._futures.append(future)

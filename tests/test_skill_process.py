@@ -116,6 +116,23 @@ def test_a_job_that_cannot_be_pickled_runs_on_a_thread() -> None:
         executor.shutdown()
 
 
+def test_without_shared_memory_the_jobs_run_on_a_thread(monkeypatch) -> None:
+    """A full /dev/shm or a file size limit (``ulimit -f``) makes the block fail: the mission goes on, on a thread."""
+    import mission.skill_process as skill_process
+
+    def no_room(obj):
+        raise OSError(27, "File too large")
+
+    monkeypatch.setattr(skill_process, "pack", no_room)
+    executor = ProcessSkillExecutor(block=True)
+    try:
+        seen: list[int] = []
+        assert executor.submit(seen.append, 1).result() is None and seen == [1]  # ran here
+        assert executor.submit(seen.append, 2).result() is None and seen == [1, 2]
+    finally:
+        executor.shutdown()
+
+
 @pytest.fixture(scope="module")
 def short_mission() -> Scenario:
     params = MissionParams(time_budget_s=150.0, polygon_steps=4, mapping="truth",
