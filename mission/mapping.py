@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Callable, Sequence
 
+import numpy as np
+
 from hardware.frames import LidarFrame
 from skills.navigation.frontiers import frontier_goals
 from skills.navigation.lidar_map import LidarMap
@@ -30,6 +32,7 @@ class LiveMap:
         self.clearance_m, self.robot_xy, self.assumed_depth_m = clearance_m, robot_xy, assumed_depth_m
         self.grid: OccupancyGrid = self.planning_grid()
         self.frontiers: list[Point] = []
+        self.known_m2 = 0.0  # known ground inside the fence after the newest scan: has the map settled?
         self.scans = 0
 
     def planning_grid(self) -> OccupancyGrid:
@@ -43,7 +46,8 @@ class LiveMap:
     def integrate(self, frame: LidarFrame) -> None:
         """Worker side: fold one scan in, then publish the new grid and frontiers."""
         self.map.integrate(frame)
-        self.scans += 1
         grid = self.planning_grid()
-        frontiers = frontier_goals(self.map, self.fence, self.robot_xy())
+        frontiers = frontier_goals(self.map, self.fence, self.robot_xy(), blocked=grid.blocked)
         self.grid, self.frontiers = grid, frontiers
+        self.known_m2 = float(np.count_nonzero(self.map.known & self.map.inside_fence)) * self.map.resolution ** 2
+        self.scans += 1  # last: a reader that sees the new count sees the grid and frontiers made with it

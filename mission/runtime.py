@@ -93,7 +93,8 @@ def build_mission(inputs: MissionInputs, journal: Journal = lambda e: None
     perception = Perception(inputs.devices, workers.perception, detector=inputs.people_detector,
                             map_update=live_map.integrate if live_map is not None else None)
     if live_map is not None:  # frontiers mean something once a whole scan is in: mapped and searched for people
-        exploration = FrontierExploration(lambda: live_map.frontiers, lambda: perception.scans > 0)
+        exploration = FrontierExploration(lambda: live_map.frontiers, lambda: perception.scans > 0,
+                                          progress=lambda: (live_map.scans, live_map.known_m2))
     block = inputs.lockstep if inputs.wait_for_skills is None else inputs.wait_for_skills
     executor = SkillExecutor(block=block)
     georeference = LiveGeoreference(inputs.odom_to_site, site.origin, gnss=inputs.devices.gnss, survey=inputs.survey,

@@ -16,7 +16,7 @@ from map_scenes import relabel, rigid, scan, scene
 from skills.navigation.frontiers import frontier_cells, frontier_clusters, frontier_goals
 from skills.navigation.geofence import Geofence
 from skills.navigation.lidar_map import LidarMap
-from skills.navigation.planning import astar
+from skills.navigation.planning import OccupancyGrid, astar
 
 BOXES = (Box(4.0, 0.0, 1.0, 3.0, height=1.5), Box(-3.0, 4.0, 2.0, 0.6, height=1.0))
 WORLD = scene(*BOXES)
@@ -179,3 +179,23 @@ def test_bad_fence_or_robot_position_gives_a_clear_value_error(fence, robot, wor
         frontier_goals(m, fence, robot)
     with pytest.raises(ValueError, match="min_cells"):
         frontier_goals(m, SMALL_FENCE, (0.0, 0.0), min_cells=0)
+
+
+def test_goals_are_chosen_on_the_callers_planner_grid_when_it_is_more_careful():
+    fence = [(-12.0, -12.0), (25.0, -12.0), (25.0, 12.0), (-12.0, 12.0)]
+    m = LidarMap.for_fence(fence)
+    m.integrate(scan(WORLD, 0.0, 0.0))
+    default = frontier_goals(m, fence, (0.0, 0.0))
+    # The caller's planner also keeps 1.5 m off the first default goal (unseen ground behind a surface, say).
+    rows, cols = np.indices(m.shape)
+    gx, gy = default[0]
+    xs, ys = m.x_min + (cols + 0.5) * m.resolution, m.y_min + (rows + 0.5) * m.resolution
+    blocked = m.planning_grid(0.6).blocked | (np.hypot(xs - gx, ys - gy) < 1.5)
+    grid = OccupancyGrid(blocked=blocked, x_min=m.x_min, y_min=m.y_min, resolution=m.resolution)
+    goals = frontier_goals(m, fence, (0.0, 0.0), blocked=blocked)
+    assert goals and default[0] not in goals
+    for x, y in goals:  # every goal offered is one that planner reaches
+        assert grid.free(x, y) and math.hypot(x - gx, y - gy) >= 1.5
+        assert astar(grid, (0.0, 0.0), [(x, y)]) is not None
+    with pytest.raises(ValueError, match="blocked must be a mask of the map's shape"):
+        frontier_goals(m, fence, (0.0, 0.0), blocked=blocked[1:])

@@ -182,11 +182,13 @@ class Explore(MoveQueue):
     """Walk to the next exploration goal; succeed early once a casualty is waiting, fail when the site is covered.
 
     A goal leaves the list when it is reached or found unreachable; a walk cut short (a casualty seen, a
-    failed move) keeps it for later.
+    failed move) keeps it for later. No goal left is not yet the site covered: the exploration says
+    (``covered``); until it does the robot stands and plans again on each new map (``version``).
     """
 
     def initialise(self) -> None:
         self._goal: tuple[float, float] | None = None
+        self._waiting_for: int | None = None  # the map version that offered no goal
         self._deferred = not self.ctx.exploration.ready()
         if not self._deferred:
             super().initialise()
@@ -198,18 +200,20 @@ class Explore(MoveQueue):
         def compute() -> Plan:
             goal, path, unreachable = nearest_reachable(grid, (pose.x, pose.y), goals)
             info = {"goal": goal, "unreachable": unreachable, "left": len(goals) - len(unreachable) - (goal is not None)}
-            if goal is None:
-                return Plan(error="site covered: no exploration goal left", info=info)
             return Plan(moves=list(path[1:]), info=info)
         return compute
 
     def accept(self, plan: Plan) -> None:
-        self.ctx.exploration.drop(plan.info.get("unreachable", []))
+        exploration = self.ctx.exploration
+        exploration.drop(plan.info.get("unreachable", []))
         self._goal = plan.info.get("goal")
-        if self._goal is None:
-            self.ctx.exploration_done = True
-        else:
+        if self._goal is not None:
             self.feedback_message = f"to ({self._goal[0]:.1f}, {self._goal[1]:.1f}), {plan.info['left']} goals left"
+        elif exploration.covered():
+            self.ctx.exploration_done = True
+            self._plan_error = "site covered: no exploration goal left"
+        else:
+            self._waiting_for = exploration.version()
 
     def update(self) -> Status:
         if self.ctx.registry.pending():
@@ -221,7 +225,15 @@ class Explore(MoveQueue):
                 return Status.RUNNING
             self._deferred = False
             super().initialise()
+        if self._waiting_for is not None:
+            if self.ctx.exploration.version() == self._waiting_for:
+                return Status.RUNNING
+            self._waiting_for = None
+            super().initialise()  # a new map: plan again
         status = super().update()
+        if self._waiting_for is not None:  # this plan found no goal, and the site is not covered yet
+            self.feedback_message = "no exploration goal yet: waiting for the map to settle"
+            return Status.RUNNING
         if self._goal is not None and status is Status.SUCCESS:
             self.ctx.exploration.reached(self._goal)
         elif self._goal is not None and status is Status.FAILURE:

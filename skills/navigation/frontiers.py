@@ -8,7 +8,9 @@ centroid (a point on the frontier, even when the cluster is a curved arc); its g
 that anchor where the robot can stand: known free, outside every inflated obstacle, at least the
 clearance away from unknown ground (which may hide a face the beams grazed), inside the fence and in the
 robot's connected free space of the planning grid (unknown counted passable, as ``astar`` does). When
-nothing inside the fence is unknown next to free ground, there are no frontiers and exploration is done.
+nothing reachable inside the fence is unknown next to free ground, there are no frontiers. One empty list
+does not mean the site is covered (a first scan from a cramped start may offer no standable goal yet):
+``mission.exploration.FrontierExploration`` judges that over several scans.
 
 A frontier the robot cannot resolve (a slot too narrow to see into) would bring it back for ever: the
 caller passes the goals it has already reached as ``visited`` and clusters whose goal lies within
@@ -143,8 +145,14 @@ def frontier_clusters(lidar_map: LidarMap, fence: Sequence[tuple[float, float]],
                       goal_search_m: float = FrontierConfig.goal_search_m,
                       visited: Sequence[tuple[float, float]] = (),
                       visited_radius_m: float = FrontierConfig.visited_radius_m,
-                      min_unknown_cells: int = FrontierConfig.min_unknown_cells) -> list[Frontier]:
-    """Frontier clusters with a reachable goal each, nearest goal first (see the module docstring)."""
+                      min_unknown_cells: int = FrontierConfig.min_unknown_cells,
+                      blocked: np.ndarray | None = None) -> list[Frontier]:
+    """Frontier clusters with a reachable goal each, nearest goal first (see the module docstring).
+
+    ``blocked`` (the map's shape): the cells the caller's planner will not enter, when it is more careful
+    than ``lidar_map.planning_grid(clearance_m)`` (unseen ground behind a seen surface, say). Goals are then
+    chosen on the planner's own free cells, so a goal offered is a goal the planner reaches.
+    """
     for name, value in (("min_cells", min_cells), ("min_unknown_cells", min_unknown_cells)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be a whole number >= 1, got {value!r}")
@@ -168,7 +176,12 @@ def frontier_clusters(lidar_map: LidarMap, fence: Sequence[tuple[float, float]],
     big = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= min_cells]
     if not big:
         return []
-    passable = ~lidar_map.planning_grid(clearance_m).blocked[r0:r1, c0:c1] & inside
+    if blocked is None:
+        blocked = lidar_map.planning_grid(clearance_m).blocked
+    elif getattr(blocked, "shape", None) != lidar_map.shape:
+        raise ValueError(f"blocked must be a mask of the map's shape {lidar_map.shape}, "
+                         f"got {getattr(blocked, 'shape', type(blocked).__name__)}")
+    passable = ~np.asarray(blocked, dtype=bool)[r0:r1, c0:c1] & inside
     # Distance (cells) from every known cell to the nearest unknown one; 0 on unknown cells.
     to_unknown = cv2.distanceTransform(known.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     rr, rc = lidar_map.cell(*xy)
@@ -196,8 +209,11 @@ def frontier_clusters(lidar_map: LidarMap, fence: Sequence[tuple[float, float]],
 
 def frontier_goals(lidar_map: LidarMap, fence: Sequence[tuple[float, float]], robot_xy: tuple[float, float], *,
                    min_cells: int = FrontierConfig.min_cells, clearance_m: float = FrontierConfig.clearance_m,
-                   visited: Sequence[tuple[float, float]] = ()) -> list[tuple[float, float]]:
+                   visited: Sequence[tuple[float, float]] = (),
+                   blocked: np.ndarray | None = None) -> list[tuple[float, float]]:
     """Exploration goals (x, y, odometry frame), one per frontier cluster, nearest the robot first;
-    empty when the known area covers the fence (exploration is done). ``visited``: goals already reached."""
+    empty when the known area covers the fence (or nothing of it is reachable now: whether exploration is
+    done is the caller's judgement over several scans). ``visited``: goals already reached; ``blocked``: the
+    planner's blocked cells (see ``frontier_clusters``)."""
     return [f.goal for f in frontier_clusters(lidar_map, fence, robot_xy, min_cells=min_cells,
-                                              clearance_m=clearance_m, visited=visited)]
+                                              clearance_m=clearance_m, visited=visited, blocked=blocked)]
