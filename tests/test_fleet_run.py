@@ -6,9 +6,12 @@ few seconds of CPU; the site_24_two figures are ``bench/fleet_acceptance.py``'s.
 
 from __future__ import annotations
 
+import collections
+
 import pytest
 
 pytest.importorskip("zenoh")
+httpx = pytest.importorskip("httpx")
 
 from backends.sim import load_scenario  # noqa: E402
 from backends.sim.fleet import FleetResult, run_fleet  # noqa: E402
@@ -87,15 +90,46 @@ def test_two_robots_share_the_site_deterministically_and_ignore_malformed_messag
         [(a["t"], a["inspected_tracks"]) for a in first.robots.values()]
 
 
-def test_a_cut_station_link_loses_no_result_and_duplicates_no_report(write_scenario):
-    scenario = load_scenario(write_scenario(SITE))
-    result = run_fleet(scenario, skills=False, silence_timeout_s=15.0, cuts={"alpha": [(20.0, 60.0)]})
-    alpha = [e["event"] for e in result.events if e["robot"] == "alpha"]
-    assert "silent" in alpha and "back" in alpha  # the station gave up on it, then heard it again
-    assert [what for _, what in result.robots["alpha"]["link_log"] if what.startswith("link")] == \
-        ["link cut", "link restored"]
+def test_a_cut_station_link_loses_no_result_and_duplicates_no_report(write_scenario, tmp_path):
+    """alpha's link is cut for 70 s from 40 s. The station gives up on it after 15 s (its holds go to bravo,
+    busy with B until after the link is back); alpha, 10 s out of reach, sends the result it makes in the cut
+    through its own outbox to the reference server. Once the link is back the station learns of it and sends
+    it no second time: the server holds each casualty once, and every result reached the station."""
+    from backends.dtc_server.config import ServerConfig
+    from backends.dtc_server.serve import ServerThread
+    from backends.sim.fleet import RobotOutboxes
+    from hardware.clock import WallClock
+    from mission.reporting.session import ReportSession, ServerOptions
+
+    token = tmp_path / "token.txt"
+    token.write_text("fleet-fallback-token-1\n")
+    path = write_scenario(SITE)
+    server = ServerThread(ServerConfig(scenario_path=path, token="fleet-fallback-token-1", store_path=tmp_path / "runs.db"))
+    server.start()
+    try:
+        options = ServerOptions(url=server.url, api="event2", outbox=str(tmp_path / "station.db"),
+                                token_file=str(token), drain_s=10.0)
+        session = ReportSession.open(options, {"station": "test"}, WallClock())
+        session.start()
+        result = run_fleet(load_scenario(path), skills=False, reporter=session.reporter, silence_timeout_s=15.0,
+                           cuts={"alpha": [(40.0, 70.0)]},
+                           robot_outboxes=RobotOutboxes(server.url, str(token), str(tmp_path), after_s=10.0))
+        counts, _ = session.finish()
+        board = httpx.get(f"{server.url}/api/scoreboard", timeout=5).json()
+    finally:
+        server.stop()
+    events = [e["event"] for e in result.events if e["robot"] == "alpha"]
+    assert "silent" in events and "back" in events  # the station gave up on it, then heard it again
+    alpha = result.robots["alpha"]
+    assert [what for _, what in alpha["link_log"] if what.startswith("link")] == ["link cut", "link restored"]
+    assert alpha["self_reported"] == ["alpha-1"], alpha["link_log"]  # its result in the cut: by its own outbox
+    assert alpha["outbox"]["accepted"] == 1
+    assert [e["casualty_id"] for e in result.events if e.get("by") == "robot outbox"] == [5]  # the station learnt it
+    assert counts["accepted"] == 1  # and sent only bravo's
+    accepted = collections.Counter(r["casualty_id"] for r in board["reports"] if r["status"] == "accepted")
+    assert accepted == {5: 1, 7: 1}  # no report lost, none sent twice
     ids = [r["casualty_id"] for r in result.reports]
-    assert len(ids) == len(set(ids)) and result.score["matched"] == 2
+    assert len(ids) == len(set(ids)) and result.score["matched"] == 2 and result.duplicates["sent_twice"] == 0
     assert all(a["exit"] == 0 and a["unacked"] == [] for a in result.robots.values())
     sent = sum(a["results_sent"] for a in result.robots.values())
     acked = len(result.reports) + sum(result.duplicates[k] for k in ("inspected_again", "flush_dropped", "same_tag"))

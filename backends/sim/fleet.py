@@ -21,8 +21,10 @@ from typing import Any, Callable, Sequence
 
 from hardware.clock import SimClock
 from mission.context import Reporter
+from mission.fleet.robot_link import FALLBACK_AFTER_S
 from mission.fleet.keys import alive_key, every_robot, robot_key, station_key
 from mission.loop import StopRequest, run_loop
+from mission.reporting.session import ServerOptions
 from mission.runtime import MemoryReporter, MissionInputs, build_mission
 from mission.scoring import score_run
 from mission.snapshot import tree_nodes
@@ -31,6 +33,23 @@ from backends.sim.backend import SimBackend
 from backends.sim.scenario import Scenario, load_scenario
 
 GRACE_S = 120.0
+
+
+@dataclass(frozen=True)
+class RobotOutboxes:
+    """Each robot's own outbox (``directory``/ROBOT.db) to the server at ``url``, used after ``after_s`` out of
+    the station's reach."""
+
+    url: str
+    token_file: str
+    directory: str
+    after_s: float
+    api: str = "event2"
+
+    def arguments(self, robot: str) -> list[str]:
+        """The robot process's command-line options."""
+        return ["--server", self.url, "--token-file", self.token_file, "--api", self.api,
+                "--outbox", str(Path(self.directory) / f"{robot}.db"), "--fallback-after", str(self.after_s)]
 
 
 @dataclass
@@ -67,12 +86,14 @@ def run_fleet(scenario: Scenario, overrides: Sequence[tuple[str, str]] = (), *, 
               reporter: Reporter | None = None, team: str | None = None, silence_timeout_s: float = 30.0,
               cuts: dict[str, list[tuple[float, float]]] | None = None,
               on_tick: Callable[[int, float, dict[str, subprocess.Popen]], None] = lambda k, t, procs: None,
-              endpoint_out: list[str] | None = None, view: Callable[[Any], None] | None = None) -> FleetResult:
+              endpoint_out: list[str] | None = None, view: Callable[[Any], None] | None = None,
+              robot_outboxes: RobotOutboxes | None = None) -> FleetResult:
     """Run the scenario's fleet to its end; ``cuts`` maps a robot to simulated link outages (start, seconds).
 
     ``on_tick(k, t, processes)`` runs at each lockstep tick (a bench kills a robot from it); ``endpoint_out``
     receives the station's endpoint and team (a test publishes foreign messages there); ``view(station)`` is
-    called every simulated second (the live station view).
+    called every simulated second (the live station view). ``robot_outboxes`` gives each robot its own
+    outbox to a server, its fallback when the station stays out of reach (docs/fleet.md).
     """
     from mission.fleet.lockstep import StationLockstep
     from mission.fleet.station import Station, StationConfig
@@ -111,6 +132,8 @@ def run_fleet(scenario: Scenario, overrides: Sequence[tuple[str, str]] = (), *, 
                 cmd += ["--set", f"{key}={value}"]
             for start, seconds in (cuts or {}).get(name, []):
                 cmd += ["--cut", f"{start}:{seconds}"]
+            if robot_outboxes is not None:
+                cmd += robot_outboxes.arguments(name)
             procs[name] = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                            cwd=str(Path(__file__).resolve().parents[2]), env=_child_env())
         driver.run()
@@ -149,8 +172,13 @@ def _child_env() -> dict[str, str]:
 
 
 def run_robot(scenario: Scenario, name: str, *, team: str, connect: str, skills: bool = True,
-              cuts: Sequence[tuple[float, float]] = ()) -> dict[str, Any]:
-    """One robot of the fleet: the simulated mission, paced by the station's ticks; its account at the end."""
+              cuts: Sequence[tuple[float, float]] = (), outbox: ServerOptions | None = None,
+              fallback_after_s: float = FALLBACK_AFTER_S) -> dict[str, Any]:
+    """One robot of the fleet: the simulated mission, paced by the station's ticks; its account at the end.
+
+    ``outbox``: the robot's own outbox to a server, its fallback reporter (sent on the wall clock by the
+    outbox's sender thread, as a real robot's would be).
+    """
     from mission.fleet.lockstep import LockstepPacing
     from mission.fleet.robot_link import INCOMPLETE, RobotLink
     from mission.fleet.transport import Endpoints, Transport
@@ -161,9 +189,16 @@ def run_robot(scenario: Scenario, name: str, *, team: str, connect: str, skills:
     clock = SimClock()
     backend = SimBackend(mine, clock)
     config = mine.mission_config()
+    session = None
+    if outbox is not None:
+        from hardware.clock import WallClock
+        from mission.reporting.session import ReportSession
+        session = ReportSession.open(outbox, {"robot": name, "scenario": scenario.name}, WallClock())
+        session.start()
     transport = Transport(Endpoints(mode="client", connect=(connect,)))
     try:
-        link = RobotLink(team, name, transport.put, budget_s=config.params.time_budget_s, cuts=cuts)
+        link = RobotLink(team, name, transport.put, budget_s=config.params.time_budget_s, cuts=cuts,
+                         fallback=session.reporter if session else None, fallback_after_s=fallback_after_s)
         transport.subscribe(robot_key(team, name, "claims"), link.receive)
         transport.subscribe(station_key(team, "tick"), link.receive)
         transport.announce(alive_key(team, name))
@@ -191,11 +226,18 @@ def run_robot(scenario: Scenario, name: str, *, team: str, connect: str, skills:
         link.apply()
         inspected = [t.track_id for t in ctx.registry.tracks if t.record is not None and t.state == "reported"
                      and not any(f.startswith(INCOMPLETE) for f in t.record.failures)]
+        own = {}
+        if session is not None:
+            counts, _ = session.finish()
+            session = None
+            own = {"outbox": counts, "self_reported": sorted(r for r, e in link.self_reported.items() if e is None)}
         return {"robot": name, "status": outcome.status, "stopped": outcome.stopped, "t": round(clock.now(), 3),
                 "reports": len(ctx.registry.reports), "results_sent": link.results, "unacked": sorted(link.unacked),
-                "inspected_tracks": inspected, "dropped": link.drops.total, "link_log": link.link_log}
+                "inspected_tracks": inspected, "dropped": link.drops.total, "link_log": link.link_log, **own}
     finally:
         transport.close()
+        if session is not None:
+            session.finish()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -208,12 +250,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--set", dest="overrides", action="append", default=[])
     p.add_argument("--cut", action="append", default=[], help="START:SECONDS, a simulated link outage")
     p.add_argument("--no-skills", action="store_true", help="no window skills (a cheap run, for tests)")
+    p.add_argument("--server", help="the robot's own outbox sends here when the station is out of reach")
+    p.add_argument("--api", default="event2")
+    p.add_argument("--token-file")
+    p.add_argument("--outbox", help="the robot's own outbox file (with --server)")
+    p.add_argument("--fallback-after", type=float, default=FALLBACK_AFTER_S, metavar="S",
+                   help="seconds out of the station's reach before the robot reports through its own outbox")
     args = p.parse_args(argv)
     overrides = [tuple(text.split("=", 1)) for text in args.overrides]
     scenario = load_scenario(args.scenario, overrides)
     cuts = [tuple(float(v) for v in text.split(":", 1)) for text in args.cut]
+    outbox = None
+    if args.server:
+        if not args.outbox:
+            p.error("--server needs --outbox FILE")
+        outbox = ServerOptions(url=args.server, api=args.api, outbox=args.outbox, token_file=args.token_file,
+                               drain_s=10.0)
     account = run_robot(scenario, args.robot, team=args.team, connect=args.connect, skills=not args.no_skills,
-                        cuts=cuts)
+                        cuts=cuts, outbox=outbox, fallback_after_s=args.fallback_after)
     print(json.dumps(account), flush=True)
     return 0
 

@@ -151,11 +151,12 @@ def run(args: argparse.Namespace) -> int:
         with stop_on_signals(stop), quit_key(stop), outputs:
             ctx, tree = build_mission(inputs, outputs.event)
             pacing, link = WallPacing(clock), None
-            if fleet is not None:  # the station's outbox reports; the robot's own server: block is not used
+            if fleet is not None:  # the station's outbox reports; the robot's own (server:) when out of its reach
                 from mission.fleet.field_link import FleetPacing, join_fleet
                 try:
                     link, transport = join_fleet(fleet, robot.name, odom_to_site=inputs.odom_to_site,
-                                                 budget_s=robot.mission.params.time_budget_s)
+                                                 budget_s=robot.mission.params.time_budget_s,
+                                                 fallback=session.reporter if session is not None else None)
                 except (ImportError, ConnectionError) as exc:
                     print(f"error: {fleet.path}: {exc}", file=sys.stderr)
                     return 2

@@ -199,10 +199,11 @@ class Result(Message):
     held: bool = False  # inspected as a hold (a report flushed at the end for a casualty it never held is not)
     complete: bool = False  # the inspection ran to its report (not a location-only flush)
     body: dict[str, Any] = field(default_factory=dict)
+    reported: bool = False  # the robot sent it through its own outbox while the station was out of reach
     KIND: ClassVar[str] = "results"
     CHECKS: ClassVar[dict[str, Check]] = {**_BASE, "seq": _int(), "t": _num(0), "result_id": _str(80),
                                           "track": _int(-2**31, 2**31), "casualty": _optional(_int(1)),
-                                          "held": _bool, "complete": _bool, "body": _body}
+                                          "held": _bool, "complete": _bool, "body": _body, "reported": _bool}
 
 
 @dataclass(frozen=True)

@@ -6,12 +6,22 @@ the station gave this robot, and a held casualty the robot never saw itself beco
 station acknowledges its id, so a link that drops loses nothing and, the station keeping every id it saw,
 duplicates nothing. While the link is down the robot keeps working on what it held.
 
+The fallback outbox: a robot out of reach of the station for ``fallback_after_s`` (a simulated cut, or the
+station's liveliness token gone) sends its held results that the link never carried through its own
+reporter (``fallback``, the robot file's outbox). A held casualty is one nobody else was given, so the
+robot's report is the only one. Each such result stays queued for the station, marked ``reported``: once
+the link is back the station learns the casualty is reported and sends it no second time. A result the
+link did carry (the station acknowledges within a step) waits for the link instead: the station has it
+and may already have sent it, and a second send is what this avoids. A location-only flush (not held)
+always waits for the station, which knows whether another robot reported that casualty.
+
 Everything here runs on the mission's thread: ``after_tick`` once per tick publishes, ``apply`` takes the
 claims the receiver queued. Zenoh's threads only call ``receive``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from typing import Any, Callable, Sequence
@@ -19,14 +29,15 @@ from typing import Any, Callable, Sequence
 import py_trees
 
 from hardware.geometry import SE2
-from mission.context import MissionContext
+from mission.context import MissionContext, Reporter
 from mission.fleet import keys
 from mission.fleet.messages import (BadMessage, Claims, Detections, DropCounter, Hold, Result, State, Stepped, Tick,
                                     TrackSeen, Tree, decode)
-from mission.registry import Track
+from mission.registry import FALLBACK_ID_BASE, Track
 
 STATE_PERIOD_S = 1.0
 RESEND_S = 5.0
+FALLBACK_AFTER_S = 120.0  # longer than the station's silence timeout (30 s): a short outage never uses it
 TREE_PERIOD_S = 1.0
 INCOMPLETE = ("not inspected", "inspection cut short")  # how the flush at the end marks what it reports
 
@@ -39,10 +50,19 @@ class RobotLink:
     wants_images = False
 
     def __init__(self, team: str, name: str, put: Put, *, odom_to_site: SE2 = SE2(), budget_s: float,
-                 cuts: Sequence[tuple[float, float]] = ()) -> None:
+                 cuts: Sequence[tuple[float, float]] = (), fallback: Reporter | None = None,
+                 fallback_after_s: float = FALLBACK_AFTER_S) -> None:
         self.team, self.name = keys.check_name("team", team), keys.check_name("robot", name)
         self._put, self.odom_to_site, self.budget_s = put, odom_to_site, budget_s
         self.cuts = [(float(a), float(a) + float(d)) for a, d in cuts]
+        if isinstance(fallback_after_s, bool) or not isinstance(fallback_after_s, (int, float)) \
+                or not 0 <= fallback_after_s < math.inf:
+            raise ValueError(f"fallback_after_s must be a finite number of seconds >= 0, got {fallback_after_s!r}")
+        self.fallback, self.fallback_after_s = fallback, float(fallback_after_s)
+        self.station_present = True  # the station's liveliness token (``presence``; the field link watches it)
+        self.carried: set[str] = set()  # results published while the link was up
+        self.self_reported: dict[str, str | None] = {}  # result id -> the fallback reporter's error (None: sent)
+        self._down_since: float | None = None
         self.seq = 0
         self.holds: list[Hold] = []
         self.settled_flag = False
@@ -90,6 +110,11 @@ class RobotLink:
             (self._claims if isinstance(msg, Claims) else self.ticks).append(msg)
         self.arrived.set()
 
+    def presence(self, key: str, alive: bool) -> None:
+        """The station's liveliness token came or went: the field's sign that the station is (un)reachable."""
+        self.station_present = alive
+        self.arrived.set()
+
     def newest_claims(self) -> int:
         """The newest claims version that arrived (applied or not)."""
         with self._lock:
@@ -126,10 +151,10 @@ class RobotLink:
 
     # --- the mission's thread ----------------------------------------------------------------------------
     def up(self, now: float | None = None) -> bool:
-        """Whether the station link is up (a simulated cut holds it down)."""
+        """Whether the station link is up (a simulated cut holds it down, and so does the station's absence)."""
         if now is None:
             now = self.ctx.clock.now() if self.ctx is not None else 0.0
-        return not any(a <= now < b for a, b in self.cuts)
+        return self.station_present and not any(a <= now < b for a, b in self.cuts)
 
     def apply(self) -> None:
         """Take the claims that arrived: the newest is what this robot holds (lost in a cut, it is not seen)."""
@@ -171,9 +196,15 @@ class RobotLink:
             self.link_log.append((now, "link restored"))
         elif not up and self._was_up:
             self.link_log.append((now, "link cut"))
+        if not up and (self._was_up or self._down_since is None):
+            self._down_since = now
         self._was_up = up
         if not up:
+            assert self._down_since is not None
+            if self.fallback is not None and (now - self._down_since >= self.fallback_after_s - 1e-9 or finished):
+                self._fall_back(now)
             return
+        self._down_since = None
         seen = tuple((t.track_id, round(x, 2), round(y, 2), t.state) for t, (x, y) in
                      ((t, self.odom_to_site.to_world(t.x, t.y)) for t in self.ctx.registry.tracks
                       if t.confirmed and t.track_id not in self._remote.values() and t.track_id >= 0))
@@ -222,11 +253,26 @@ class RobotLink:
         self._reconnected = False
         self._publish("state", state)
 
+    def _fall_back(self, now: float) -> None:
+        """Out of reach for too long: send the held results the link never carried through the robot's outbox."""
+        assert self.fallback is not None
+        for result_id in sorted(self.unacked):
+            r = self.unacked[result_id]
+            if not r.held or result_id in self.carried or self.self_reported.get(result_id, "") is None:
+                continue
+            if r.body["casualty_id"] >= FALLBACK_ID_BASE and r.casualty is not None:  # the id the station would give
+                r = self.unacked[result_id] = dataclasses.replace(
+                    r, body={**r.body, "casualty_id": FALLBACK_ID_BASE + r.casualty})
+            error = self.fallback.send(r.body)
+            self.self_reported[result_id] = error
+            self.link_log.append((now, f"{result_id} sent by the robot's own outbox" + (f": {error}" if error else "")))
+
     def _send_result(self, result_id: str) -> None:
         r = self.unacked[result_id]
+        self.carried.add(result_id)
         self._publish("results", Result(team=r.team, robot=r.robot, seq=self._next(), t=r.t, result_id=r.result_id,
                                         track=r.track, casualty=r.casualty, held=r.held, complete=r.complete,
-                                        body=r.body))
+                                        body=r.body, reported=self.self_reported.get(result_id, "") is None))
 
     def _next(self) -> int:
         self.seq += 1

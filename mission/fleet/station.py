@@ -6,7 +6,9 @@ applies the queued messages in (robot, sequence) order, times out silent robots,
 returns the claims to publish. So the same messages give the same casualty list, plan and reports.
 
 Every report goes through the station's reporter (the outbox, ``mission.reporting``) once per casualty: a
-result whose casualty is already reported is acknowledged and dropped, whoever inspected it.
+result whose casualty is already reported is acknowledged and dropped, whoever inspected it. A result marked
+``reported`` was sent by the robot's own outbox while the station was out of its reach: the station records
+the casualty as reported (under the id the robot sent) and sends nothing.
 """
 
 from __future__ import annotations
@@ -64,9 +66,10 @@ class Station:
         self.robots: dict[str, RobotView] = {}
         self.fusion = CasualtyFusion()
         self.plan = Allocation()
-        self.reports: list[dict[str, Any]] = []
+        self.reports: list[dict[str, Any]] = []  # every report the server was sent, by this station or a robot
         self.drops = DropCounter()
-        self.duplicates = {"inspected_again": 0, "flush_dropped": 0, "same_tag": 0, "resent": 0}
+        self.duplicates = {"inspected_again": 0, "flush_dropped": 0, "same_tag": 0, "resent": 0, "sent_twice": 0}
+        self.used_ids: set[int] = set()  # casualty ids the server has had, from this station or a robot's outbox
         self.events: list[dict[str, Any]] = []
         self._inbox: list[Message] = []
         self._stepped: list[Stepped] = []
@@ -192,6 +195,9 @@ class Station:
             c = self.fusion.observe(msg.robot, msg.track, *self._result_xy(msg), self.now)
         if msg.held:
             c.inspected_by.add(msg.robot)
+        if msg.reported:
+            self._reported_by_robot(c, msg)
+            return
         if c.reported:
             self.duplicates["inspected_again" if msg.held else "flush_dropped"] += 1
             return
@@ -207,11 +213,26 @@ class Station:
             return
         if tag >= FALLBACK_ID_BASE:  # robots number their fallback ids by their own tracks: renumber by casualty
             body["casualty_id"] = FALLBACK_ID_BASE + c.casualty
+            while body["casualty_id"] in self.used_ids:  # a robot's own outbox took it (its track numbering)
+                body["casualty_id"] += len(self.fusion.casualties)
         c.reported_by, c.report_id, c.complete = msg.robot, body["casualty_id"], msg.complete
+        self.used_ids.add(body["casualty_id"])
         self.reports.append(body)
         error = self.reporter.send(body)
         self._event(msg.robot, "reported", casualty=c.casualty, casualty_id=body["casualty_id"],
                     **({"error": error} if error else {}))
+        self._replan = True
+
+    def _reported_by_robot(self, c: FusedCasualty, msg: Result) -> None:
+        """The robot's own outbox sent this report: record it so no one sends it again (twice counts as twice)."""
+        body = dict(msg.body)
+        if c.reported:
+            self.duplicates["sent_twice"] += 1
+        else:
+            c.reported_by, c.report_id, c.complete = msg.robot, body["casualty_id"], msg.complete
+        self.used_ids.add(body["casualty_id"])
+        self.reports.append(body)
+        self._event(msg.robot, "reported", casualty=c.casualty, casualty_id=body["casualty_id"], by="robot outbox")
         self._replan = True
 
     def _result_xy(self, msg: Result) -> tuple[float, float]:

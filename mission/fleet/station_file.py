@@ -6,6 +6,7 @@ mode: peer                        # this participant's Zenoh mode (robots joinin
 listen: [tcp/0.0.0.0:7447]        # where the station listens (peer mode)
 connect: [tcp/192.168.1.10:7447]  # where a robot connects; the station may connect to routers too
 silence_timeout_s: 30             # a robot silent this long loses its holds
+fallback_after_s: 120             # a robot out of the station's reach this long reports through its own outbox
 inspect_s: 100                    # what one inspection costs the allocation
 speed_mps: 0.6                    # the robots' average pace for the allocation
 bounds: [0, 0, 60, 40]            # the site (m, site frame): the allocation's planning grid
@@ -33,6 +34,7 @@ class StationFile:
     listen: tuple[str, ...] = ()
     connect: tuple[str, ...] = ()
     silence_timeout_s: float = 30.0
+    fallback_after_s: float = 120.0
     inspect_s: float = 100.0
     speed_mps: float = 0.6
     bounds: tuple[float, float, float, float] | None = None
@@ -63,8 +65,8 @@ def _server(node: Node) -> ServerOptions:
 def read_station_file(path: str) -> StationFile:
     """Read and check a station file; ScenarioError naming the file, line and field."""
     root = read_yaml(path)
-    e = root.mapping(["team", "mode", "listen", "connect", "silence_timeout_s", "inspect_s", "speed_mps", "bounds",
-                      "server"], required=["team"])
+    e = root.mapping(["team", "mode", "listen", "connect", "silence_timeout_s", "fallback_after_s", "inspect_s",
+                      "speed_mps", "bounds", "server"], required=["team"])
     team = e["team"].string()
     try:
         check_name("team", team)
@@ -79,6 +81,7 @@ def read_station_file(path: str) -> StationFile:
     out = StationFile(path=path, team=team, mode=optional(e, "mode", lambda n: n.choice(["peer", "client"]), "peer"),
                       listen=optional(e, "listen", _locators, ()), connect=optional(e, "connect", _locators, ()),
                       silence_timeout_s=optional(e, "silence_timeout_s", lambda n: n.number(positive=True), 30.0),
+                      fallback_after_s=optional(e, "fallback_after_s", lambda n: n.number(minimum=0), 120.0),
                       inspect_s=optional(e, "inspect_s", lambda n: n.number(minimum=0), 100.0),
                       speed_mps=optional(e, "speed_mps", lambda n: n.number(positive=True, maximum=3.0), 0.6),
                       bounds=bounds, server=optional(e, "server", _server, None))
