@@ -134,3 +134,80 @@ def test_a_cut_station_link_loses_no_result_and_duplicates_no_report(write_scena
     sent = sum(a["results_sent"] for a in result.robots.values())
     acked = len(result.reports) + sum(result.duplicates[k] for k in ("inspected_again", "flush_dropped", "same_tag"))
     assert acked == sent  # every result a robot made reached the station: reported once, or known a duplicate
+
+
+FIELD_WORLD = """
+name: fleet_field
+seed: 3
+site: {bounds: [0, 0, 10, 8], origin: {latitude: 39.0002, longitude: -77.0004}}
+casualties:
+  - {name: A, position: [5, 4], heading_deg: 30, posture: supine, tag_id: 5}
+robot: {start: {x: 1.5, y: 1.5, yaw_deg: 30}}
+people_sensor: {kind: modelled}
+"""
+FIELD_MISSION = """
+name: fleet_field
+site: {bounds: [0, 0, 10, 8], origin: {latitude: 39.0002, longitude: -77.0004}}
+mission: {radius_m: 2.0, polygon_steps: 4, time_budget_s: 100, windows: {identify_s: 10, settle_s: 1, face_s: 4, chest_s: 4}}
+"""
+FIELD_ROBOT = "name: rover\nmission: mission.yaml\nbackends:\n  sim: {world: world.yaml}\ndevices:\n" + "".join(
+    f"  {d}: {{backend: sim}}\n" for d in ("base", "arm", "gimbal", "gimbal_camera", "hand_camera", "arkit", "speaker",
+                                            "lidar"))
+
+
+def test_a_field_robot_joins_the_station_holds_and_reports_through_it(tmp_path):
+    """``triage field robot.yaml --fleet station.yaml`` (all devices simulated, 20x wall clock) and ``triage
+    station`` as two processes over loopback Zenoh: the robot joins, is given its casualty, and the station
+    sends its report (the robot file has no server: the station's report is the only one)."""
+    import json
+    import math
+    import os
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import threading
+    from pathlib import Path
+
+    from hardware.geodesy import GeoOrigin
+    from mission.fleet.transport import free_loopback_endpoint
+
+    for name, text in (("world.yaml", FIELD_WORLD), ("mission.yaml", FIELD_MISSION), ("robot.yaml", FIELD_ROBOT)):
+        (tmp_path / name).write_text(text)
+    endpoint = free_loopback_endpoint()
+    (tmp_path / "station.yaml").write_text(f"team: fieldtest\nlisten: [{endpoint}]\nconnect: [{endpoint}]\n"
+                                           "inspect_s: 40\n")
+    repo = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(repo) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    cli = [sys.executable, "-m", "mission.cli"]
+    station = subprocess.Popen(cli + ["station", str(tmp_path / "station.yaml"), "--headless", "--for", "120",
+                                      "--report", str(tmp_path / "station.json")],
+                               cwd=repo, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = int(endpoint.rsplit(":", 1)[1])
+        listening, pause = False, threading.Event()
+        for _ in range(300):  # a wall-clock wait for a real socket, never asserted on
+            with socket.socket() as s:
+                listening = s.connect_ex(("127.0.0.1", port)) == 0
+            if listening or station.poll() is not None:
+                break
+            pause.wait(0.05)
+        assert listening, station.communicate()
+        robot = subprocess.run(cli + ["field", str(tmp_path / "robot.yaml"), "--fleet", str(tmp_path / "station.yaml"),
+                                      "--headless", "--time-scale", "10", "--report", str(tmp_path / "robot.json")],
+                               cwd=repo, env=env, capture_output=True, text=True, timeout=120)
+        assert robot.returncode == 0, robot.stderr[-2000:]
+    finally:
+        station.send_signal(signal.SIGINT)
+        out, err = station.communicate(timeout=60)
+    assert station.returncode == 0, err[-2000:]
+    report = json.loads((tmp_path / "station.json").read_text())
+    [sent] = report["reports"]  # one report, from the station (tag 5, or a fallback id if the budget ran out first)
+    x, y = GeoOrigin(39.0002, -77.0004).to_local(sent["location"]["latitude"], sent["location"]["longitude"])
+    assert sent["casualty_id"] in (5, 1001) and math.hypot(x - 5.0, y - 4.0) < 1.0
+    [row] = report["casualties"]
+    assert row["reported_by"] == "rover" and row["inspected_by"] == ["rover"]  # it held it and inspected it
+    events = [(e["robot"], e["event"]) for e in report["events"]]
+    assert events[0] == ("rover", "joined") and ("rover", "reported") in events and ("rover", "finished") in events
+    assert [r["casualty_id"] for r in json.loads((tmp_path / "robot.json").read_text())["reports"]] == \
+        [sent["casualty_id"]]
