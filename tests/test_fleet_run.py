@@ -156,7 +156,7 @@ FIELD_ROBOT = "name: rover\nmission: mission.yaml\nbackends:\n  sim: {world: wor
 
 
 def test_a_field_robot_joins_the_station_holds_and_reports_through_it(tmp_path):
-    """``triage field robot.yaml --fleet station.yaml`` (all devices simulated, 20x wall clock) and ``triage
+    """``triage field robot.yaml --fleet station.yaml`` (all devices simulated, 10x wall clock) and ``triage
     station`` as two processes over loopback Zenoh: the robot joins, is given its casualty, and the station
     sends its report (the robot file has no server: the station's report is the only one)."""
     import json

@@ -197,3 +197,30 @@ def test_a_bad_robots_list_names_the_field(write_scenario, capsys, robots, messa
             "casualties:\n  - {name: A, position: [5, 5]}\n")
     assert main(["validate", write_scenario(head + robots)]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_a_result_the_robot_sent_itself_is_recorded_and_never_sent_again():
+    station, reporter = _station()
+    _send(station, State(team=TEAM, robot="a", seq=1, x=0.0, y=0.0, remaining_s=900.0))
+    _send(station, State(team=TEAM, robot="b", seq=1, x=30.0, y=0.0, remaining_s=900.0))
+    _send(station, Detections(team=TEAM, robot="a", seq=2, tracks=[TrackSeen(1, 2.0, 0.0, "pending"),
+                                                                   TrackSeen(2, 28.0, 0.0, "pending")]))
+    station.step(1.0)
+    # a, back from an outage, says its own outbox sent casualty 1 (as id 1001, the id the station would give)
+    _send(station, Result(team=TEAM, robot="a", seq=3, result_id="a-1", track=1, casualty=1, held=True, complete=True,
+                          body={"casualty_id": 1001}, reported=True))
+    claims = {c.robot: c for c in station.step(2.0)}
+    assert reporter.sent == [] and [r["casualty_id"] for r in station.reports] == [1001]
+    assert claims["a"].acked == ["a-1"] and station.fusion.casualties[1].reported_by == "a"
+    assert all(1 not in [h.casualty for h in c.holds] for c in claims.values())  # nobody is sent to it again
+    _send(station, Result(team=TEAM, robot="b", seq=2, result_id="b-1", track=9, casualty=1, held=False,
+                          body={"casualty_id": 1009}))  # b's flush of the same casualty: dropped
+    _send(station, Result(team=TEAM, robot="b", seq=3, result_id="b-2", track=2, casualty=2, held=True, complete=True,
+                          body={"casualty_id": 1002}))
+    station.step(3.0)
+    assert [r["casualty_id"] for r in reporter.sent] == [1002] and station.duplicates["flush_dropped"] == 1
+    # a robot's own report of a casualty the station had already sent is the one duplicate, and it is counted
+    _send(station, Result(team=TEAM, robot="a", seq=4, result_id="a-2", track=2, casualty=2, held=True, complete=True,
+                          body={"casualty_id": 1002}, reported=True))
+    station.step(4.0)
+    assert station.duplicates["sent_twice"] == 1 and len(reporter.sent) == 1
