@@ -180,5 +180,3 @@ mission:
   polygon_steps: 8
   time_budget_s: 1200
   exploration_spacing_m: 9
-  mapping: truth  # the simulator's map: a robot idle at its start (its neighbours held by the other) must not
-                  # conclude from its first scans that the site is covered (frontier exploration does)
