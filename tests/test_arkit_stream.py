@@ -37,6 +37,7 @@ from hardware.sim.cameras import CameraModel, SimArkit, SimCamera  # noqa: E402
 from hardware.sim.world import Casualty, Site, World  # noqa: E402
 from mission.behaviours.health import health_problem  # noqa: E402
 from mission.behaviours.windows import CaptureFrames  # noqa: E402
+from mission.skill_executor import SkillExecutor  # noqa: E402
 from mission.cli import main  # noqa: E402
 from mission.commands import arkit_play as arkit_play_command  # noqa: E402
 
@@ -231,7 +232,7 @@ def test_frames_arrive_with_the_simulators_timestamps_pose_intrinsics_and_joints
 
 
 def test_a_dropped_stream_is_a_fault_and_a_gap_in_the_capture_window_then_frames_flow_again(phone):
-    ctx = SimpleNamespace(clock=phone.clock, skills={"face": object()}, evidence={},
+    ctx = SimpleNamespace(clock=phone.clock, skills={"face": object()}, evidence={}, executor=SkillExecutor(block=False),
                           fault=lambda device, kind, reason: None, fault_cleared=lambda device, kind: None,
                           devices=SimpleNamespace(gimbal_camera=phone.camera,
                                                   named=lambda: {"gimbal_camera": phone.camera, "arkit": phone.arkit}))

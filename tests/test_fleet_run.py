@@ -202,7 +202,8 @@ def test_a_field_robot_joins_the_station_holds_and_reports_through_it(tmp_path):
         out, err = station.communicate(timeout=60)
     assert station.returncode == 0, err[-2000:]
     report = json.loads((tmp_path / "station.json").read_text())
-    [sent] = report["reports"]  # one report, from the station (tag 5, or a fallback id if the budget ran out first)
+    assert len(report["reports"]) == 1, report  # one report, from the station (tag 5, or a fallback id if the budget ran out first)
+    [sent] = report["reports"]
     x, y = GeoOrigin(39.0002, -77.0004).to_local(sent["location"]["latitude"], sent["location"]["longitude"])
     assert sent["casualty_id"] in (5, 1001) and math.hypot(x - 5.0, y - 4.0) < 1.0
     [row] = report["casualties"]
