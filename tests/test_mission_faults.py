@@ -70,7 +70,9 @@ def test_estop_mid_inspection_still_reports_the_casualty(clean):
 
 def test_polling_like_a_robot_gives_the_same_measurement_as_waiting(clean_hr):
     waited = clean_hr
-    polled = run_mission(_scenario(), skills={"face": HeartRateSkill()}, wait_for_skills=False)
+    # Polling, the simulation's idle ticks cost next to no wall time, so the budget bounds how long the mission can
+    # wait for the worker: a long one keeps a slow machine from cutting the inspection short (the run ends on its own).
+    polled = run_mission(_scenario(budget_s=4000.0), skills={"face": HeartRateSkill()}, wait_for_skills=False)
     assert polled.reports[0]["hr"]["value"] == waited.reports[0]["hr"]["value"]
     assert polled.casualties[0]["windows"]["face"]["frames"] == waited.casualties[0]["windows"]["face"]["frames"]
     # The tree went on to the chest window while the face analysis ran on the worker.
