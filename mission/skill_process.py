@@ -102,11 +102,11 @@ class ProcessSkillExecutor:
         self._ahead.extend(f for f in frames if getattr(f, "render_ahead", False) and f.recipe is not None)
         if len(self._ahead) < RENDER_BATCH:
             return
-        pairs = [(f, f.recipe) for f in self._ahead]
+        pairs = [(f, f.recipe) for f in self._ahead if f.recipe is not None]  # not rendered meanwhile (read here)
         self._ahead = []
-        batch = [f for f, r in pairs if r is not None]  # not rendered meanwhile (read on this side)
+        batch = [f for f, _ in pairs]
         try:
-            packed, block = pack((render_all, ([r for _, r in pairs if r is not None],)))
+            packed, block = pack((render_all, ([r for _, r in pairs],)))
         except (pickle.PicklingError, TypeError, AttributeError):
             return  # a render that cannot travel: the frame renders where it is read
         except OSError:

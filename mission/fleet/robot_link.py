@@ -258,7 +258,7 @@ class RobotLink:
         assert self.fallback is not None
         for result_id in sorted(self.unacked):
             r = self.unacked[result_id]
-            if not r.held or result_id in self.carried or self.self_reported.get(result_id, "") is None:
+            if not r.held or result_id in self.carried or self._sent_by_own_outbox(result_id):
                 continue
             if r.body["casualty_id"] >= FALLBACK_ID_BASE and r.casualty is not None:  # the id the station would give
                 r = self.unacked[result_id] = dataclasses.replace(
@@ -267,12 +267,16 @@ class RobotLink:
             self.self_reported[result_id] = error
             self.link_log.append((now, f"{result_id} sent by the robot's own outbox" + (f": {error}" if error else "")))
 
+    def _sent_by_own_outbox(self, result_id: str) -> bool:
+        """Whether the robot's own outbox took this result (``self_reported`` holds its error, None when sent)."""
+        return result_id in self.self_reported and self.self_reported[result_id] is None
+
     def _send_result(self, result_id: str) -> None:
         r = self.unacked[result_id]
         self.carried.add(result_id)
         self._publish("results", Result(team=r.team, robot=r.robot, seq=self._next(), t=r.t, result_id=r.result_id,
                                         track=r.track, casualty=r.casualty, held=r.held, complete=r.complete,
-                                        body=r.body, reported=self.self_reported.get(result_id, "") is None))
+                                        body=r.body, reported=self._sent_by_own_outbox(result_id)))
 
     def _next(self) -> int:
         self.seq += 1
