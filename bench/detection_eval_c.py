@@ -1,0 +1,227 @@
+"""People detection on frozen set C: a generator written apart from every renderer the detector knows.
+
+Set C (``bench/lidar_c``, manifest ``bench/data/detection_set_c.json``): 120 scenes, 60 day and 60 night,
+each with its own sensor (32-128 beams, 512-2048 columns, 22-90 deg FOV, uniform or gradient spacing,
+0.4-2.0 m mount, tilt, noise, dropouts, mixed pixels), 1-4 people at 2-15 m in eight postures and 3-7
+look-alikes plus clutter. It was frozen before the detector was ever run on it and is never tuned on.
+Scoring (the rules of ``bench/detection_eval.py``): a detection matches the nearest unmatched visible
+person within 0.6 m horizontally of the pelvis centre; a person the sensor barely saw (fewer than 12
+returns) is hidden and not scored, nor is a detection near one; every other detection is a false alarm,
+charged to the nearest object's family (within 1.5 m of its surface, else "other"; "person" when it is
+on a person's body but off the pelvis). Run: ``python bench/detection_eval_c.py [--detector-trees PATH]
+[--png DIR] [--limit N]``; ``--freeze`` writes the manifest (refused if it exists).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.lidar_c.frozen import MANIFEST, FrozenSetDrift, freeze, read_manifest, write_manifest  # noqa: E402
+from bench.lidar_c.scenes import Scene, SceneSpec, horizontal_gap, surface_samples  # noqa: E402
+from skills.navigation.body_classifier import BoostedTrees  # noqa: E402
+from skills.navigation.people_detection import ClassicalPeopleDetector  # noqa: E402
+
+MATCH_M = 0.6
+SEEDS_C = 2_700_000  # set C: seeds 2700000-2700119, odd seeds at night
+
+
+def set_c_specs() -> list[SceneSpec]:
+    return [SceneSpec(seed=SEEDS_C + i, night=bool(i % 2)) for i in range(120)]
+
+
+def _hdist(a, b) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+def score_scene(scene: Scene, found: list) -> dict:
+    """Hits, misses and false alarms of one scene (see the module docstring)."""
+    visible = [p for p in scene.people if not p.hidden]
+    hidden = [p for p in scene.people if p.hidden]
+    used: set[int] = set()
+    out: dict = {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "errors": [], "hits": [], "missed": [], "false": [], "hidden": len(hidden)}
+    for p in sorted(visible, key=lambda q: q.range_m):
+        dists = [_hdist(d.position_world, p.position) if j not in used else np.inf for j, d in enumerate(found)]
+        j = int(np.argmin(dists)) if dists else -1
+        if j >= 0 and dists[j] <= MATCH_M:
+            used.add(j)
+            out["tp"] += 1
+            out["errors"].append(dists[j])
+            out["hits"].append(p)
+        else:
+            out["fn"] += 1
+            out["missed"].append(p)
+    for j, d in enumerate(found):
+        if j in used:
+            continue
+        if any(_hdist(d.position_world, p.position) <= MATCH_M for p in hidden):
+            out["ignored"] += 1
+            continue
+        out["fp"] += 1
+        pt = np.array([[d.position_world[0], d.position_world[1], 0.0]])
+        near = min(((horizontal_gap(pt, o.samples), o) for o in scene.clutter), key=lambda t: t[0], default=(np.inf, None))
+        on_person = min((_hdist(d.position_world, p.position) for p in scene.people), default=np.inf) <= 1.2
+        if on_person and (near[1] is None or near[0] > 0.3):
+            out["false"].append("person")
+        elif near[1] is None or near[0] > 1.5:
+            out["false"].append("other")
+        else:
+            o = near[1]
+            out["false"].append(o.kind if o.family == "clutter" else o.family)
+    return out
+
+
+def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None) -> tuple[dict[str, dict], float]:
+    """Per light (and both): recall, precision, errors, ms per frame, and where it fails; and ms to draw,
+    render and check one scene against its checksum."""
+    rows: dict[str, dict] = {}
+    render_ms = []
+    for entry in entries:
+        t0 = time.perf_counter()
+        scene = entry.scene()
+        frame = scene.frame
+        render_ms.append(1000.0 * (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        found = list(detector.detect(frame))
+        ms = 1000.0 * (time.perf_counter() - t0)
+        r = score_scene(scene, found)
+        if png is not None:
+            save_png(scene, found, png / f"c_{scene.spec.seed}.png")
+        for key in ("night" if scene.spec.night else "day", "both"):
+            m = rows.setdefault(key, {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "hidden": 0, "errors": [], "ms": [], "fp_by": {},
+                                      "fn_by": {}, "near": [0, 0], "far": [0, 0], "scenes": 0, "missed_seeds": [], "fp_seeds": []})
+            m["scenes"] += 1
+            for k in ("tp", "fn", "fp", "ignored", "hidden"):
+                m[k] += r[k]
+            m["errors"] += r["errors"]
+            m["ms"].append(ms)
+            for f in r["false"]:
+                m["fp_by"][f] = m["fp_by"].get(f, 0) + 1
+            for p in r["missed"]:
+                m["fn_by"][p.posture] = m["fn_by"].get(p.posture, 0) + 1
+            if r["missed"]:
+                m["missed_seeds"].append(scene.spec.seed)
+            if r["false"]:
+                m["fp_seeds"].append(scene.spec.seed)
+            for p, hit in [(q, True) for q in r["hits"]] + [(q, False) for q in r["missed"]]:
+                if p.neighbour is not None:
+                    m["near"][0] += hit
+                    m["near"][1] += 1
+                if p.range_m >= 10.0:
+                    m["far"][0] += hit
+                    m["far"][1] += 1
+    for m in rows.values():
+        m["recall"] = m["tp"] / max(m["tp"] + m["fn"], 1)
+        m["precision"] = m["tp"] / max(m["tp"] + m["fp"], 1)
+        m["median_err_m"] = float(np.median(m["errors"])) if m["errors"] else float("nan")
+        m["ms_median"] = float(np.median(m["ms"]))
+    return rows, float(np.median(render_ms)) if render_ms else float("nan")
+
+
+def table(rows: dict[str, dict]) -> list[str]:
+    cols = [c for c in ("day", "night", "both") if c in rows]
+    lines = [f"{'set C':<22}" + "".join(f"{c:>12}" for c in cols)]
+
+    def line(label, fmt):
+        return f"{label:<22}" + "".join(f"{fmt(rows[c]):>12}" for c in cols)
+
+    lines += [line("scenes", lambda m: str(m["scenes"])), line("recall", lambda m: f"{m['recall']:.3f}"),
+              line("precision", lambda m: f"{m['precision']:.3f}"), line("TP / FN / FP", lambda m: f"{m['tp']}/{m['fn']}/{m['fp']}"),
+              line("median error m", lambda m: f"{m['median_err_m']:.3f}"), line("ms/frame (median)", lambda m: f"{m['ms_median']:.1f}"),
+              line("near obstacle found", lambda m: f"{m['near'][0]}/{m['near'][1]}"),
+              line("10-15 m found", lambda m: f"{m['far'][0]}/{m['far'][1]}"), line("hidden (not scored)", lambda m: str(m["hidden"]))]
+    for c in cols:
+        m = rows[c]
+        lines.append(f"{c}: misses by posture {dict(sorted(m['fn_by'].items()))}; false alarms by look-alike {dict(sorted(m['fp_by'].items()))}")
+    return lines
+
+
+def save_png(scene: Scene, found: list, path: Path) -> None:
+    """Range image (near bright), people's returns tinted green, pelvis truth as a red cross, detections blue."""
+    from PIL import Image
+
+    r = scene.frame.range_m
+    owner = scene.rendered.owner
+    g = np.where(r > 0, 255 * (1 - np.clip(r / 25.0, 0, 1)) ** 0.7, 0).astype(np.uint8)
+    rgb = np.stack([g, g, g], axis=-1)
+    person = (owner >= 0) & (owner < len(scene.people))
+    rgb[person] = (rgb[person] * np.array([0.3, 1.0, 0.3])).astype(np.uint8)
+    h, w = r.shape
+    inv = np.linalg.inv(scene.pose)
+    el, az = scene.sensor.elevations(), scene.sensor.azimuths()
+
+    def mark(pw, colour):
+        ps = inv[:3, :3] @ np.asarray(pw, dtype=float) + inv[:3, 3]
+        e, a = math.atan2(ps[2], math.hypot(ps[0], ps[1])), math.atan2(ps[1], ps[0])
+        row, col = int(np.argmin(np.abs(el - e))), int(np.argmin(np.abs(((az - a + np.pi) % (2 * np.pi)) - np.pi)))
+        for dr in range(-2, 3):
+            for dc in (-2, -1, 0, 1, 2):
+                if dr == 0 or dc == 0:
+                    rgb[min(max(row + dr, 0), h - 1), (col + dc) % w] = colour
+
+    for p in scene.people:
+        mark(p.position, (255, 0, 0))
+    for d in found:
+        mark(d.position_world, (60, 120, 255))
+    scale = max(1, int(round(w / h / 4)))
+    Image.fromarray(np.repeat(rgb, scale, axis=0)).save(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print set C's table; exit 2 if the frozen set drifted or the manifest is missing."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--detector-trees", type=Path, default=None, help="a body_trees.json to load instead of the default")
+    parser.add_argument("--png", type=Path, default=None, help="directory to save each scene's range image with truth and detections")
+    parser.add_argument("--limit", type=int, default=None, help="score only the first N scenes (a quick look; not the figures)")
+    parser.add_argument("--freeze", action="store_true", help="write the set C manifest (refused if one exists)")
+    args = parser.parse_args(argv)
+    if args.freeze:
+        if MANIFEST.exists():
+            print(f"{MANIFEST} exists: a frozen set is never re-frozen", file=sys.stderr)
+            return 2
+        MANIFEST.parent.mkdir(parents=True, exist_ok=True)
+        write_manifest(MANIFEST, [freeze("C", "before: frozen before the detector was run on it; never tuned on", set_c_specs())])
+        print(f"wrote {MANIFEST}")
+        return 0
+    if args.limit is not None and args.limit < 1:
+        parser.error(f"--limit must be at least 1, got {args.limit}")
+    classifier = None
+    if args.detector_trees is not None:
+        if not args.detector_trees.is_file():
+            parser.error(f"--detector-trees: no such file {args.detector_trees}")
+        try:
+            classifier = BoostedTrees.load(args.detector_trees)
+        except Exception as exc:  # a malformed file: say which and why, not a traceback
+            parser.error(f"--detector-trees: cannot load {args.detector_trees}: {exc}")
+    if args.png is not None:
+        args.png.mkdir(parents=True, exist_ok=True)
+    try:
+        frozen = read_manifest(MANIFEST)["C"]
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        print(f"set C: {exc}", file=sys.stderr)
+        return 2
+    entries = frozen.entries[: args.limit] if args.limit else frozen.entries
+    detector = ClassicalPeopleDetector(classifier=classifier)
+    try:
+        rows, render_ms = evaluate(detector, entries, args.png)
+    except FrozenSetDrift as exc:
+        print(f"set C: {exc}", file=sys.stderr)
+        return 2
+    trees = args.detector_trees or "default body_trees.json"
+    print(f"set C (bench.lidar_c, frozen {MANIFEST.name}), people at 2-15 m, look-alikes in every scene; trees: {trees}")
+    print("\n".join(table(rows)))
+    print(f"render ms/scene (median, incl. build): {render_ms:.0f}")
+    ok = all(rows[c]["recall"] >= 0.95 and rows[c]["precision"] >= 0.95 and rows[c]["median_err_m"] <= 0.3 for c in ("day", "night") if c in rows)
+    print("targets (recall >= 0.95, precision >= 0.95, median error <= 0.3 m, day and night):", "met" if ok else "MISSED")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
