@@ -9,7 +9,7 @@ person within 0.6 m horizontally of the pelvis centre; a person the sensor barel
 returns) is hidden and not scored, nor is a detection near one; every other detection is a false alarm,
 charged to the nearest object's family (within 1.5 m of its surface, else "other"; "person" when it is
 on a person's body but off the pelvis). Run: ``python bench/detection_eval_c.py [--detector-trees PATH]
-[--png DIR] [--limit N]``; ``--freeze`` writes the manifest (refused if it exists).
+[--png DIR] [--limit N] [--list]``; ``--freeze`` writes the manifest (refused if it exists).
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def score_scene(scene: Scene, found: list) -> dict:
     return out
 
 
-def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None) -> tuple[dict[str, dict], float]:
+def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None, listing: bool = False) -> tuple[dict[str, dict], float]:
     """Per light (and both): recall, precision, errors, ms per frame, and where it fails; and ms to draw,
     render and check one scene against its checksum."""
     rows: dict[str, dict] = {}
@@ -88,20 +88,30 @@ def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None
         scene = entry.scene()
         frame = scene.frame
         render_ms.append(1000.0 * (time.perf_counter() - t0))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         found = list(detector.detect(frame))
-        ms = 1000.0 * (time.perf_counter() - t0)
+        ms, cpu_ms = 1000.0 * (time.perf_counter() - t0), 1000.0 * (time.thread_time() - c0)
         r = score_scene(scene, found)
+        if listing:
+            s = scene.sensor
+            for p in r["missed"]:
+                print(f"miss  seed {scene.spec.seed} {p.posture:<15} {p.range_m:5.1f} m  {p.returns:4d} returns  near {p.neighbour}  "
+                      f"sensor {s.beams}x{s.columns} fov {s.fov_deg:.0f}")
+            for f in r["false"]:
+                print(f"false seed {scene.spec.seed} {f}")
         if png is not None:
             save_png(scene, found, png / f"c_{scene.spec.seed}.png")
         for key in ("night" if scene.spec.night else "day", "both"):
             m = rows.setdefault(key, {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "hidden": 0, "errors": [], "ms": [], "fp_by": {},
-                                      "fn_by": {}, "near": [0, 0], "far": [0, 0], "scenes": 0, "missed_seeds": [], "fp_seeds": []})
+                                      "fn_by": {}, "near": [0, 0], "far": [0, 0], "scenes": 0, "missed_seeds": [], "fp_seeds": [],
+                                      "cpu_ms": [], "pixels": []})
             m["scenes"] += 1
             for k in ("tp", "fn", "fp", "ignored", "hidden"):
                 m[k] += r[k]
             m["errors"] += r["errors"]
             m["ms"].append(ms)
+            m["cpu_ms"].append(cpu_ms)
+            m["pixels"].append(frame.range_m.size)
             for f in r["false"]:
                 m["fp_by"][f] = m["fp_by"].get(f, 0) + 1
             for p in r["missed"]:
@@ -122,6 +132,8 @@ def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None
         m["precision"] = m["tp"] / max(m["tp"] + m["fp"], 1)
         m["median_err_m"] = float(np.median(m["errors"])) if m["errors"] else float("nan")
         m["ms_median"] = float(np.median(m["ms"]))
+        m["cpu_ms_median"] = float(np.median(m["cpu_ms"]))
+        m["cpu_ms_per_128x1024"] = float(np.median(np.array(m["cpu_ms"]) * 131072 / np.array(m["pixels"])))
     return rows, float(np.median(render_ms)) if render_ms else float("nan")
 
 
@@ -135,6 +147,8 @@ def table(rows: dict[str, dict]) -> list[str]:
     lines += [line("scenes", lambda m: str(m["scenes"])), line("recall", lambda m: f"{m['recall']:.3f}"),
               line("precision", lambda m: f"{m['precision']:.3f}"), line("TP / FN / FP", lambda m: f"{m['tp']}/{m['fn']}/{m['fp']}"),
               line("median error m", lambda m: f"{m['median_err_m']:.3f}"), line("ms/frame (median)", lambda m: f"{m['ms_median']:.1f}"),
+              line("CPU ms/frame", lambda m: f"{m['cpu_ms_median']:.1f}"),
+              line("CPU ms per 128x1024", lambda m: f"{m['cpu_ms_per_128x1024']:.1f}"),
               line("near obstacle found", lambda m: f"{m['near'][0]}/{m['near'][1]}"),
               line("10-15 m found", lambda m: f"{m['far'][0]}/{m['far'][1]}"), line("hidden (not scored)", lambda m: str(m["hidden"]))]
     for c in cols:
@@ -180,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--detector-trees", type=Path, default=None, help="a body_trees.json to load instead of the default")
     parser.add_argument("--png", type=Path, default=None, help="directory to save each scene's range image with truth and detections")
     parser.add_argument("--limit", type=int, default=None, help="score only the first N scenes (a quick look; not the figures)")
+    parser.add_argument("--list", action="store_true", help="print every miss and false alarm, scene by scene")
     parser.add_argument("--freeze", action="store_true", help="write the set C manifest (refused if one exists)")
     args = parser.parse_args(argv)
     if args.freeze:
@@ -210,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     entries = frozen.entries[: args.limit] if args.limit else frozen.entries
     detector = ClassicalPeopleDetector(classifier=classifier)
     try:
-        rows, render_ms = evaluate(detector, entries, args.png)
+        rows, render_ms = evaluate(detector, entries, args.png, args.list)
     except FrozenSetDrift as exc:
         print(f"set C: {exc}", file=sys.stderr)
         return 2

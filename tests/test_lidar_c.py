@@ -61,7 +61,7 @@ def test_a_ray_at_the_centre_stops_at_the_near_surface(kind: str, d: float, a: f
 
 @pytest.mark.parametrize("posture", bodies.POSTURES)
 def test_pelvis_truth_projects_onto_returns_of_that_person(posture: str) -> None:
-    spec = _sensor(128, 2048, 60.0, 1.0, mount=1.2)
+    spec = _sensor(128, 1024, 60.0, 1.0, mount=1.2)
     ground = Ground(0.0, 0.0, 0.0, 0.2, "dirt")
     rng = np.random.default_rng(3)
     parts, pelvis = bodies.body_primitives(posture, 1.75, 1.0, bodies.random_outfit(rng), 0, rng)
@@ -79,7 +79,7 @@ def test_pelvis_truth_projects_onto_returns_of_that_person(posture: str) -> None
     # the ray toward the pelvis stops on that body's near surface: in front of the pelvis, and not by more
     # than a lying body's length along a grazing ray
     assert np.all(rr < np.linalg.norm(ps) + 0.05) and np.all(rr > np.linalg.norm(ps) - 0.8)
-    assert (out.owner == 0).sum() >= 200
+    assert (out.owner == 0).sum() >= 100
 
 
 def test_the_manifest_check_refuses_a_drifted_scene(monkeypatch: pytest.MonkeyPatch) -> None:
