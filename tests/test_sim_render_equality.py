@@ -20,7 +20,8 @@ from hardware.frames import CameraFrame
 from hardware.sim.cameras import CameraModel, SimArkit, SimCamera
 from hardware.sim.chest_view import ChestView, ChestViewConfig
 from hardware.sim.face_view import FaceView, FaceViewConfig
-from hardware.sim.keypoint_model import SimKeypointModel
+from hardware.sim.body import skeleton
+from hardware.sim.keypoint_model import SimKeypointModel, _project
 from hardware.sim.lazy_frame import LazyCameraFrame
 from hardware.sim.lidar import SimLidar
 from hardware.sim.scene import render_scene
@@ -150,6 +151,29 @@ def test_keypoint_model_detections_equal_the_reference() -> None:
         people += len(want)
         hidden += sum(int((p.keypoints[:, 2] < 0.8 * 0.75).sum()) for p in want)
     assert people >= 60 and hidden > 0  # bodies seen, some joints self-occluded
+
+
+def test_keypoint_model_keeps_the_draws_of_bodies_out_of_the_picture() -> None:
+    """A body in front of the camera but outside the picture still takes its draws before a later body's
+    (the fast path only skips bodies after the last one in the picture): frames with such a body come out
+    as the reference's, and there are some among these poses."""
+    scenario = load_scenario(str(SITE_12))
+    casualties = scenario.world.casualties
+    new, ref = SimKeypointModel(casualties, seed=3), ref_keypoints.SimKeypointModel(casualties, seed=3)
+    k = CameraModel().intrinsics(1.0)
+    mixed = 0
+    for i, pose in enumerate(_camera_poses(scenario.world, 48, seed=11)):
+        frame = CameraFrame(stamp=1.25 + 0.3 * i, image=np.zeros((1, 1, 3), np.uint8), intrinsics=k,
+                            camera_to_world=pose)
+        got, want = new.detect(frame), ref.detect(frame)
+        assert [(p.box, p.score) for p in got] == [(p.box, p.score) for p in want], f"pose {i}"
+        for a, b in zip(got, want):
+            np.testing.assert_array_equal(a.keypoints, b.keypoints, err_msg=f"pose {i}")
+        rotation, centre = pose[:3, :3], pose[:3, 3]
+        views = [_project(frame, c.height_m, skeleton(c), rotation, centre, 40.0) for c in casualties]
+        shown = [j for j, v in enumerate(views) if v is not None and v.enough_in_image]
+        mixed += bool(shown) and any(v is not None and not v.enough_in_image for v in views[:shown[-1]])
+    assert mixed >= 5
 
 
 def _lidar_poses(world, n: int, seed: int) -> list[np.ndarray]:

@@ -38,6 +38,7 @@ PARENT = {
 _MIRROR = {KP[f"{a}_{j}"]: KP[f"{b}_{j}"] for j in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
            for a, b in (("left", "right"), ("right", "left"))}
 _BODY_JOINTS = np.arange(KP["left_shoulder"], 17)
+_PARENT_INDEX = tuple((KP[name], KP[parent]) for name, parent in PARENT.items())
 _OCCLUSION_MARGIN_M = 0.04
 _FACE_RADIUS_M = 0.03
 _RAY_SAMPLES = 40
@@ -111,6 +112,67 @@ class _Occluders:
         return hidden
 
 
+class _OccluderStack:
+    """Every body's occluders padded to one capsule count, so one frame tests all the bodies it needs at once.
+
+    The same arithmetic as :meth:`_Occluders.hidden`, element for element, with a leading body axis: a
+    frame pays the numpy calls once instead of once per body. A padding capsule can hide nothing (its
+    bounding sphere has no reach, so the pre-filter never pairs it).
+    """
+
+    def __init__(self, bodies: Sequence[_Occluders]) -> None:
+        k = max((len(b.radii) for b in bodies), default=0)
+
+        def padded(name: str, fill: float) -> np.ndarray:
+            out = []
+            for b in bodies:
+                value = getattr(b, name)
+                extra = np.full((k - len(value),) + value.shape[1:], fill)
+                out.append(np.concatenate([value, extra]))
+            return np.array(out)
+
+        self.points = np.array([b.points for b in bodies])
+        self.own_radius = np.array([b.own_radius for b in bodies])
+        self.starts, self.ends = padded("starts", 0.0), padded("ends", 0.0)
+        self.radii, self.axis = padded("radii", 0.0), padded("axis", 0.0)
+        self.length2, self.centres = padded("length2", 1.0), padded("centres", 0.0)
+        self.reach = padded("reach", -np.inf)
+
+    def hidden(self, which: Sequence[int], camera_centre: np.ndarray) -> np.ndarray:
+        """``self_occluded`` (bodies x 17) for the bodies numbered ``which``, seen from ``camera_centre``."""
+        idx = np.asarray(which, dtype=int)
+        points, starts, ends, radii = self.points[idx], self.starts[idx], self.ends[idx], self.radii[idx]
+        axis, length2, centres, reach = self.axis[idx], self.length2[idx], self.centres[idx], self.reach[idx]
+        towards = camera_centre - points
+        towards /= np.maximum(np.linalg.norm(towards, axis=2, keepdims=True), 1e-9)
+        joints = points + self.own_radius[idx][..., None] * towards
+        t = np.linspace(0.0, 1.0, _RAY_SAMPLES)[1:-1]
+        samples = camera_centre + t[None, None, :, None] * (joints[:, :, None, :] - camera_centre)
+        far_from_joint = np.linalg.norm(samples - joints[:, :, None, :], axis=-1) > _OCCLUSION_MARGIN_M
+        seg_axis = ends - starts
+        seg_len2 = np.maximum(np.einsum("bkd,bkd->bk", seg_axis, seg_axis), 1e-12)
+        rel = joints[..., None, :] - starts[:, None]
+        along_seg = np.clip(np.einsum("bjkd,bkd->bjk", rel, seg_axis) / seg_len2[:, None], 0.0, 1.0)
+        joint_dist = np.linalg.norm(rel - along_seg[..., None] * seg_axis[:, None], axis=-1)
+        radii_j = radii[:, None, :]
+        effective = np.where(joint_dist >= radii_j, radii_j, np.maximum(joint_dist - _OCCLUSION_MARGIN_M, 0.0))
+        ray = joints - camera_centre
+        ray_len2 = np.maximum(np.einsum("bjd,bjd->bj", ray, ray), 1e-12)
+        rel_c = centres[:, None, :, :] - camera_centre
+        along = np.clip(np.einsum("bjkd,bjd->bjk", rel_c, ray) / ray_len2[..., None], 0.0, 1.0)
+        gap = np.linalg.norm(rel_c - along[..., None] * ray[:, :, None, :], axis=-1)
+        bb, jj, kk = np.nonzero(gap < reach[:, None, :] + _PAIR_MARGIN_M)
+        hidden = np.zeros(points.shape[:2], dtype=bool)
+        if bb.size:
+            rel = samples[bb, jj] - starts[bb, kk][:, None, :]
+            pair_axis = axis[bb, kk]
+            s = np.clip(np.einsum("pnd,pd->pn", rel, pair_axis) / length2[bb, kk][:, None], 0.0, 1.0)
+            dist = np.linalg.norm(rel - s[..., None] * pair_axis[:, None, :], axis=-1)
+            pair_hit = np.any((dist < effective[bb, jj, kk][:, None]) & far_from_joint[bb, jj], axis=1)
+            hidden[bb[pair_hit], jj[pair_hit]] = True
+        return hidden
+
+
 def self_occluded(body: Skeleton, camera_centre: np.ndarray) -> np.ndarray:
     """Which of the 17 joints the body itself hides from a camera at ``camera_centre`` (site frame).
 
@@ -160,6 +222,7 @@ class SimKeypointModel:
     ) -> None:
         self._truth = [(c.height_m, skeleton(c)) for c in casualties]
         self._occluders = [_Occluders(body) for _, body in self._truth]
+        self._stack = _OccluderStack(self._occluders)
         self._seed = int(seed)
         self._noise_frac = float(noise_frac)
         self._pixel_floor = float(pixel_floor)
@@ -168,45 +231,44 @@ class SimKeypointModel:
         self._min_person_px = float(min_person_px)
 
     def detect(self, frame: CameraFrame) -> list[SimPersonKeypoints]:
-        """Detect every casualty the frame sees, each with 17 keypoints in image pixels."""
+        """Detect every casualty the frame sees, each with 17 keypoints in image pixels.
+
+        The frame's draws come from one generator, body after body, so a body out of the picture still
+        consumes its share; but draws after the last body in the picture change no output, so those bodies
+        (most of a site, behind the camera or beside the view) are only projected, never occlusion-tested.
+        """
+        pose = np.asarray(frame.camera_to_world, dtype=float)
+        rotation, centre = pose[:3, :3], pose[:3, 3]
+        views = [_project(frame, height_m, body, rotation, centre, self._min_person_px)
+                 for height_m, body in self._truth]
+        last = max((i for i, v in enumerate(views) if v is not None and v.enough_in_image), default=-1)
+        if last < 0:
+            return []
+        drawn = [i for i in range(last + 1) if views[i] is not None]
+        hidden = self._stack.hidden(drawn, centre)
         rng = np.random.default_rng([self._seed, _stamp_seed(frame.stamp)])
         people = []
-        for (height_m, body), occluders in zip(self._truth, self._occluders):
-            person = self._detect_one(frame, height_m, body, occluders, rng)
+        for i, body_hidden in zip(drawn, hidden):
+            person = self._draw(frame, views[i], self._truth[i][1], self._occluders[i].front, body_hidden, centre, rng)
             if person is not None:
                 people.append(person)
         return people
 
-    def _detect_one(
-        self, frame: CameraFrame, height_m: float, body: Skeleton, occluders: _Occluders, rng: np.random.Generator
-    ) -> SimPersonKeypoints | None:
-        pose = np.asarray(frame.camera_to_world, dtype=float)
-        rotation, centre = pose[:3, :3], pose[:3, 3]
-        cam = (body.points - centre) @ rotation
-        depth = cam[:, 2]
-        hip_depth = float(np.mean(depth[[KP["left_hip"], KP["right_hip"]]]))
+    def _draw(self, frame: CameraFrame, view: "_Projection", body: Skeleton, body_front: np.ndarray,
+              hidden: np.ndarray, centre: np.ndarray, rng: np.random.Generator) -> SimPersonKeypoints | None:
+        """The body's detection from its projection: the draws, in the order they have always been made."""
+        scale_px, true_uv, front, in_image = view.scale_px, view.true_uv, view.front, view.in_image
         intr = frame.intrinsics
-        if hip_depth <= 0.1:
-            return None
-        scale_px = intr.fx * height_m / hip_depth
-        if scale_px < self._min_person_px:
-            return None
-        front = depth > 0.05
-        safe = np.where(front, depth, 1.0)
-        true_uv = np.stack([intr.fx * cam[:, 0] / safe + intr.cx, intr.fy * cam[:, 1] / safe + intr.cy], axis=1)
-
         view_dir = centre - body.hip_centre
-        facing = abs(float(np.dot(view_dir / max(np.linalg.norm(view_dir), 1e-9), occluders.front)))
+        facing = abs(float(np.dot(view_dir / max(np.linalg.norm(view_dir), 1e-9), body_front)))
         grazing = 1.0 - facing
         small = max(0.0, 1.0 - scale_px / 150.0)
         sigma = self._noise_frac * scale_px * (1.0 + 0.8 * grazing) + self._pixel_floor
-        hidden = occluders.hidden(centre)
 
         uv = true_uv + rng.normal(0.0, sigma, size=(17, 2))
         conf = np.clip(0.92 - 0.2 * grazing - 0.3 * small + rng.normal(0.0, 0.04, size=17), 0.3, 0.99)
 
-        for name, parent in PARENT.items():
-            j, p = KP[name], KP[parent]
+        for j, p in _PARENT_INDEX:
             if hidden[j]:
                 pull = rng.uniform(0.2, 1.0)
                 uv[j] = true_uv[p] + pull * (true_uv[j] - true_uv[p])
@@ -221,9 +283,7 @@ class SimKeypointModel:
             uv[j] = true_uv[other] + rng.normal(0.0, sigma, size=2)
             conf[j] = rng.uniform(0.6, 0.97)
 
-        in_image = front & (true_uv[:, 0] >= 0) & (true_uv[:, 0] < intr.width)
-        in_image &= (true_uv[:, 1] >= 0) & (true_uv[:, 1] < intr.height)
-        if int(in_image.sum()) < 5:
+        if not view.enough_in_image:
             return None
         conf = np.where(in_image, conf, 0.0)
         uv = np.where(front[:, None], uv, 0.0)
@@ -234,3 +294,38 @@ class SimKeypointModel:
         keypoints = np.column_stack([uv, conf])
         score = float(np.mean(conf[in_image]))
         return SimPersonKeypoints(box=(float(x1), float(y1), float(x2), float(y2)), score=score, keypoints=keypoints)
+
+
+@dataclass(frozen=True)
+class _Projection:
+    """A body through a frame's lens, before any draw: where its joints land and whether it shows."""
+
+    scale_px: float
+    true_uv: np.ndarray  # (17, 2) pixels (meaningless where not ``front``)
+    front: np.ndarray  # (17,) in front of the camera
+    in_image: np.ndarray  # (17,) in front and inside the image
+
+    @property
+    def enough_in_image(self) -> bool:
+        """Whether the model reports the body (five joints in the picture), whatever its draws."""
+        return int(self.in_image.sum()) >= 5
+
+
+def _project(frame: CameraFrame, height_m: float, body: Skeleton, rotation: np.ndarray, centre: np.ndarray,
+             min_person_px: float) -> _Projection | None:
+    """The body's projection, or None when the model cannot see it at all (behind, or too few pixels)."""
+    cam = (body.points - centre) @ rotation
+    depth = cam[:, 2]
+    hip_depth = float(np.mean(depth[[KP["left_hip"], KP["right_hip"]]]))
+    intr = frame.intrinsics
+    if hip_depth <= 0.1:
+        return None
+    scale_px = intr.fx * height_m / hip_depth
+    if scale_px < min_person_px:
+        return None
+    front = depth > 0.05
+    safe = np.where(front, depth, 1.0)
+    true_uv = np.stack([intr.fx * cam[:, 0] / safe + intr.cx, intr.fy * cam[:, 1] / safe + intr.cy], axis=1)
+    in_image = front & (true_uv[:, 0] >= 0) & (true_uv[:, 0] < intr.width)
+    in_image &= (true_uv[:, 1] >= 0) & (true_uv[:, 1] < intr.height)
+    return _Projection(scale_px=scale_px, true_uv=true_uv, front=front, in_image=in_image)
