@@ -91,6 +91,7 @@ class MissionContext:
     live_map: LiveMap | None = None
     faults: FaultLog = field(default_factory=FaultLog)
     recent: RecentEvents | None = None  # the journal's last few events the operator should see
+    keep_evidence: bool = True  # whether window evidence is cut for the debrief (only a journal keeps it)
 
     def fault(self, device: str, kind: str, reason: str) -> None:
         """A fault the mission noticed: into the fault log and, the first time, the journal."""

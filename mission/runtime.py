@@ -73,6 +73,7 @@ class MissionInputs:
     wait_for_skills: bool | None = None  # default: wait in lockstep (simulation), poll otherwise
     known_casualties: dict[int, tuple[float, float]] = field(default_factory=dict)  # id -> (lat, lon), from an outbox
     skill_process: bool = False  # run the skills in a process (mission.skill_process): only skills that keep no state
+    keep_evidence: bool = True  # cut each window's debrief evidence; False when no journal keeps it (CPU saved)
 
 
 def build_mission(inputs: MissionInputs, journal: Journal = lambda e: None
@@ -107,7 +108,8 @@ def build_mission(inputs: MissionInputs, journal: Journal = lambda e: None
                          georeference=georeference,
                          known_grid=inputs.known_grid, live_map=live_map, reporter=inputs.reporter, executor=executor,
                          workers=workers, perception=perception, exploration=exploration,
-                         skills=dict(inputs.skills), registry=CasualtyRegistry(), journal=recent, recent=recent)
+                         skills=dict(inputs.skills), registry=CasualtyRegistry(), journal=recent, recent=recent,
+                         keep_evidence=inputs.keep_evidence)
     journal(site_event(site, inputs.odom_to_site))
     for casualty_id, (lat, lon) in sorted(inputs.known_casualties.items()):  # a resumed run: reported before
         ctx.registry.add_known(casualty_id, *inputs.odom_to_site.to_local(*site.origin.to_local(lat, lon)))

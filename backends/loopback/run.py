@@ -44,10 +44,12 @@ def run_mission(scenario: Scenario, *, backend: LoopbackBackend | None = None,
                 time_scale: float = DEFAULT_TIME_SCALE, skills: dict[str, WindowSkill] | None = None,
                 observers: Sequence[Observer] = (), journal: Callable[[dict[str, Any]], None] = lambda e: None,
                 grace_s: float = 120.0, stop: StopRequest | None = None, reporter: Reporter | None = None,
-                known_casualties: dict[int, tuple[float, float]] | None = None) -> MissionResult:
+                known_casualties: dict[int, tuple[float, float]] | None = None,
+                keep_evidence: bool = True) -> MissionResult:
     """Tick the mission on the drivers over the fakes until it ends (or budget plus ``grace_s``); close it all.
 
     ``backend`` is one ``start`` made (started here otherwise); ``skills`` default to the simulated run's.
+    ``keep_evidence`` False skips cutting window evidence for the debrief (nothing keeps it without a journal).
     Window skills run on workers and are polled, as on a robot.
     """
     backend = backend if backend is not None else start(scenario, time_scale=time_scale)
@@ -61,7 +63,7 @@ def run_mission(scenario: Scenario, *, backend: LoopbackBackend | None = None,
                                skills=dict(skills if skills is not None else backend.skills()),
                                people_detector=backend.people_detector(),
                                known_grid=backend.known_grid(config.params.standoff_clearance_m),
-                               known_casualties=dict(known_casualties or {}))
+                               known_casualties=dict(known_casualties or {}), keep_evidence=keep_evidence)
         if reporter is not None:
             inputs.reporter = reporter
         ctx, tree = build_mission(inputs, journal)

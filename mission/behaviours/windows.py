@@ -289,7 +289,8 @@ class AnalyseWindow(MissionBehaviour):
         frames = list(self.ctx.evidence.get(self.window, []))
         skill = self.ctx.skills.get(self.window)
         job = self.ctx.executor.submit(skill.analyse, frames) if skill is not None else None
-        evidence = self.ctx.executor.submit(window_evidence, self.window, frames) if job else None
+        keep = job is not None and self.ctx.keep_evidence  # the debrief's cut, for a journal only
+        evidence = self.ctx.executor.submit(window_evidence, self.window, frames) if keep else None
         track = self.bb.get("target")
         ctx, window, closed = self.ctx, self.window, self.now
 

@@ -142,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"error: {robot.path}: server: {exc}", file=sys.stderr)
             return 2
         inputs = field_inputs(robot, opened, clock)
+        inputs.keep_evidence = bool(args.journal)  # only a journal keeps the debrief's evidence
         if session is not None:
             inputs.reporter, inputs.known_casualties = session.reporter, session.known_casualties()
             session.start()

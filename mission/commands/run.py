@@ -102,7 +102,8 @@ def _run(args: argparse.Namespace, sim, scenario, runner) -> int:
         result = runner(scenario, skills=sim.simulated_skills(scenario.world.casualties, scenario.seed),
                                  observers=outputs.observers, journal=outputs.event, stop=stop,
                                  reporter=session.reporter if session else None,
-                                 known_casualties=session.known_casualties() if session else None)
+                                 known_casualties=session.known_casualties() if session else None,
+                                 keep_evidence=bool(args.journal))  # only a journal keeps the debrief's evidence
         delivered = True
         if session is not None:  # still inside: the journal records the drain's transitions
             counts, lines = session.finish()
