@@ -126,7 +126,7 @@ def skin_mask(image_bgr: np.ndarray, gain: float = 1.0) -> np.ndarray:
     ycrcb = cv2.cvtColor(exposed, cv2.COLOR_BGR2YCrCb)
     cr, cb = ycrcb[..., 1], ycrcb[..., 2]
     chroma = (cr >= 133) & (cr <= 173) & (cb >= 77) & (cb <= 127)
-    brightest = image_bgr.max(axis=2)
+    brightest = np.maximum(np.maximum(image_bgr[..., 0], image_bgr[..., 1]), image_bgr[..., 2])  # max(axis=2), faster
     unclipped = (brightest < 250) & (brightest > 4)
     mask = (chroma & unclipped).astype(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
@@ -230,19 +230,17 @@ def patch_traces(frames: np.ndarray, *, patch_px: int, min_skin_fraction: float)
     if rows == 0 or cols == 0 or n == 0:
         return PatchTraces(np.zeros((0, n, 3)), np.zeros((0, 2)), 0.0)
     hh, ww = rows * patch_px, cols * patch_px
-    sums = np.empty((n, rows, cols, 3))
-    counts = np.empty((n, rows, cols))
     level = np.maximum(frames.reshape(n, -1).mean(axis=1), 1e-3)
     gains = ndimage.median_filter(level, size=31, mode="nearest") / level
     usable = np.abs(np.log(gains)) < np.log(MAX_EXPOSURE_JUMP)
-    for k, frame in enumerate(frames):
-        if not usable[k]:
-            sums[k], counts[k] = 0.0, 0.0
-            continue
-        mask = skin_mask(frame, float(gains[k]))[:hh, :ww]
-        masked = frame[:hh, :ww].astype(np.float32) * mask[..., None]
-        sums[k] = masked.reshape(rows, patch_px, cols, patch_px, 3).sum(axis=(1, 3))
-        counts[k] = mask.reshape(rows, patch_px, cols, patch_px).sum(axis=(1, 3))
+    masks = np.zeros((n, hh, ww), dtype=bool)  # an unusable frame has no skin: its sums and counts are 0
+    for k in np.flatnonzero(usable):
+        masks[k] = skin_mask(frames[k], float(gains[k]))[:hh, :ww]
+    # Whole-clip integer sums: a patch holds at most 256 x 256 pixels of at most 255, so every sum is exact
+    # (as the float32 sums per frame were) and the values are the same, for far fewer numpy calls.
+    skin = frames[:, :hh, :ww] * masks[..., None]
+    sums = skin.reshape(n, rows, patch_px, cols, patch_px, 3).sum(axis=(2, 4), dtype=np.int64).astype(float)
+    counts = masks.reshape(n, rows, patch_px, cols, patch_px).sum(axis=(2, 4)).astype(float)
     if usable.sum() < 2:
         return PatchTraces(np.zeros((0, n, 3)), np.zeros((0, 2)), 0.0)
     skin_fraction = float(counts[usable].sum(axis=(1, 2)).mean() / (h * w))
