@@ -11,14 +11,20 @@ Only for skills that keep no state the caller reads: the process works on a copy
 local class) runs on a thread instead. Results are the same values as on a thread: the same code on the same
 inputs, and the mission waits for them at the same simulated instants.
 
-One process serves every mission of this interpreter (it is started on the first job, from a forkserver
-that has imported numpy, OpenCV and SciPy once): a test session or a sweep pays the start-up once. As with any
-multiprocessing, a script that runs a mission does so under ``if __name__ == "__main__":``.
+Two processes (:data:`WORKERS`) serve every mission of this interpreter (started on the first jobs, from a
+forkserver that has imported numpy, OpenCV and SciPy once): a test session or a sweep pays the start-up once.
+Two, because one was the bottleneck: a simulated mission waits for a window's analysis with its clock stopped,
+and while one process worked through a respiration window the close-ups of the next window and the other
+windows' skills queued behind it, with the mission's own core idle. Jobs are independent (each works on its
+own copy of the skill and frames), so which process runs which, and in what order, changes no result; the
+mission still waits for each at the same simulated instant. As with any multiprocessing, a script that runs a
+mission does so under ``if __name__ == "__main__":``.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import os
 import pickle
 import signal
 import threading
@@ -35,6 +41,9 @@ from mission.skill_executor import SkillJob
 #: sys.path, with its first job.
 PRELOAD = ("numpy", "cv2", "scipy.signal", "scipy.ndimage", "scipy.interpolate")
 
+#: Skill processes: two, so a long job (a respiration window) does not hold up the rest; no more than the cores.
+WORKERS = max(1, min(2, os.cpu_count() or 1))
+
 #: Frames rendered ahead per message: enough that a message's cost (a close-up renderer's textures travel with
 #: each) is small beside the rendering, few enough that the last batch of a window is rendered before it closes.
 RENDER_BATCH = 24
@@ -44,13 +53,13 @@ _pool: ProcessPoolExecutor | None = None
 
 
 def _shared_pool() -> ProcessPoolExecutor:
-    """The interpreter's skill process (one worker, so jobs run in submission order), started on first use."""
+    """The interpreter's skill processes (:data:`WORKERS` of them), started on first use."""
     global _pool
     with _lock:
         if _pool is None or getattr(_pool, "_broken", False):
             context = multiprocessing.get_context("forkserver")
             context.set_forkserver_preload(list(PRELOAD))
-            _pool = ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=_ignore_interrupts)
+            _pool = ProcessPoolExecutor(max_workers=WORKERS, mp_context=context, initializer=_ignore_interrupts)
         return _pool
 
 

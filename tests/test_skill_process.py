@@ -4,6 +4,8 @@ frames render there, and a mission gives the same journal, byte for byte, as wit
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
 import pickle
 
 import numpy as np
@@ -21,7 +23,7 @@ from hardware.sim.robot import RobotConfig
 from hardware.sim.world import Casualty, Site, Vitals, World
 from mission.mission_config import MissionParams, WindowTimes
 from mission.shared_arrays import MIN_SHARED_BYTES, pack, unpack
-from mission.skill_process import RENDER_BATCH, ProcessSkillExecutor
+from mission.skill_process import RENDER_BATCH, WORKERS, ProcessSkillExecutor
 
 WORLD = World(site=Site(0, 0, 12, 10), origin=GeoOrigin(39.0, -77.0),
               casualties=(Casualty("A", 6.0, 5.0, heading=0.3, tag_id=7, vitals=Vitals(heart_rate_bpm=96.0)),))
@@ -104,6 +106,27 @@ def test_close_ups_rendered_ahead_come_back_with_the_bytes_they_would_render_her
     assert all(f.rendered for f in frames)  # what was waiting went with the batch that filled
     for f in frames[::7]:
         np.testing.assert_array_equal(f.image, face.frame(f.stamp))
+
+
+def _meet(barrier) -> int:
+    """In a skill process: wait until another job waits too (a job alone times out), then say which process."""
+    barrier.wait(timeout=60)
+    return os.getpid()
+
+
+def test_two_jobs_run_at_once_in_two_processes() -> None:
+    """A long job (a respiration window) does not hold up the next: the two meet at a barrier only if both run
+    at the same time, which one process cannot do."""
+    assert WORKERS == 2
+    executor = ProcessSkillExecutor(block=True)
+    with multiprocessing.Manager() as manager:
+        barrier = manager.Barrier(2)
+        try:
+            jobs = [executor.submit(_meet, barrier) for _ in range(2)]
+            pids = {job.result() for job in jobs}
+        finally:
+            executor.shutdown()
+    assert len(pids) == 2 and os.getpid() not in pids
 
 
 def test_a_job_that_cannot_be_pickled_runs_on_a_thread() -> None:
