@@ -3,6 +3,7 @@ frames render there, and a mission gives the same journal, byte for byte, as wit
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import multiprocessing
 import os
@@ -100,7 +101,8 @@ def test_close_ups_rendered_ahead_come_back_with_the_bytes_they_would_render_her
         executor.render_ahead(frames[:5])
         assert not any(f.rendered for f in frames)  # a batch waits until it is full
         executor.render_ahead(frames[5:])
-        executor.submit(len, [1]).result()  # after the batch in the worker, and after its frames were given images
+        concurrent.futures.wait(list(executor._futures))  # the batch rendered (two processes: no order to lean on)
+        executor.submit(len, [1]).result()  # its answer is handled after the batch's: the frames have their images
     finally:
         executor.shutdown()
     assert all(f.rendered for f in frames)  # what was waiting went with the batch that filled
