@@ -141,7 +141,7 @@ def test_allocation_gives_each_casualty_to_at_most_one_robot_within_its_time(cas
        timeout=st.floats(5.0, 60.0))
 def test_a_silent_robot_loses_its_holds_to_the_others(points, timeout):
     station, _ = _station(timeout_s=timeout)
-    spread = [(x + 3.0 * i, y) for i, (x, y) in enumerate(points)]  # at least 3 m apart: separate casualties
+    spread = [(x / 40.0 + 3.0 * i, y) for i, (x, y) in enumerate(points)]  # 2 m or more apart: past the gate
     _send(station, State(team=TEAM, robot="a", seq=1, x=0.0, y=0.0, remaining_s=1e5))
     _send(station, State(team=TEAM, robot="b", seq=1, x=60.0, y=30.0, remaining_s=1e5))
     _send(station, Detections(team=TEAM, robot="a", seq=2, tracks=[TrackSeen(i, x, y, "pending")
@@ -224,3 +224,55 @@ def test_a_result_the_robot_sent_itself_is_recorded_and_never_sent_again():
                           body={"casualty_id": 1002}, reported=True))
     station.step(4.0)
     assert station.duplicates["sent_twice"] == 1 and len(reporter.sent) == 1
+
+
+def _holds(claims) -> dict[int, list[int]]:
+    return {h.casualty: h.tracks for h in claims.holds}
+
+
+def test_a_body_one_robot_splits_into_two_tracks_is_one_entry_reported_once():
+    """The field test's flake, fed by hand: the detector splits one lying body (5, 4) into two tracks 1.3 m apart,
+    farther than the registry's 1.2 m fragment gate, so the robot keeps both pending. The station must give both
+    tracks as one casualty: given two, the robot inspects the second after reporting the first (its tag unread
+    when the time runs out: a fallback id), and the station sends a second report of the same body."""
+    station, reporter = _station()
+    _send(station, State(team=TEAM, robot="r", seq=1, x=0.0, y=0.0, remaining_s=900.0))
+    _send(station, Detections(team=TEAM, robot="r", seq=2, tracks=[TrackSeen(1, 5.0, 4.0, "pending"),
+                                                                   TrackSeen(2, 6.3, 4.0, "pending")]))
+    [claims] = station.step(1.0)
+    assert [row["tracks"] for row in station.table()] == [["r:1", "r:2"]]
+    assert _holds(claims) == {1: [1, 2]}
+    _send(station, State(team=TEAM, robot="r", seq=3, x=4.0, y=4.0, inspecting=1, remaining_s=800.0))
+    _send(station, Detections(team=TEAM, robot="r", seq=4, tracks=[TrackSeen(1, 5.0, 4.0, "inspecting"),
+                                                                   TrackSeen(2, 6.3, 4.0, "pending")]))
+    _send(station, Result(team=TEAM, robot="r", seq=5, result_id="r-1", track=1, casualty=1, held=True, complete=True,
+                          body={"casualty_id": 5}))
+    [claims] = station.step(2.0)
+    given = {t: c for c, ts in _holds(claims).items() for t in ts}
+    # What the robot does with track 2: held, it walks there and its inspection is cut short by the end; not held,
+    # the end's flush reports its location under the casualty the station last named for it.
+    _send(station, Result(team=TEAM, robot="r", seq=6, result_id="r-2", track=2, casualty=given.get(2, 1),
+                          held=2 in given, body={"casualty_id": 1002}))
+    station.step(3.0)
+    assert [r["casualty_id"] for r in reporter.sent] == [5]
+    assert len(station.table()) == 1 and station.table()[0]["reported_by"] == "r"
+
+
+def test_a_track_the_robot_merged_away_takes_its_entry_with_it():
+    """A fragment 2 m off (the registry merges it by the body's footprint once the casualty is inspected) is an
+    entry of its own until the robot lists it as merged: then the entry has no source left and is gone, not held."""
+    station, reporter = _station()
+    _send(station, State(team=TEAM, robot="r", seq=1, x=0.0, y=0.0, remaining_s=900.0))
+    _send(station, Detections(team=TEAM, robot="r", seq=2, tracks=[TrackSeen(1, 5.0, 4.0, "pending"),
+                                                                   TrackSeen(2, 7.0, 4.0, "pending")]))
+    [claims] = station.step(1.0)
+    assert _holds(claims) == {1: [1], 2: [2]}
+    _send(station, State(team=TEAM, robot="r", seq=3, x=4.0, y=4.0, inspecting=1, remaining_s=800.0))
+    _send(station, Detections(team=TEAM, robot="r", seq=4, tracks=[TrackSeen(1, 5.0, 4.0, "inspecting"),
+                                                                   TrackSeen(2, 7.0, 4.0, "merged")]))
+    [claims] = station.step(2.0)
+    assert _holds(claims) == {1: [1]} and [row["casualty"] for row in station.table()] == [1]
+    _send(station, Detections(team=TEAM, robot="r", seq=1, tracks=[TrackSeen(2, 7.0, 4.0, "pending")]))
+    station.step(3.0)  # an old message arriving late (its seq is older) brings nothing back
+    assert [row["casualty"] for row in station.table()] == [1]
+

@@ -42,6 +42,7 @@ class RobotView:
     received: int = 0  # data messages applied (detections, state, results): the lockstep barrier counts them
     acked: set[str] = field(default_factory=set)
     holds: list[int] = field(default_factory=list)
+    detections_seq: int = -1  # the newest detections applied: an older one (its track set out of date) is ignored
     claims_version: int = 0
     last_claims: tuple | None = None
     resend: bool = True
@@ -159,19 +160,15 @@ class Station:
             self._event(view.name, "back")
             self._replan = True
         if isinstance(msg, Detections):
-            for seen in msg.tracks:
-                if seen.state == "merged":
-                    continue
-                c = self.fusion.observe(msg.robot, seen.track, seen.x, seen.y, self.now)
-                if not c.reported and c.casualty not in self.plan.holder():
-                    self._replan = True
+            self._detections(view, msg)
         elif isinstance(msg, State):
             before = view.state.inspecting if view.state else None
             view.state = msg
             if msg.reconnected:
                 view.resend = True
-            if msg.inspecting is not None and msg.inspecting in self.fusion.casualties:
-                self.fusion.casualties[msg.inspecting].inspected_by.add(msg.robot)
+            inspecting = self.fusion.get(msg.inspecting)
+            if inspecting is not None:
+                inspecting.inspected_by.add(msg.robot)
             if msg.inspecting != before:
                 self._replan = True
             if msg.finished and view.link != "finished":
@@ -181,6 +178,20 @@ class Station:
         elif isinstance(msg, Result):
             self._result(view, msg)
 
+    def _detections(self, view: RobotView, msg: Detections) -> None:
+        """Fold in the robot's whole current track set: tracks it merged away (or no longer lists) leave the list."""
+        if msg.seq <= view.detections_seq:
+            return
+        view.detections_seq = msg.seq
+        listed = {seen.track for seen in msg.tracks if seen.state != "merged"}
+        for seen in msg.tracks:
+            if seen.track in listed:
+                c = self.fusion.observe(msg.robot, seen.track, seen.x, seen.y, self.now)
+                if not c.reported and c.casualty not in self.plan.holder():
+                    self._replan = True
+        if self.fusion.forget(msg.robot, listed) | self.fusion.consolidate():
+            self._replan = True
+
     def _result(self, view: RobotView, msg: Result) -> None:
         """Report a casualty once: the first result for it goes to the outbox, any later one is dropped."""
         if msg.result_id in view.acked:
@@ -189,8 +200,8 @@ class Station:
         view.acked.add(msg.result_id)
         view.resend = True  # the ack goes out with the next claims
         c = self.fusion.of_track(msg.robot, msg.track)
-        if c is None and msg.casualty is not None:
-            c = self.fusion.casualties.get(msg.casualty)
+        if c is None:
+            c = self.fusion.get(msg.casualty)
         if c is None:  # a track the station never heard of (detections lost): place it by the result
             c = self.fusion.observe(msg.robot, msg.track, *self._result_xy(msg), self.now)
         if msg.held:
@@ -250,7 +261,7 @@ class Station:
         for v in self.active():
             s = v.state
             assert s is not None
-            current = self.fusion.casualties.get(s.inspecting) if s.inspecting is not None else None
+            current = self.fusion.get(s.inspecting)
             hand = Candidate(current.casualty, current.x, current.y) if current and not current.reported else None
             if hand is not None:
                 inspecting.add(hand.casualty)
