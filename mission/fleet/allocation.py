@@ -1,8 +1,8 @@
 """Which robot inspects which casualty: greedy insertion by the time each robot would finish it.
 
 A robot's cost for a casualty is when it could be done with it: the work it already has (the inspection in
-hand, then its queue in order), the walk there (the planned path from its pose for the first in its queue,
-straight lines between casualties after that) and one inspection. Each round gives the one (casualty,
+hand, then its queue in order), the walk there (the planned path from its pose to the first in its queue,
+then from each to the next: ``travel`` caches the legs) and one inspection. Each round gives the one (casualty,
 robot) pair that finishes soonest, until no robot can finish another within its remaining time. Ties go to
 the lower casualty id and the robot name, so the same inputs give the same plan.
 """
@@ -66,19 +66,11 @@ def allocate(candidates: Sequence[Candidate], robots: Sequence[RobotPlan], trave
             at[r.name] = (r.inspecting.x, r.inspecting.y)
     taken = set(plan.finish_s)
     left = sorted((c for c in candidates if c.casualty not in taken), key=lambda c: c.casualty)
-    first_leg: dict[tuple[str, int], float] = {}
     while left:
         best: tuple[float, int, str] | None = None
         for c in left:
             for r in robots:
-                if plan.queues[r.name] or r.inspecting is not None:
-                    metres = math.hypot(c.x - at[r.name][0], c.y - at[r.name][1])
-                else:
-                    key = (r.name, c.casualty)
-                    if key not in first_leg:
-                        first_leg[key] = travel((r.x, r.y), (c.x, c.y))
-                    metres = first_leg[key]
-                finish = avail[r.name] + metres / speed_mps + inspect_s
+                finish = avail[r.name] + travel(at[r.name], (c.x, c.y)) / speed_mps + inspect_s
                 if math.isfinite(finish) and finish <= r.remaining_s and (best is None or (finish, c.casualty, r.name) < best):
                     best = (finish, c.casualty, r.name)
         if best is None:

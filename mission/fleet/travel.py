@@ -1,7 +1,11 @@
-"""Travel cost for the allocation: the A* path length on the station's site grid, cached per metre cell.
+"""Travel cost for the allocation: the A* path length on the station's site grid, cached per metre cell pair.
 
 The station plans on a coarse grid (0.5 m) of what it knows of the site, so a re-plan with eight robots and
-two dozen casualties stays in milliseconds; a point the grid cannot reach costs infinity.
+two dozen casualties stays in milliseconds; a point the grid cannot reach costs infinity. The allocation asks
+for every leg of every robot's queue (the robot to its first casualty, then each to the next), so the cache
+is what keeps it cheap: casualties stay put, and a leg between two of them is planned once per grid (its
+``version`` is in the key, so a new grid never answers with an old one's paths). A leg in plain sight costs
+no search: the planner's path would be that straight segment.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from functools import lru_cache
 from skills.navigation.planning import OccupancyGrid, astar, path_length
 
 STATION_RESOLUTION_M = 0.5
+CACHE_LEGS = 65536  # a few hundred casualty pairs and every metre cell a robot stood in, for hours of re-plans
 
 
 class GridTravel:
@@ -19,21 +24,32 @@ class GridTravel:
 
     def __init__(self, grid: OccupancyGrid | None) -> None:
         self.grid = grid
-        self._cached = lru_cache(maxsize=4096)(self._metres)
+        self.version = 0
+        self.searches = 0  # A* runs (the cache's misses that needed a search): the bench's and tests' window on it
+        self._cached = lru_cache(maxsize=CACHE_LEGS)(self._metres)
+
+    def replace_grid(self, grid: OccupancyGrid | None) -> None:
+        """Plan on ``grid`` from now on (the station learned more of the site): a new version, no old path reused."""
+        self.grid = grid
+        self.version += 1
 
     def __call__(self, a: tuple[float, float], b: tuple[float, float]) -> float:
-        return self._cached(round(a[0]), round(a[1]), round(b[0]), round(b[1])) if self.grid is not None \
-            else math.hypot(b[0] - a[0], b[1] - a[1])
+        return self._cached(self.version, round(a[0]), round(a[1]), round(b[0]), round(b[1])) \
+            if self.grid is not None else math.hypot(b[0] - a[0], b[1] - a[1])
 
-    def _metres(self, ax: int, ay: int, bx: int, by: int) -> float:
-        assert self.grid is not None
-        goal = (float(bx), float(by))
-        if not self.grid.free(*goal):  # a casualty lies beside an obstacle: walk to the nearest free cell next to it
+    def _metres(self, version: int, ax: int, ay: int, bx: int, by: int) -> float:
+        grid = self.grid
+        assert grid is not None and version == self.version
+        start, goal = (float(ax), float(ay)), (float(bx), float(by))
+        if grid.free(*start) and grid.free(*goal) and grid.segment_free(start, goal):
+            return math.hypot(bx - ax, by - ay)  # A*'s path, shortened to what stays free, is this one segment
+        if not grid.free(*goal):  # a casualty lies beside an obstacle: walk to the nearest free cell next to it
             ring = [(bx + dx * 0.5, by + dy * 0.5) for dx in (-2, -1, 0, 1, 2) for dy in (-2, -1, 0, 1, 2)]
-            goals = [g for g in ring if self.grid.free(*g)]
+            goals = [g for g in ring if grid.free(*g)]
         else:
             goals = [goal]
-        path = astar(self.grid, (float(ax), float(ay)), goals) if goals else None
+        self.searches += 1
+        path = astar(grid, start, goals) if goals else None
         return path_length(path) if path is not None else math.inf
 
 
