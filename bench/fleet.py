@@ -9,8 +9,9 @@
    detections of 10 tracks when they change, about every 5 s, a result every 100 s), against the bare Zenoh
    throughput measured in the same run (what share of the link a robot uses).
 3. Station CPU: N synthetic robots (a subprocess, publishing at those rates at 10x mission speed) and the
-   station (fusion, allocation on a 60 x 40 m grid, claims) in this process: CPU seconds per mission second,
-   against a bare subscriber that only counts the same messages.
+   station (fusion, allocation on site_24_two's 60 x 40 m grid with its 14 obstacles, every leg of every queue
+   planned, claims) in this process: CPU seconds per mission second, against a bare subscriber that only
+   counts the same messages; and the A* searches the station ran (a leg in plain sight or cached needs none).
 """
 
 from __future__ import annotations
@@ -33,8 +34,10 @@ from mission.fleet import keys  # noqa: E402
 from mission.fleet.messages import Claims, Detections, Hold, Result, State, TrackSeen, Tree, decode  # noqa: E402
 from mission.fleet.station import Station, StationConfig  # noqa: E402
 from mission.fleet.transport import Endpoints, Transport, free_loopback_endpoint  # noqa: E402
+from mission.fleet import travel as travel_module  # noqa: E402
 from mission.fleet.travel import GridTravel, site_grid  # noqa: E402
 from mission.runtime import MemoryReporter  # noqa: E402
+from backends.sim import load_scenario  # noqa: E402
 
 SPEEDUP = 10.0  # mission seconds per wall second for the synthetic robots
 
@@ -149,12 +152,28 @@ def emit(endpoint: str, team: str, robots: int, seconds: float) -> None:
     transport.close()
 
 
-def station_cpu(robots: int, seconds: float, bare: bool) -> float:
-    """CPU seconds per mission second of the station (or of a bare counting subscriber) with ``robots``."""
+def _site_grid():
+    """site_24_two's grid as the simulated fleet's station plans on it (its obstacles, the mission's clearance)."""
+    scenario = load_scenario(str(ROOT / "scenarios" / "site_24_two.yaml"))
+    return site_grid((0, 0, 60, 40), [b.corners() for b in scenario.world.obstacles],
+                     clearance_m=scenario.mission.standoff_clearance_m)
+
+
+def station_cpu(robots: int, seconds: float, bare: bool) -> tuple[float, int]:
+    """CPU seconds per mission second of the station (or of a bare counting subscriber) with ``robots``, and the
+    A* searches the station's travel ran."""
     team = f"bench-{uuid.uuid4().hex[:8]}"
     endpoint = free_loopback_endpoint()
     transport = Transport(Endpoints(mode="peer", listen=(endpoint,)))
-    station = Station(StationConfig(team=team), MemoryReporter(), GridTravel(site_grid((0, 0, 60, 40))))
+    searches = [0]
+    search = travel_module.astar
+
+    def counted(*args, **kwargs):
+        searches[0] += 1
+        return search(*args, **kwargs)
+
+    travel_module.astar = counted  # counts the station's A* runs (the same way whatever the version of travel)
+    station = Station(StationConfig(team=team), MemoryReporter(), GridTravel(_site_grid()))
     count = [0]
     receive = (lambda k, p: count.__setitem__(0, count[0] + len(p))) if bare else station.receive
     for topic in ("detections", "state", "results", "tree"):
@@ -171,7 +190,8 @@ def station_cpu(robots: int, seconds: float, bare: bool) -> float:
     cpu = time.process_time() - cpu0
     mission_s = (time.perf_counter() - wall0) * SPEEDUP
     transport.close()
-    return cpu / mission_s
+    travel_module.astar = search
+    return cpu / mission_s, searches[0]
 
 
 def main() -> int:
@@ -193,11 +213,11 @@ def main() -> int:
     bw, bare_bw = bandwidth(), bare_throughput()
     print(f"\nbandwidth per robot: {bw:,.0f} B per mission second; bare zenoh loopback {bare_bw / 1e6:,.1f} MB/s "
           f"(a robot uses {bw / bare_bw:.2e} of it)")
-    print(f"\nstation CPU (s per mission second)  robots   station   bare   ratio")
+    print(f"\nstation CPU (s per mission second)  robots   station   bare   ratio  A* searches")
     for n in [int(x) for x in args.robots.split(",")]:
-        bare = station_cpu(n, args.seconds, bare=True)
-        full = station_cpu(n, args.seconds, bare=False)
-        print(f"{'':36}{n:6d}  {full:8.4f}  {bare:6.4f}  {full / bare if bare else math.inf:6.2f}")
+        bare, _ = station_cpu(n, args.seconds, bare=True)
+        full, searches = station_cpu(n, args.seconds, bare=False)
+        print(f"{'':36}{n:6d}  {full:8.4f}  {bare:6.4f}  {full / bare if bare else math.inf:6.2f}  {searches:11d}")
     return 0
 
 

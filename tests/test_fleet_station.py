@@ -278,14 +278,17 @@ def test_a_track_the_robot_merged_away_takes_its_entry_with_it():
 
 
 
-def test_every_leg_of_a_queue_is_the_planned_path_and_is_planned_once():
+def test_every_leg_of_a_queue_is_the_planned_path_and_is_planned_once(monkeypatch):
     """A wall (x = 20, open above y = 18) between casualty 1 (12, 2) and casualty 2 (26, 2): in a straight line 2 is
     14 m past 1, so robot a, there first, would take both (finishing 2 at 62 + 14 + 60 = 136 s) before b, busy
     until 70 s and 12 m off (142 s). Round the wall it is ~37 m (7 m and 16.5 m up to its 0.5 m clearance, 2 m
     across, 5 m and 16.5 m down), so 2 goes to b. Re-planning the same picture searches nothing again, and a new
     grid (the wall gone) is a new version: its legs are planned afresh."""
+    from mission.fleet import travel as travel_module
     from mission.fleet.travel import GridTravel, site_grid
 
+    searches, search = [], travel_module.astar
+    monkeypatch.setattr(travel_module, "astar", lambda *a: searches.append(a) or search(*a))
     wall = [(19.5, 0.0), (20.5, 0.0), (20.5, 18.0), (19.5, 18.0)]
     travel = GridTravel(site_grid((0, 0, 40, 20), [wall]))
     cands = [Candidate(1, 12.0, 2.0), Candidate(2, 26.0, 2.0)]
@@ -297,8 +300,9 @@ def test_every_leg_of_a_queue_is_the_planned_path_and_is_planned_once():
     assert plan.queues == {"a": [1], "b": [3, 2]} and plan.finish_s[2] == pytest.approx(142.0)
     straight = lambda a, b: math.hypot(b[0] - a[0], b[1] - a[1])  # noqa: E731
     assert allocate(cands, plans, straight, speed_mps=1.0, inspect_s=60.0).queues == {"a": [1, 2], "b": [3]}
-    searches = travel.searches
-    assert allocate(cands, plans, travel, speed_mps=1.0, inspect_s=60.0) == plan and travel.searches == searches
+    assert searches  # round the wall is a search
+    before = len(searches)
+    assert allocate(cands, plans, travel, speed_mps=1.0, inspect_s=60.0) == plan and len(searches) == before
     travel.replace_grid(site_grid((0, 0, 40, 20)))
     assert travel((12.0, 2.0), (26.0, 2.0)) == pytest.approx(14.0)
     assert allocate(cands, plans, travel, speed_mps=1.0, inspect_s=60.0).queues == {"a": [1, 2], "b": [3]}

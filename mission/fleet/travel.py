@@ -25,7 +25,6 @@ class GridTravel:
     def __init__(self, grid: OccupancyGrid | None) -> None:
         self.grid = grid
         self.version = 0
-        self.searches = 0  # A* runs (the cache's misses that needed a search): the bench's and tests' window on it
         self._cached = lru_cache(maxsize=CACHE_LEGS)(self._metres)
 
     def replace_grid(self, grid: OccupancyGrid | None) -> None:
@@ -48,7 +47,6 @@ class GridTravel:
             goals = [g for g in ring if grid.free(*g)]
         else:
             goals = [goal]
-        self.searches += 1
         path = astar(grid, start, goals) if goals else None
         return path_length(path) if path is not None else math.inf
 
