@@ -306,3 +306,38 @@ def test_every_leg_of_a_queue_is_the_planned_path_and_is_planned_once(monkeypatc
     travel.replace_grid(site_grid((0, 0, 40, 20)))
     assert travel((12.0, 2.0), (26.0, 2.0)) == pytest.approx(14.0)
     assert allocate(cands, plans, travel, speed_mps=1.0, inspect_s=60.0).queues == {"a": [1, 2], "b": [3]}
+
+
+@pytest.mark.parametrize("selected, kept", [(None, 0), (1, 1)])
+def test_a_robot_merges_its_tracks_the_station_holds_as_one_casualty(selected, kept):
+    """The other half of one body, one entry: the robot given one casualty with two of its tracks (1.3 m apart, past
+    its registry's own 1.2 m gate) merges the pending one into the one it is inspecting (else into the first), so it
+    neither walks to the fragment nor reports it at the end (the field test once saw that location-only report)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from hardware.clock import SimClock
+    from mission.fleet.robot_link import RobotLink
+    from mission.registry import CasualtyRegistry
+    from skills.navigation.people_detection import PersonDetection
+
+    registry = CasualtyRegistry()
+    for k in range(5):  # a lying body scanned as two people, until both tracks are confirmed
+        registry.update([PersonDetection(bbox=(0, 0, 1, 1), position=(x, 4.0, 0.2), position_world=(x, 4.0, 0.2),
+                                         points=50, mask=np.zeros((1, 1), bool), score=0.9, stamp=float(k))
+                         for x in (5.0, 6.3)], float(k))
+    tracks = [t for t in registry.tracks if t.confirmed]
+    assert len(tracks) == 2 and len(registry.pending()) == 2
+    if selected is not None:
+        tracks[selected].state = "inspecting"
+    link = RobotLink(TEAM, "r", lambda key, payload: None, budget_s=100.0)
+    link.ctx = SimpleNamespace(registry=registry, clock=SimClock(5.0))
+    ids = [t.track_id for t in tracks]
+    claims = Claims(team=TEAM, robot="r", version=1, holds=[Hold(1, 5.65, 4.0, ids)], settled=True)
+    link.receive(keys.robot_key(TEAM, "r", "claims"), claims.encode())
+    link.apply()
+    other = tracks[1 - kept]
+    assert other.state == "merged" and other.merged_into == tracks[kept].track_id
+    assert tracks[kept].state == ("pending" if selected is None else "inspecting")
+    assert registry.pending() == ([tracks[kept]] if selected is None else [])

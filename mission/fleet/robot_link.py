@@ -175,6 +175,7 @@ class RobotLink:
         for h in self.holds:
             for t in h.tracks:
                 self._casualty_of[t] = h.casualty
+            self._one_body(h.tracks)
             local = list(h.tracks) or ([self._remote[h.casualty]] if h.casualty in self._remote else [])
             if not local:  # held but never seen here: the mission needs a track of its own to walk to
                 track = self.ctx.registry.add_remote(*self.odom_to_site.to_local(h.x, h.y), stamp=self.ctx.clock.now())
@@ -183,6 +184,20 @@ class RobotLink:
                 local = [track.track_id]
             allowed.update(local)
         self._allowed = allowed
+
+    def _one_body(self, tracks: Sequence[int]) -> None:
+        """The station holds these tracks of this robot as one casualty (fragments of one body, ``fusion``): the
+        pending ones merge into the one under inspection or reported, else into the first, so the robot neither
+        walks to a fragment nor reports it at the end's flush."""
+        assert self.ctx is not None
+        mine = {t.track_id: t for t in self.ctx.registry.tracks if t.track_id in tracks}
+        live = [t for _, t in sorted(mine.items()) if t.state in ("pending", "inspecting", "reported")]
+        if len(live) < 2:
+            return
+        into = next((t for t in live if t.state != "pending"), live[0])
+        for t in live:
+            if t is not into and t.state == "pending":
+                self.ctx.registry.merge(t.track_id, into.track_id)
 
     def after_tick(self, finished: bool = False) -> None:
         """Publish what changed: detections, the state about once a second, results not yet acknowledged."""
