@@ -341,3 +341,17 @@ def test_a_robot_merges_its_tracks_the_station_holds_as_one_casualty(selected, k
     assert other.state == "merged" and other.merged_into == tracks[kept].track_id
     assert tracks[kept].state == ("pending" if selected is None else "inspecting")
     assert registry.pending() == ([tracks[kept]] if selected is None else [])
+
+
+def test_a_leg_to_or_from_a_casualty_beside_an_obstacle_ends_at_the_nearest_free_ring():
+    """A casualty at (10, 10) inside a 2 x 2 m box's 0.5 m clearance (blocked from 8.5 to 11.5): the walk ends at the
+    nearest free ring round it, 2 m out (x = 8 from the west: 6 m from (2, 10), up to 7.5 m as the ring's nearest
+    reachable point may lie off the axis), never infinity; the allocation asks for such legs from a casualty too."""
+    from mission.fleet.travel import GridTravel, site_grid
+
+    travel = GridTravel(site_grid((0, 0, 20, 20), [[(9.0, 9.0), (11.0, 9.0), (11.0, 11.0), (9.0, 11.0)]]))
+    assert 6.0 <= travel((2.0, 10.0), (10.0, 10.0)) <= 7.5
+    assert 8.0 <= travel((10.0, 10.0), (2.0, 10.0)) <= 9.0  # out of the clearance first, then the 6 m
+    plan = allocate([Candidate(1, 10.0, 10.0), Candidate(2, 18.0, 10.0)], [RobotPlan("a", 2.0, 10.0, remaining_s=1e4)],
+                    travel, speed_mps=1.0, inspect_s=60.0)
+    assert plan.queues == {"a": [1, 2]}

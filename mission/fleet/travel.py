@@ -16,6 +16,7 @@ from functools import lru_cache
 from skills.navigation.planning import OccupancyGrid, astar, path_length
 
 STATION_RESOLUTION_M = 0.5
+GOAL_REACH_M = 3.0  # how far from a casualty in an obstacle's clearance a walk may end (the inspection standoff)
 CACHE_LEGS = 65536  # a few hundred casualty pairs and every metre cell a robot stood in, for hours of re-plans
 
 
@@ -42,13 +43,24 @@ class GridTravel:
         start, goal = (float(ax), float(ay)), (float(bx), float(by))
         if grid.free(*start) and grid.free(*goal) and grid.segment_free(start, goal):
             return math.hypot(bx - ax, by - ay)  # A*'s path, shortened to what stays free, is this one segment
-        if not grid.free(*goal):  # a casualty lies beside an obstacle: walk to the nearest free cell next to it
-            ring = [(bx + dx * 0.5, by + dy * 0.5) for dx in (-2, -1, 0, 1, 2) for dy in (-2, -1, 0, 1, 2)]
-            goals = [g for g in ring if grid.free(*g)]
-        else:
-            goals = [goal]
-        path = astar(grid, start, goals) if goals else None
+        path = astar(grid, start, _goals(grid, goal))
         return path_length(path) if path is not None else math.inf
+
+
+def _goals(grid: OccupancyGrid, goal: tuple[float, float]) -> list[tuple[float, float]]:
+    """Where a walk to ``goal`` may end: the point, or for a casualty lying beside an obstacle (in its clearance)
+    the free points of the nearest square ring round it within ``GOAL_REACH_M``; the robot inspects from a
+    standoff circle anyway (2-3 m). None free that close: no goal, and the leg costs infinity."""
+    if grid.free(*goal):
+        return [goal]
+    step = grid.resolution
+    for k in range(1, int(GOAL_REACH_M / step) + 1):
+        ring = [(goal[0] + dx * step, goal[1] + dy * step) for dx in range(-k, k + 1) for dy in range(-k, k + 1)
+                if max(abs(dx), abs(dy)) == k]
+        free = [g for g in ring if grid.free(*g)]
+        if free:
+            return free
+    return []
 
 
 def site_grid(bounds: tuple[float, float, float, float], footprints=(), clearance_m: float = 0.5) -> OccupancyGrid:
