@@ -260,7 +260,8 @@ def test_a_body_one_robot_splits_into_two_tracks_is_one_entry_reported_once():
 
 def test_a_track_the_robot_merged_away_takes_its_entry_with_it():
     """A fragment 2 m off (the registry merges it by the body's footprint once the casualty is inspected) is an
-    entry of its own until the robot lists it as merged: then the entry has no source left and is gone, not held."""
+    entry of its own until the robot lists it as merged: then the entry has no source left and is gone, not held,
+    and its id names the casualty the fragment merged into."""
     station, reporter = _station()
     _send(station, State(team=TEAM, robot="r", seq=1, x=0.0, y=0.0, remaining_s=900.0))
     _send(station, Detections(team=TEAM, robot="r", seq=2, tracks=[TrackSeen(1, 5.0, 4.0, "pending"),
@@ -274,6 +275,14 @@ def test_a_track_the_robot_merged_away_takes_its_entry_with_it():
     assert _holds(claims) == {1: [1]} and [row["casualty"] for row in station.table()] == [1]
     _send(station, Detections(team=TEAM, robot="r", seq=1, tracks=[TrackSeen(2, 7.0, 4.0, "pending")]))
     station.step(3.0)  # an old message arriving late (its seq is older) brings nothing back
+    assert [row["casualty"] for row in station.table()] == [1]
+    # b was once given casualty 2 (a track of its own made for it, never seen, so never in its detections): its
+    # flush at the end names casualty 2, which is casualty 1, r's: dropped, not a report at b's position
+    _send(station, State(team=TEAM, robot="b", seq=1, x=30.0, y=4.0, remaining_s=10.0))
+    _send(station, Result(team=TEAM, robot="b", seq=2, result_id="b-1", track=1_000_000, casualty=2, held=False,
+                          body={"casualty_id": 1000}))
+    station.step(4.0)
+    assert reporter.sent == [] and station.duplicates["flush_dropped"] == 1
     assert [row["casualty"] for row in station.table()] == [1]
 
 

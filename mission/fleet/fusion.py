@@ -84,11 +84,13 @@ class CasualtyFusion:
         c._recentre()
         return c
 
-    def forget(self, robot: str, listed: set[int]) -> bool:
+    def forget(self, robot: str, listed: set[int], merged_into: dict[int, int] | None = None) -> bool:
         """Take out ``robot``'s tracks not in ``listed`` (its current set); whether any casualty changed.
 
         A casualty left with no track is dropped unless someone inspected or reported it (then it stays,
-        where it was, so a late result still finds it).
+        where it was, so a late result still finds it). ``merged_into`` (track -> the track it merged into)
+        says where a dropped one went: its id then names that casualty, so another robot's result or flush
+        under the old id finds the casualty it really was.
         """
         gone = [key for key in self._of_track if key[0] == robot and key[1] not in listed]
         for key in gone:
@@ -96,6 +98,9 @@ class CasualtyFusion:
             del c.tracks[key]
             if not c.tracks and not c.worked:
                 del self.casualties[c.casualty]
+                into = self._of_track.get((robot, (merged_into or {}).get(key[1], key[1])))
+                if into is not None and into != c.casualty:
+                    self._joined[c.casualty] = into
             else:
                 c._recentre()
         return bool(gone)

@@ -13,6 +13,7 @@ the casualty as reported (under the id the robot sent) and sends nothing.
 
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import dataclass, field
 from typing import Any
@@ -56,6 +57,14 @@ class StationConfig:
     silence_timeout_s: float = SILENCE_TIMEOUT_S
     speed_mps: float = 1.0
     inspect_s: float = 100.0  # approach, tag, alignment and the three windows, as the default windows add up
+
+
+def _merged_into(msg: Detections) -> dict[int, int]:
+    """track -> the track it most likely merged into: the robot's registry merges a fragment into a casualty under
+    inspection or reported, so the nearest such track in the same message (the wire does not carry the link)."""
+    worked = [s for s in msg.tracks if s.state in ("inspecting", "reported")]
+    return {m.track: min(worked, key=lambda s: (math.hypot(s.x - m.x, s.y - m.y), s.track)).track
+            for m in msg.tracks if m.state == "merged" and worked}
 
 
 class Station:
@@ -189,7 +198,7 @@ class Station:
                 c = self.fusion.observe(msg.robot, seen.track, seen.x, seen.y, self.now)
                 if not c.reported and c.casualty not in self.plan.holder():
                     self._replan = True
-        if self.fusion.forget(msg.robot, listed) | self.fusion.consolidate():
+        if self.fusion.forget(msg.robot, listed, _merged_into(msg)) | self.fusion.consolidate():
             self._replan = True
 
     def _result(self, view: RobotView, msg: Result) -> None:
