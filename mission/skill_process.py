@@ -24,6 +24,7 @@ mission does so under ``if __name__ == "__main__":``.
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.connection
 import os
 import pickle
 import signal
@@ -59,14 +60,27 @@ def _shared_pool() -> ProcessPoolExecutor:
         if _pool is None or getattr(_pool, "_broken", False):
             context = multiprocessing.get_context("forkserver")
             context.set_forkserver_preload(list(PRELOAD))
-            _pool = ProcessPoolExecutor(max_workers=WORKERS, mp_context=context, initializer=_ignore_interrupts)
+            _pool = ProcessPoolExecutor(max_workers=WORKERS, mp_context=context, initializer=_start_worker)
         return _pool
 
 
-def _ignore_interrupts() -> None:
+def _start_worker() -> None:
     """In the worker: Ctrl-C reaches the whole process group, but stopping is the mission's call (a safe stop
-    still files what the worker computes), so the worker leaves SIGINT to its parent."""
+    still files what the worker computes), so the worker leaves SIGINT to its parent; and it dies with the
+    mission process (see :func:`_exit_with_parent`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with_parent, name="parent-watch", daemon=True).start()
+
+
+def _exit_with_parent() -> None:
+    """Exit when the process that started this worker is gone. A killed mission (SIGKILL, out of memory)
+    closes no pipe the pool's workers read (each holds both ends of its call queue), so without this they would
+    wait for work forever, holding their memory and the forkserver."""
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+    multiprocessing.connection.wait([parent.sentinel])
+    os._exit(1)
 
 
 def run_packed(packed: Packed) -> Any:

@@ -8,6 +8,11 @@ import json
 import multiprocessing
 import os
 import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -177,3 +182,22 @@ def test_a_mission_with_its_skills_in_a_process_journals_the_same_bytes_as_on_a_
     windows = result.casualties[0]["windows"]
     assert {"face", "chest", "multiview"} <= set(windows) and windows["face"]["frames"] > 100
     assert "hr" in result.reports[0] or "hr" in result.casualties[0]["reasons"]
+
+
+def test_the_skill_processes_exit_when_the_mission_process_is_killed(tmp_path) -> None:
+    """A SIGKILLed mission (the safe-stop test kills one) must not leave its workers waiting for work forever."""
+    script = ("import os, sys\n"
+              "from mission.skill_process import _shared_pool\n"
+              "if __name__ == '__main__':\n"
+              "    print(_shared_pool().submit(os.getpid).result(timeout=60), flush=True)\n"
+              "    sys.stdin.read()\n")
+    child = subprocess.Popen([sys.executable, "-c", script], cwd=Path(__file__).resolve().parents[1],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    worker = int(child.stdout.readline())
+    assert Path(f"/proc/{worker}").exists()
+    child.send_signal(signal.SIGKILL)
+    child.wait(timeout=10)
+    deadline = time.monotonic() + 10.0
+    while Path(f"/proc/{worker}").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not Path(f"/proc/{worker}").exists(), f"worker {worker} outlived its mission process"
