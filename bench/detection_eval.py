@@ -137,10 +137,10 @@ def evaluate(detector: PeopleDetector, scenes: int, seed: int, night: bool) -> d
             "by_posture": {p: f"{a}/{b}" for p, (a, b) in by_posture.items()}}
 
 
-def score_ood_scene(scene: OodScene, found: list) -> dict:
-    """Hits, misses, false alarms and errors of one out-of-family scene (see the module docstring)."""
-    visible = [p for p in scene.people if not p.hidden]
-    hidden = [p for p in scene.people if p.hidden]
+def match_people(visible: list, hidden: list, found: list) -> tuple[dict, list]:
+    """Nearest person first, each takes the nearest unmatched detection within ``MATCH_M`` (horizontal, to
+    ``position``): the counts, each hit's error, the people hit and missed, and the detections left over as
+    false alarms (one near a hidden person is ignored). The caller says which look-alike each false alarm hit."""
     used: set[int] = set()
     out: dict = {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "errors": [], "missed": [], "false": [], "hidden": len(hidden),
                  "hits": []}
@@ -156,6 +156,7 @@ def score_ood_scene(scene: OodScene, found: list) -> dict:
         else:
             out["fn"] += 1
             out["missed"].append(p)
+    false = []
     for j, d in enumerate(found):
         if j in used:
             continue
@@ -163,11 +164,38 @@ def score_ood_scene(scene: OodScene, found: list) -> dict:
             out["ignored"] += 1
             continue
         out["fp"] += 1
+        false.append(d)
+    return out, false
+
+
+def score_ood_scene(scene: OodScene, found: list) -> dict:
+    """Hits, misses, false alarms and errors of one out-of-family scene (see the module docstring)."""
+    out, false = match_people([p for p in scene.people if not p.hidden], [p for p in scene.people if p.hidden], found)
+    for d in false:
         near = min(scene.clutter, key=lambda c: math.hypot(d.position_world[0] - c.position[0], d.position_world[1] - c.position[1]),
                    default=None)
         far = near is None or math.hypot(d.position_world[0] - near.position[0], d.position_world[1] - near.position[1]) > 1.5
         out["false"].append("other" if far else f"{near.family}:{near.kind}")
     return out
+
+
+def tally_near_and_far(row: dict, scored: dict) -> None:
+    """Into ``row``: of one scene's scored people, those near an obstacle and those at 10-15 m, found / all."""
+    for p, hit in [(q, True) for q in scored["hits"]] + [(q, False) for q in scored["missed"]]:
+        if p.neighbour is not None:
+            row["near"][0] += hit
+            row["near"][1] += 1
+        if p.range_m >= 10.0:
+            row["far"][0] += hit
+            row["far"][1] += 1
+
+
+def finish_rates(row: dict) -> None:
+    """A row's recall, precision, median error and median ms per frame, from its counts."""
+    row["recall"] = row["tp"] / max(row["tp"] + row["fn"], 1)
+    row["precision"] = row["tp"] / max(row["tp"] + row["fp"], 1)
+    row["median_err_m"] = float(np.median(row["errors"])) if row["errors"] else float("nan")
+    row["ms_median"] = float(np.median(row["ms"]))
 
 
 def evaluate_ood(detector: PeopleDetector, frozen: FrozenSet) -> dict[str, dict]:
@@ -191,18 +219,9 @@ def evaluate_ood(detector: PeopleDetector, frozen: FrozenSet) -> dict[str, dict]
                 m["fp_by"][fam] = m["fp_by"].get(fam, 0) + 1
             for p in r["missed"]:
                 m["fn_by"][p.posture] = m["fn_by"].get(p.posture, 0) + 1
-            for p, hit in [(q, True) for q in r["hits"]] + [(q, False) for q in r["missed"]]:
-                if p.neighbour is not None:
-                    m["near"][0] += hit
-                    m["near"][1] += 1
-                if p.range_m >= 10.0:
-                    m["far"][0] += hit
-                    m["far"][1] += 1
+            tally_near_and_far(m, r)
     for m in rows.values():
-        m["recall"] = m["tp"] / max(m["tp"] + m["fn"], 1)
-        m["precision"] = m["tp"] / max(m["tp"] + m["fp"], 1)
-        m["median_err_m"] = float(np.median(m["errors"])) if m["errors"] else float("nan")
-        m["ms_median"] = float(np.median(m["ms"]))
+        finish_rates(m)
     return rows
 
 

@@ -24,12 +24,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.detection_eval import finish_rates, match_people, tally_near_and_far  # noqa: E402
 from bench.lidar_c.frozen import MANIFEST, FrozenSetDrift, freeze, read_manifest, write_manifest  # noqa: E402
-from bench.lidar_c.scenes import Scene, SceneSpec, horizontal_gap, surface_samples  # noqa: E402
+from bench.lidar_c.scenes import Scene, SceneSpec, horizontal_gap  # noqa: E402
 from skills.navigation.body_classifier import BoostedTrees  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector  # noqa: E402
 
-MATCH_M = 0.6
 SEEDS_C = 2_700_000  # set C: seeds 2700000-2700119, odd seeds at night
 
 
@@ -43,28 +43,8 @@ def _hdist(a, b) -> float:
 
 def score_scene(scene: Scene, found: list) -> dict:
     """Hits, misses and false alarms of one scene (see the module docstring)."""
-    visible = [p for p in scene.people if not p.hidden]
-    hidden = [p for p in scene.people if p.hidden]
-    used: set[int] = set()
-    out: dict = {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "errors": [], "hits": [], "missed": [], "false": [], "hidden": len(hidden)}
-    for p in sorted(visible, key=lambda q: q.range_m):
-        dists = [_hdist(d.position_world, p.position) if j not in used else np.inf for j, d in enumerate(found)]
-        j = int(np.argmin(dists)) if dists else -1
-        if j >= 0 and dists[j] <= MATCH_M:
-            used.add(j)
-            out["tp"] += 1
-            out["errors"].append(dists[j])
-            out["hits"].append(p)
-        else:
-            out["fn"] += 1
-            out["missed"].append(p)
-    for j, d in enumerate(found):
-        if j in used:
-            continue
-        if any(_hdist(d.position_world, p.position) <= MATCH_M for p in hidden):
-            out["ignored"] += 1
-            continue
-        out["fp"] += 1
+    out, false = match_people([p for p in scene.people if not p.hidden], [p for p in scene.people if p.hidden], found)
+    for d in false:
         pt = np.array([[d.position_world[0], d.position_world[1], 0.0]])
         near = min(((horizontal_gap(pt, o.samples), o) for o in scene.clutter), key=lambda t: t[0], default=(np.inf, None))
         on_person = min((_hdist(d.position_world, p.position) for p in scene.people), default=np.inf) <= 1.2
@@ -120,18 +100,9 @@ def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None
                 m["missed_seeds"].append(scene.spec.seed)
             if r["false"]:
                 m["fp_seeds"].append(scene.spec.seed)
-            for p, hit in [(q, True) for q in r["hits"]] + [(q, False) for q in r["missed"]]:
-                if p.neighbour is not None:
-                    m["near"][0] += hit
-                    m["near"][1] += 1
-                if p.range_m >= 10.0:
-                    m["far"][0] += hit
-                    m["far"][1] += 1
+            tally_near_and_far(m, r)
     for m in rows.values():
-        m["recall"] = m["tp"] / max(m["tp"] + m["fn"], 1)
-        m["precision"] = m["tp"] / max(m["tp"] + m["fp"], 1)
-        m["median_err_m"] = float(np.median(m["errors"])) if m["errors"] else float("nan")
-        m["ms_median"] = float(np.median(m["ms"]))
+        finish_rates(m)
         m["cpu_ms_median"] = float(np.median(m["cpu_ms"]))
         m["cpu_ms_per_128x1024"] = float(np.median(np.array(m["cpu_ms"]) * 131072 / np.array(m["pixels"])))
     return rows, float(np.median(render_ms)) if render_ms else float("nan")

@@ -226,30 +226,24 @@ def build_scene(spec: SceneSpec) -> Scene:
             object_near(placed, pelvis, heading, behind=True)
         elif rng.random() < 0.33:
             object_near(placed, pelvis, heading, behind=False)
-    for _ in range(int(rng.integers(3, 8))):
-        family, kind = lookalike_kinds[int(rng.integers(0, len(lookalike_kinds)))]
-        local = LOOKALIKES[family][kind](rng, -1)
+    def scatter(family: str, kind: str, local, near_m: float, far_m: float) -> None:
+        """Up to 40 tries at a random spot near_m-far_m from the sensor, clear of everything placed."""
         for _ in range(40):
-            d, az = rng.uniform(2.0, 15.0), rng.uniform(-np.pi, np.pi)
+            d, az = rng.uniform(near_m, far_m), rng.uniform(-np.pi, np.pi)
             x, y = sx + d * np.cos(az), sy + d * np.sin(az)
             placed = _put(local, ground, x, y, float(rng.uniform(-np.pi, np.pi)))
             c, r = _circle(placed)
             if _clear(c, r, taken, 0.3):
                 objects.append((family, kind, placed, np.array([x, y])))
                 taken.append((c, r))
-                break
+                return
+
+    for _ in range(int(rng.integers(3, 8))):
+        family, kind = lookalike_kinds[int(rng.integers(0, len(lookalike_kinds)))]
+        scatter(family, kind, LOOKALIKES[family][kind](rng, -1), 2.0, 15.0)
     for _ in range(int(rng.integers(1, 5))):
         kind = str(rng.choice(list(CLUTTER)))
-        local = CLUTTER[kind](rng, -1)
-        for _ in range(40):
-            d, az = rng.uniform(3.0, 25.0), rng.uniform(-np.pi, np.pi)
-            x, y = sx + d * np.cos(az), sy + d * np.sin(az)
-            placed = _put(local, ground, x, y, float(rng.uniform(-np.pi, np.pi)))
-            c, r = _circle(placed)
-            if _clear(c, r, taken, 0.3):
-                objects.append(("clutter", kind, placed, np.array([x, y])))
-                taken.append((c, r))
-                break
+        scatter("clutter", kind, CLUTTER[kind](rng, -1), 3.0, 25.0)
     # owners: people first, then objects
     truths: list[ObjectTruth] = []
     for i, solids in enumerate(person_prims):
