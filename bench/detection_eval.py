@@ -3,7 +3,10 @@
 Out-of-family sets A and B (``hardware.sim.ood_lidar``, a generator written apart from the renderer the
 detector was developed on, with look-alikes in every scene) are frozen in ``bench/data/detection_ood_sets.json``:
 set A was measured before the detector was changed for them, set B is for the figures after; neither is
-fitted on (``bench/detection_fit.py`` draws its own training scenes, with seeds apart from both). A
+fitted on (``bench/detection_fit.py`` draws its own training scenes, with seeds apart from both). But the
+body classifier IS fitted on a training draw of that generator, so A and B are held-out draws of the family it
+learnt, not out-of-family figures: those come from set C (``bench/detection_eval_c.py``, a generator written
+apart from both renderers and never fitted on). A
 detection matches the nearest unmatched visible person within 0.6 m horizontally (error: distance to the
 pelvis centre); one near a person the sensor barely saw (hidden) is neither a hit nor a false alarm; any
 other is a false alarm, charged to the nearest look-alike's family. Tables for A and B print side by side.
