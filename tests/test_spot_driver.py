@@ -149,7 +149,7 @@ def test_a_lease_revoked_mid_walk_faults_base_and_arm_with_the_reason_and_the_gu
     spot.fake.revoke_lease("tablet")
     assert wait_for(lambda: spot.base.lifecycle.state == "fault")
     assert "lease revoked" in spot.base.lifecycle.reason
-    assert spot.arm.lifecycle.state == "fault"
+    assert wait_for(lambda: spot.arm.lifecycle.state == "fault")  # faulted right after the base, on the lease thread
     assert wait_for(walk) is CommandStatus.FAILED  # overridden by the new owner, or failed by the fault
     guard.tick_once()
     assert ctx.paused.startswith("base fault: lease revoked")
