@@ -298,8 +298,9 @@ class SpotRobot:
                 continue
             self._poll_feedback()
             # wall time on purpose: a held velocity lapses on the robot's (wall) clock, so it is renewed on it
-            if time.monotonic() - last_renewal >= VELOCITY_RENEW_S:
-                last_renewal = time.monotonic()
+            now = time.monotonic()
+            if now - last_renewal >= VELOCITY_RENEW_S:
+                last_renewal = now
                 self._renew_velocity()
 
     def _poll_feedback(self) -> None:
