@@ -279,3 +279,5 @@ def test_a_held_velocity_moves_the_body_with_the_gaze_and_stops_when_cancelled(s
     stopped = spot.fake.odom_pose()
     time.sleep(0.3)
     assert spot.fake.odom_pose().relative_to(stopped).x == pytest.approx(0.0, abs=1e-3)
+    # The stop went out with the gaze, so the gaze is still held, not overridden by its own stop.
+    assert gaze.status is CommandStatus.RUNNING, gaze.reason

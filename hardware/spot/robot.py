@@ -81,6 +81,8 @@ class SpotRobot:
         self._stop = threading.Event()
         self._monitor: threading.Thread | None = None
         self._tracked: list[Tracked] = []
+        # Odd while a command superseding tracked ones is in flight, bumped before and after it (a seqlock).
+        self._resend_seq = 0
         self._pose = SE2()
         self._pose_stamp = -math.inf
         self._last_state = -math.inf  # injected clock, when robot state last arrived
@@ -192,16 +194,30 @@ class SpotRobot:
         gaze = self.gaze_command()
         mobility = self.mobility if self.mobility is not None and not self.mobility.handle.status.done else None
         if mobility is not None:
-            command_id = self.send(mobility.build(gaze), mobility.end_time_s)
-        elif gaze is not None:
-            command_id = self.send(gaze)
-        else:
-            return 0
+            return self._send_superseding(mobility.build(gaze), mobility.end_time_s, mobility.handle, gaze is not None)
+        if gaze is not None:
+            return self._send_superseding(gaze, None, None, True)
+        return 0
+
+    def _send_superseding(self, command: Any, end_time_s: float | None, mobility: CommandHandle | None,
+                          carries_gaze: bool) -> int:
+        """Send a command that takes over the tracked walk and/or gaze on the robot, and re-point their entries.
+
+        The robot reports the old command id overridden as soon as it accepts the new one, before this thread
+        re-points the entries; the sequence number tells the monitor to read no verdict from the old id meanwhile.
+        """
         with self.lock:
-            for entry in self._tracked:
-                if (mobility is not None and entry.handle is mobility.handle) or \
-                        (gaze is not None and self.gaze is not None and entry.handle is self.gaze[1]):
-                    entry.command_id = command_id
+            gaze = self.gaze[1] if carries_gaze and self.gaze is not None else None
+            self._resend_seq += 1
+        try:
+            command_id = self.send(command, end_time_s)
+            with self.lock:
+                for entry in self._tracked:
+                    if entry.handle is mobility or entry.handle is gaze:
+                        entry.command_id = command_id
+        finally:
+            with self.lock:
+                self._resend_seq += 1
         return command_id
 
     def track(self, handle: CommandHandle, command_id: int, kind: str,
@@ -313,15 +329,16 @@ class SpotRobot:
                 continue
             if entry.handle.status.done:
                 continue
-            asked = entry.command_id
+            with self.lock:
+                asked, seq = entry.command_id, self._resend_seq
             try:
                 response = client.robot_command_feedback(asked, timeout=self.config.rpc_timeout_s)
             except Exception as exc:  # a feedback that cannot be read is tried again next period
                 entry.handle.feedback = {**entry.handle.feedback, "feedback_error": explain(exc, self.config.where)}
                 continue
             with self.lock:
-                if entry.command_id != asked:  # re-sent meanwhile (a gaze joined the walk): this one is overridden
-                    continue
+                if entry.command_id != asked or seq % 2 or seq != self._resend_seq:
+                    continue  # re-sent meanwhile (a gaze joined the walk): the old id's "overridden" is no verdict
                 verdict, detail = interpret(entry.kind, response.feedback)
                 pose = self._pose
                 entry.handle.feedback = {"odom": (round(pose.x, 3), round(pose.y, 3), round(pose.yaw, 4)),
@@ -361,8 +378,9 @@ class SpotRobot:
 
     def stand_in_place(self, handle: CommandHandle) -> None:
         """Stop walking and stand where the body is, keeping a held gaze (I/O thread)."""
-        command = RobotCommandBuilder.synchro_stand_command(build_on_command=self.gaze_command())
-        self.send(command)
+        gaze = self.gaze_command()
+        self._send_superseding(RobotCommandBuilder.synchro_stand_command(build_on_command=gaze), None, None,
+                               gaze is not None)
         handle.succeed()
 
     def _renew_velocity(self) -> None:
