@@ -2,9 +2,12 @@
 
 Training data, and nothing else: a TRAINING draw of the out-of-family generator (``hardware.sim.ood_lidar``),
 320 scenes with seeds from 300000 (half of them at night; the last 80 seen by a sensor mounted 1.1-2.0 m up,
-as on the real OS-1 recording, the others at the generator's default 0.45-1.1 m), plus 120 scenes of the
-project's own renderer drawn from seeds its evaluation bench does not use. Frozen sets A ("before") and B
-("after") are never fitted on, neither is anything chosen by looking at them: the script reads only their
+as on the real OS-1 recording, the others at the generator's default 0.45-1.1 m); 320 scenes of its varied
+draw (``ood_lidar.variety``: a sensor of its own per scene, 32-128 beams, 512-2048 columns, 22-90 degree
+field, 0.4-2.0 m mount, tilt, slopes and mounds, vegetation, furniture, fences, containers) with seeds from
+920000, apart from the dev set of ``bench/detection_dev.py`` (910000+); plus 120 scenes of the project's own
+renderer drawn from seeds its evaluation bench does not use. Frozen sets A ("before") and B
+("after") and the dev set are never fitted on, neither is anything chosen by looking at them: the script reads only their
 seeds from the manifest and refuses to run if any training seed is one of them.
 A piece is a body if most of its pixels are one person's and it holds at least half of that person's pixels;
 a look-alike if most of its pixels are not a person's; fragments of a person are left out. The model is
@@ -30,14 +33,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from detection_eval import MANIFEST, random_scene, truth_points  # noqa: E402
 from hardware.sim.lidar import SimLidar  # noqa: E402
 from hardware.sim.ood_lidar.frozen import read_manifest  # noqa: E402
-from hardware.sim.ood_lidar.scenes import SceneSpec, render_scene  # noqa: E402
+from hardware.sim.ood_lidar.scenes import OodScene, SceneSpec, render_scene  # noqa: E402
+from hardware.sim.ood_lidar.variety import VariedSpec, render_varied  # noqa: E402
 from skills.navigation.body_classifier import DEFAULT_TREES, BoostedTrees  # noqa: E402
 from skills.navigation.body_shape import FEATURES  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector, localise  # noqa: E402
 
 OUT = DEFAULT_TREES
-OWN_SCENES, OWN_SEED = 120, 4242
+OWN_SCENES, OWN_SEED, OWN_WEIGHT = 120, 4242, 3.0
 TRAIN_SCENES, TRAIN_SEED, TRAIN_HIGH = 320, 300_000, 80
+VARIED_SCENES, VARIED_SEED = 320, 920_000
+DEV_SEEDS = range(910_000, 920_000)  # bench/detection_dev.py's dev set lives here
+# The same trees as before: fewer, shallower, more regularised ones (150 x 6 leaves, 40 a leaf) did worse in
+# cross-validation (376 against 341 pieces missed or kept wrongly) and missed far bodies of the own renderer.
 TREES = {"max_iter": 200, "learning_rate": 0.08, "max_leaf_nodes": 8, "min_samples_leaf": 15, "l2_regularization": 1.0}
 HIGH_MOUNT_M = (1.1, 2.0)
 
@@ -49,9 +57,15 @@ def training_specs() -> list[SceneSpec]:
             for i in range(TRAIN_SCENES)]
 
 
+def varied_specs() -> list[VariedSpec]:
+    """The varied training draw: seeds VARIED_SEED.., alternate day and night."""
+    return [VariedSpec(seed=VARIED_SEED + i, night=bool(i % 2)) for i in range(VARIED_SCENES)]
+
+
 def refuse_frozen_seeds(specs: list[SceneSpec]) -> None:
     """Exit with a clear message if any training seed belongs to a frozen evaluation set."""
     frozen = {name: {s.seed for s in fs.specs} for name, fs in read_manifest(MANIFEST).items()}
+    frozen["dev"] = set(DEV_SEEDS)
     for name, seeds in frozen.items():
         clash = sorted(seeds & {s.seed for s in specs})
         if clash:
@@ -75,9 +89,9 @@ def _detector() -> ClassicalPeopleDetector:
     return ClassicalPeopleDetector(classifier=constant)
 
 
-def _ood_rows(spec: SceneSpec) -> list[tuple[int, np.ndarray, int]]:
-    """Labelled pieces of one out-of-family training scene."""
-    scene = render_scene(spec)
+def _ood_rows(spec: SceneSpec | VariedSpec) -> list[tuple[int, np.ndarray, int]]:
+    """Labelled pieces of one out-of-family training scene (of the plain or the varied draw)."""
+    scene: OodScene = render_varied(spec) if isinstance(spec, VariedSpec) else render_scene(spec)
     owner = scene.owner.reshape(-1)
     n_people = len(scene.people)
     rows = []
@@ -111,7 +125,7 @@ def _own_rows(job: tuple) -> list[tuple[int, np.ndarray, int]]:
 
 def collect(jobs: int = 1) -> list[tuple[int, np.ndarray, int]]:
     """(scene key, feature vector, label) for every labelled piece; ``jobs`` worker processes (same rows)."""
-    specs = training_specs()
+    specs = training_specs() + varied_specs()
     refuse_frozen_seeds(specs)
     rng = np.random.default_rng(OWN_SEED)
     own = [(i, *random_scene(rng, night=bool(i % 2))) for i in range(OWN_SCENES)]
@@ -124,10 +138,11 @@ def collect(jobs: int = 1) -> list[tuple[int, np.ndarray, int]]:
     return [row for rows in per_scene for row in rows]
 
 
-def fit_trees(x: np.ndarray, y: np.ndarray) -> BoostedTrees:
-    """Boosted trees on features ``x`` (n x d, NaN = unmeasured) labelled ``y`` (1 body, 0 look-alike)."""
+def fit_trees(x: np.ndarray, y: np.ndarray, weight: np.ndarray | None = None) -> BoostedTrees:
+    """Boosted trees on features ``x`` (n x d, NaN = unmeasured) labelled ``y`` (1 body, 0 look-alike), rows
+    weighted by ``weight``."""
     from sklearn.ensemble import HistGradientBoostingClassifier
-    model = HistGradientBoostingClassifier(random_state=0, early_stopping=False, **TREES).fit(x, y)
+    model = HistGradientBoostingClassifier(random_state=0, early_stopping=False, **TREES).fit(x, y, sample_weight=weight)
     trees = [p[0].nodes for p in model._predictors]
     n = max(t.shape[0] for t in trees)
 
@@ -163,20 +178,32 @@ def main(argv: list[str] | None = None) -> int:
     keys = np.array([r[0] for r in rows])
     x = np.array([r[1] for r in rows])
     y = np.array([r[2] for r in rows])
+    # The project's own renderer gives 120 of some 760 scenes and is the one the mission's simulation uses:
+    # its pieces count OWN_WEIGHT times, so the varied draw does not crowd its far bodies out.
+    weight = np.where(keys < 0, OWN_WEIGHT, 1.0)
     folds = np.array_split(np.random.default_rng(0).permutation(np.unique(keys)), 5)
     score = np.zeros(len(y))
     for f in folds:
         test = np.isin(keys, f)
-        score[test] = fit_trees(x[~test], y[~test]).log_odds(x[test])
+        score[test] = fit_trees(x[~test], y[~test], weight[~test]).log_odds(x[test])
     print(f"{int(y.sum())} bodies, {int((1 - y).sum())} look-alikes; cross-validated by scene")
     for t in (-1.0, 0.0, 1.0, 2.0):
         print(f"  log-odds >= {t:+.0f}: bodies kept {np.mean(score[y == 1] >= t):.3f}, look-alikes kept {np.mean(score[y == 0] >= t):.3f}")
-    model = fit_trees(x, y)
+    grid = np.arange(-2.0, 2.01, 0.25)
+    cost = [int(np.sum(score[y == 1] < t) + np.sum(score[y == 0] >= t)) for t in grid]
+    print(f"  fewest missed bodies + kept look-alikes (cross-validated): log-odds >= {grid[int(np.argmin(cost))]:+.2f} "
+          f"({min(cost)} pieces); the detector's min_log_odds is set from this")
+    blind = np.isnan(x[:, list(FEATURES).index("fill")])
+    cost = [int(np.sum(score[blind & (y == 1)] < t) + np.sum(score[blind & (y == 0)] >= t)) for t in grid]
+    print(f"  the same over the {int(blind.sum())} pieces whose silhouette was not measured: log-odds >= "
+          f"{grid[int(np.argmin(cost))]:+.2f} ({min(cost)} pieces); min_log_odds_unmeasured is set from this")
+    model = fit_trees(x, y, weight)
     if args.write:
         doc = {"about": f"written by python bench/detection_fit.py --write: boosted trees {TREES} on {TRAIN_SCENES} "
                         f"out-of-family training scenes (seeds {TRAIN_SEED}+, {TRAIN_HIGH} with the sensor "
-                        f"{HIGH_MOUNT_M[0]}-{HIGH_MOUNT_M[1]} m up) and {OWN_SCENES} scenes of the project's own renderer; "
-                        f"never frozen set A or B", **model.to_json()}
+                        f"{HIGH_MOUNT_M[0]}-{HIGH_MOUNT_M[1]} m up), {VARIED_SCENES} of its varied draw (seeds {VARIED_SEED}+) "
+                        f"and {OWN_SCENES} scenes of the project's own renderer; "
+                        f"never frozen set A or B nor the dev set", **model.to_json()}
         OUT.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
         print(f"wrote {OUT} ({OUT.stat().st_size // 1024} kB)")
     return 0

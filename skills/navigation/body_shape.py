@@ -17,8 +17,10 @@ material, and a LiDAR panorama shows both:
 - ``refl``: the median reflectivity (logarithm): metal is dark, plastic bright, people in between.
 - ``plane_share``: the largest share of the points on one plane (any orientation): a box, a mattress or
   a wall is mostly planes, a body has none.
-- ``log_points``: how many returns the piece has (log); every other feature is coarser on few points, and
-  the full covariances let the model discount them there.
+- ``log_area``: the visible area the piece's returns cover (log m^2: each return stands for the patch of
+  range x row step by range x column step it samples). The bare count of returns would say how dense the
+  sensor is as much as how big the piece is: a 32-beam sensor gives a standing body a quarter of the
+  returns a 128-beam one does, at the same range.
 - ``flat_top`` and ``top_relief`` (measured by the detector): the share of the top at the top height, and
   how far column tops provably differ beyond the beam spacing (a box has one top height, a body does not).
 
@@ -43,7 +45,7 @@ SILHOUETTE: frozenset = frozenset({"fill", "outline", "plane_share", "kinks", "p
 TOP: frozenset = frozenset({"flat_top", "top_relief", "top"})
 MAX_POINTS = 250  # surface statistics are measured on at most this many points of a cluster
 FEATURES: tuple[str, ...] = ("fill", "outline", "surface_rms", "profile", "parts", "refl", "kinks", "head", "flat_top",
-                             "top_relief", "long", "top", "short", "plane_share", "log_points", "refl_spread", "range",
+                             "top_relief", "long", "top", "short", "plane_share", "log_area", "refl_spread", "range",
                              "upright")
 
 
@@ -65,7 +67,7 @@ class ShapeFeatures:
     top: float = 0.0
     short: float = 0.0
     plane_share: float = 0.0
-    log_points: float = 0.0
+    log_area: float = 0.0
     refl_spread: float = 0.0
     range: float = 0.0
     upright: float = 0.0
@@ -156,18 +158,20 @@ def _parts(along: np.ndarray, refl: np.ndarray) -> float:
     return float(np.log1p(between / max(float(np.median(within[ok])), 0.02)))
 
 
-def _kinks(rows: np.ndarray, cols: np.ndarray, rng: np.ndarray, noise_m: float) -> float:
+def _kinks(rows: np.ndarray, cols: np.ndarray, rng: np.ndarray, noise_m: float, spacing_m: tuple[float, float] = (0.0, 0.0)) -> float:
     """Share of interior pixels where the range bends sharply (second difference) along a row or a column:
     self-occlusion inside a body (an arm before the torso, a head before the shoulders, one leg before the
-    other), which a smooth made surface (plane, cylinder, bag) does not have."""
+    other), which a smooth made surface (plane, cylinder, bag) does not have. ``spacing_m`` (along a row,
+    along a column) is the sample spacing on the piece: a smooth curved surface (a barrel, radius ~0.25 m)
+    bends by spacing^2 / radius between samples, so a coarse sensor's bend threshold is raised by that."""
     r0, c0 = rows.min(), cols.min()
     img = np.zeros((int(rows.max() - r0) + 3, int(cols.max() - c0) + 3))
     img[rows - r0 + 1, cols - c0 + 1] = rng
-    tol = max(0.05, 5.0 * noise_m)
     have = img > 0
     kinked = np.zeros_like(have)
     interior = np.zeros_like(have)
-    for a, b, c in ((img[:, :-2], img[:, 1:-1], img[:, 2:]), (img[:-2, :], img[1:-1, :], img[2:, :])):
+    for (a, b, c), step in zip(((img[:, :-2], img[:, 1:-1], img[:, 2:]), (img[:-2, :], img[1:-1, :], img[2:, :])), spacing_m):
+        tol = max(0.05, 5.0 * noise_m, step * step / 0.25)
         ok = (a > 0) & (b > 0) & (c > 0)
         bend = np.abs(a - 2.0 * b + c) > tol
         if a.shape[1] != img.shape[1]:
@@ -221,19 +225,23 @@ def _head(height: np.ndarray, lateral: np.ndarray, top: float, step_m: float) ->
 
 
 def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl: np.ndarray, range_m: float,
-                   upright: bool, beam_step_rad: float, ranges: np.ndarray | None = None) -> ShapeFeatures:
+                   upright: bool, beam_step_rad: float, ranges: np.ndarray | None = None,
+                   row_step_rad: float | None = None) -> ShapeFeatures:
     """Features of one cluster: ``ground`` is N x 3 (x, y in the ground plane, height), ``rows``/``cols`` its
     pixels, ``refl`` their reflectivity; ``upright`` says whether the body axis is vertical (standing or
-    seated) or horizontal (lying), ``beam_step_rad`` the angular pixel spacing."""
+    seated) or horizontal (lying), ``beam_step_rad`` the angular spacing of columns and ``row_step_rad``
+    that of the beams at the piece's rows (the column spacing when not given), ``ranges`` the pixels' ranges."""
     fill, outline = _silhouette(rows, cols)
-    log_points = float(np.log(max(rows.size, 1)))
+    row_step = beam_step_rad if row_step_rad is None else row_step_rad
+    r_pix = ranges if ranges is not None else np.full(rows.size, range_m)
+    log_area = float(np.log(max(float(np.sum(r_pix.astype(np.float64) ** 2)) * beam_step_rad * row_step, 1e-4)))
     unmeasured = frozenset()
     if int(np.ptp(rows)) + 1 < COARSE_ROWS:  # two or three beams: no silhouette to speak of
         unmeasured |= SILHOUETTE
     if int(rows.min()) <= 1:  # cut by the top of the field of view: neither its head nor its top is seen
         unmeasured |= SILHOUETTE | TOP
     noise = 0.01 + 0.0015 * range_m
-    kinks = _kinks(rows, cols, ranges, noise) if ranges is not None else 0.0
+    kinks = _kinks(rows, cols, ranges, noise, (range_m * beam_step_rad, range_m * row_step)) if ranges is not None else 0.0
     stride = max(1, ground.shape[0] // MAX_POINTS)  # statistics of the surface: a subsample keeps them
     ground, refl = ground[::stride], refl[::stride]
     xy = ground[:, :2]
@@ -258,7 +266,7 @@ def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl:
     q25, q50, q75 = (float(lr[min(int(q * lr.size), lr.size - 1)]) for q in (0.25, 0.5, 0.75))
     return ShapeFeatures(fill=fill, outline=outline, surface_rms=float(np.log1p(min(surface, 1e3))), profile=profile, parts=parts,
                          refl=float(q50), kinks=kinks, head=head, long=long_m, top=top_m,
-                         short=short_m, plane_share=plane_share, log_points=log_points, refl_spread=float(q75 - q25),
+                         short=short_m, plane_share=plane_share, log_area=log_area, refl_spread=float(q75 - q25),
                          range=float(range_m), upright=float(upright), unmeasured=unmeasured)
 
 

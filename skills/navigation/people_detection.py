@@ -15,6 +15,12 @@ envelopes only bound what is worth scoring, loosely (a body lying on its side pr
 high as a standing one); the shape decides. Per object the whole is kept if it is the likelier body, else
 the parts that are bodies.
 
+Nothing is tied to one sensor's density: the beam spacing is measured on the frame itself, row by row (a
+gradient beam table is denser near the horizon), and sets the link distances of the clustering (at least
+``LINK_GAPS`` beam gaps), how far above the ground a body's lowest return may be (one beam gap more than on
+the reference OS1-128), and every spacing the shape features are measured against (``body_shape``: sizes in
+metres, area rather than a count of returns).
+
 Position: the median of the person's points in the horizontal plane, pushed half a torso depth away
 from the sensor (a LiDAR sees only the near surface), at the median height of those points. The
 reference it is tested against is the casualty's hip centre horizontally (the point a scenario places and
@@ -154,16 +160,28 @@ def to_world(frame: LidarFrame, p: np.ndarray) -> np.ndarray:
 def row_step(xyz: np.ndarray, range_m: np.ndarray, *, fallback: float) -> float:
     """Median elevation step between beams (radians), measured on the frame's own points (an OS-2 has
     22.5 degrees of field, an OS-1 45), or ``fallback`` when too few rows have returns."""
+    steps = row_steps(xyz, range_m, fallback=fallback)
+    return float(np.median(steps))
+
+
+def row_steps(xyz: np.ndarray, range_m: np.ndarray, *, fallback: float) -> np.ndarray:
+    """Elevation step (radians) at each beam, measured on the frame's own points: a gradient beam table is
+    denser near the horizon than at its edges, so a piece's beam spacing is the one at its own rows. Rows
+    with too few returns take their neighbours' step; all rows take ``fallback`` when too few have returns."""
+    h = range_m.shape[0]
     cols = slice(None, None, 32)
     p = xyz[:, cols]
     hit = range_m[:, cols] > 0
     el = np.arctan2(p[..., 2], np.hypot(p[..., 0], p[..., 1]))
     rows = np.flatnonzero(hit.sum(axis=1) >= 4)
     if rows.size < 8:
-        return fallback
+        return np.full(h, fallback)
     med = np.nanmedian(np.where(hit[rows], el[rows], np.nan), axis=1)
     steps = np.abs(np.diff(med)) / np.diff(rows)
-    return float(np.median(steps)) if steps.size else fallback
+    mid = 0.5 * (rows[1:] + rows[:-1])
+    # a median over five neighbouring steps: one beam's angle error does not make its row special
+    smooth = np.median(np.lib.stride_tricks.sliding_window_view(np.pad(steps, 2, mode="edge"), 5), axis=1)
+    return np.interp(np.arange(h), mid, smooth)
 
 
 def percentile(x: np.ndarray, q: float) -> float:
@@ -200,6 +218,10 @@ DEFAULT_ENVELOPES: tuple[BodyEnvelope, ...] = (
     BodyEnvelope("seated", (0.5, 1.35), (0.25, 2.3), 1.7),
     BodyEnvelope("standing", (1.3, 2.5), (0.15, 2.3), 1.6),
 )
+REFERENCE_STEP_RAD = 0.0062  # beam and column spacing of the sensor the link distances were set on (OS1-128, 45 deg, 1024)
+# Neighbouring returns link across at least this many gaps between beams (or columns) at their range: a
+# sensor whose beams are spread wider than the link distance allows would see a standing body in slices.
+LINK_GAPS = 1.5
 MIN_PART_POINTS = 30  # a part this large is judged on its own even beside a much larger object (a wall)
 
 
@@ -244,7 +266,7 @@ class ClassicalPeopleDetector:
                  max_bottom_m: float = 0.3, envelopes: Sequence[BodyEnvelope] = DEFAULT_ENVELOPES,
                  vertical_fov_deg: float = 45.0, surface_depth_m: float = 0.1, part_link_m: float = 0.1,
                  part_link_per_m: float = 0.012, classifier: BoostedTrees | None = None,
-                 min_log_odds: float = 0.5, min_log_odds_unmeasured: float = 0.5, confident_log_odds: float = 4.0) -> None:
+                 min_log_odds: float = 0.25, min_log_odds_unmeasured: float = 0.25, confident_log_odds: float = 2.0) -> None:
         self.min_range_m, self.max_range_m = min_range_m, max_range_m
         self.ground_clearance_m, self.max_object_height_m = ground_clearance_m, max_object_height_m
         self.min_points, self.link_m, self.link_per_m = min_points, link_m, link_per_m
@@ -254,11 +276,16 @@ class ClassicalPeopleDetector:
         self.surface_depth_m = surface_depth_m
         self.part_link_m, self.part_link_per_m = part_link_m, part_link_per_m
         self.classifier = _trees(str(DEFAULT_TREES)) if classifier is None else classifier
-        # The threshold (0.5) gave the fewest misses plus false alarms on a development draw of the
-        # out-of-family generator (seeds 400000+, apart from training and from frozen sets A and B). A piece
-        # whose silhouette could not be seen (far, or cut by the field of view) may be given a lower one.
+        if tuple(self.classifier.features) != FEATURES:
+            raise ValueError(f"body classifier scores features {tuple(self.classifier.features)} but body_shape measures "
+                             f"{FEATURES}: refit it (python bench/detection_fit.py --write)")
+        # The threshold (0.25) gives the fewest missed bodies plus kept look-alikes in bench/detection_fit.py's
+        # cross-validation over its training pieces (by scene; never the frozen sets nor the dev set). A piece
+        # whose silhouette could not be seen (far, or cut by the field of view) may be given another one.
         self.min_log_odds, self.min_log_odds_unmeasured = min_log_odds, min_log_odds_unmeasured
-        self.confident_log_odds = confident_log_odds  # above this the whole object is kept without judging its parts
+        # above this the whole object is kept without judging its parts: in cross-validation 0.5 % of look-alike
+        # pieces score as high (bench/detection_fit.py prints it)
+        self.confident_log_odds = confident_log_odds
 
     def detect(self, frame: LidarFrame) -> Detections:
         """People in one panorama (see the module docstring for the method)."""
@@ -306,10 +333,14 @@ class ClassicalPeopleDetector:
             return "no ground plane found (too few returns below the sensor)"
         height = (xyz @ plane.normal.astype(np.float32)) + np.float32(plane.offset)
         candidate = valid & (r < self.max_range_m + 2.0) & (height > self.ground_clearance_m) & (height < self.max_object_height_m)
-        objects, parts = cluster_range_image_levels(xyz, r, candidate, ((self.link_m, self.link_per_m),
-                                                                         (self.part_link_m, self.part_link_per_m)))
+        steps = row_steps(xyz, r, fallback=self.vertical_fov_rad / max(r.shape[0] - 1, 1))
+        column_step = 2.0 * np.pi / r.shape[1]
+        objects, parts = cluster_range_image_levels(
+            xyz, r, candidate, ((self.link_m, self.link_per_m), (self.part_link_m, self.part_link_per_m)),
+            row_scale=np.maximum(1.0, LINK_GAPS * steps / self.link_per_m),
+            column_scale=max(1.0, LINK_GAPS * column_step / self.link_per_m))
         objects = self._attach_floating(objects, xyz, height, plane)
-        return self._judge_clusters(frame, xyz, r, height, objects, parts, plane), plane, int(objects.max() + 1)
+        return self._judge_clusters(frame, xyz, r, height, objects, parts, plane, steps), plane, int(objects.max() + 1)
 
     @staticmethod
     def select(candidates: Sequence[Candidate]) -> list[Candidate]:
@@ -360,7 +391,7 @@ class ClassicalPeopleDetector:
         return out
 
     def _judge_clusters(self, frame: LidarFrame, xyz: np.ndarray, r: np.ndarray, height: np.ndarray, objects: np.ndarray,
-                        parts: np.ndarray, plane: GroundPlane) -> list[Candidate]:
+                        parts: np.ndarray, plane: GroundPlane, steps: np.ndarray) -> list[Candidate]:
         """Every plausible object, and each sizeable part of an object made of several, with its verdict.
 
         Height, footprint and point count are gated for all objects and parts at once (one pass of
@@ -371,6 +402,7 @@ class ClassicalPeopleDetector:
         rot = plane.to_ground_frame().astype(np.float32)
         h = height.reshape(-1)[sel]
         g = xyz.reshape(-1, 3)[sel] @ rot[:2].T
+        slack = self._bottom_slack(r.reshape(-1)[sel] * np.maximum(steps - REFERENCE_STEP_RAD, 0.0).astype(np.float32)[sel // r.shape[1]])
         lo, hi = min(e.top_m[0] for e in self.envelopes), max(e.top_m[1] for e in self.envelopes)
         reach = max(float(np.hypot(e.long_m[1], e.short_max_m)) for e in self.envelopes)
 
@@ -380,7 +412,7 @@ class ClassicalPeopleDetector:
             starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
             nonempty = counts > 0
             ext = np.full((6, counts.size), -np.inf)
-            for row, v in enumerate((h, -h, g[:, 0], -g[:, 0], g[:, 1], -g[:, 1])):
+            for row, v in enumerate((h, -(h - slack), g[:, 0], -g[:, 0], g[:, 1], -g[:, 1])):
                 ext[row, nonempty] = np.maximum.reduceat(v[order], starts[nonempty])
             diag = np.hypot(ext[2] + ext[3], ext[4] + ext[5])
             sized = (counts >= self.min_points) & (ext[0] >= lo) & (-ext[1] <= self.max_bottom_m) & (diag <= reach * 1.1)
@@ -391,7 +423,6 @@ class ClassicalPeopleDetector:
         obj_counts, obj_near, obj_ok, obj_order = gate(obj_lab)
         part_counts, _, part_ok, _ = gate(part_lab)
         bounds = np.concatenate([[0], np.cumsum(obj_counts)])
-        pixel_step = row_step(xyz, r, fallback=self.vertical_fov_rad / max(r.shape[0] - 1, 1))
         out: list[Candidate] = []
         has_ok_part = np.zeros(obj_counts.size, dtype=bool)
         has_ok_part[obj_lab[part_ok[part_lab]]] = True
@@ -399,7 +430,7 @@ class ClassicalPeopleDetector:
             members = obj_order[bounds[k]:bounds[k + 1]]
             pix = sel[members]
             if obj_ok[k]:
-                whole = self._judge_piece(frame, int(k), True, pix, xyz, r, height, rot, pixel_step, plane)
+                whole = self._judge_piece(frame, int(k), True, pix, xyz, r, height, rot, steps, plane)
                 out.append(whole)
                 if whole.log_odds >= self.confident_log_odds:
                     continue  # a clear body as a whole: its parts cannot be likelier bodies
@@ -407,18 +438,19 @@ class ClassicalPeopleDetector:
             ids, n = np.unique(part_of, return_counts=True)
             big = ids[(n >= self.min_points) & ((n >= 0.1 * pix.size) | (n >= MIN_PART_POINTS))]
             if big.size >= 2 or not obj_ok[k]:
-                out += [self._judge_piece(frame, int(k), False, pix[part_of == b], xyz, r, height, rot, pixel_step, plane)
+                out += [self._judge_piece(frame, int(k), False, pix[part_of == b], xyz, r, height, rot, steps, plane)
                         for b in big if part_ok[b]]
         return out
 
     def _judge_piece(self, frame: LidarFrame, object_id: int, whole: bool, pix: np.ndarray, xyz: np.ndarray, r: np.ndarray,
-                     height: np.ndarray, rot: np.ndarray, pixel_step: float, plane: GroundPlane) -> Candidate:
+                     height: np.ndarray, rot: np.ndarray, steps: np.ndarray, plane: GroundPlane) -> Candidate:
         """One object or part: its shape, the body envelope it fits, its features and log-odds of being a body."""
+        pixel_step = float(np.median(steps[pix[:: max(1, pix.size // 64)] // r.shape[1]]))  # the beam spacing at its rows
         g = xyz.reshape(-1, 3)[pix] @ rot.T
         h = height.reshape(-1)[pix]
         k = max(1, pix.size // 400)  # a close body has thousands of returns; its extents need far fewer
         shape = replace(self._shape(g[::k, :2], h[::k], pix[::k], r, pixel_step), points=int(pix.size))
-        verdict, envelope = self._judge(shape)
+        verdict, envelope = self._judge(shape, float(self._bottom_slack(np.float32(shape.range_m * max(pixel_step - REFERENCE_STEP_RAD, 0.0)))))
         if shape.range_m > self.max_range_m:
             verdict, envelope = "range", None
         if envelope is None:
@@ -428,7 +460,7 @@ class ClassicalPeopleDetector:
             cols = (cols + r.shape[1] // 2) % r.shape[1]
         upright = envelope.posture != "lying"
         f = shape_features(np.column_stack([g[:, :2], h]), rows, cols, np.asarray(frame.reflectivity).reshape(-1)[pix],
-                           shape.range_m, upright, 2.0 * np.pi / r.shape[1], r.reshape(-1)[pix])
+                           shape.range_m, upright, 2.0 * np.pi / r.shape[1], r.reshape(-1)[pix], row_step_rad=pixel_step)
         f = replace(f, flat_top=shape.flat_top, top_relief=shape.top_relief_m)
         log_odds = float(self.classifier.log_odds(f.vector()[None])[0])
         threshold = self.min_log_odds_unmeasured if f.unmeasured else self.min_log_odds
@@ -482,9 +514,17 @@ class ClassicalPeopleDetector:
                             long_m=float(np.ptp(a)), short_m=float(np.ptp(b)), flat_top=flat,
                             top_relief_m=self._top_relief(h, rho, rows, cols, range_img, pixel_step))
 
-    def _judge(self, s: ClusterShape) -> tuple[str, BodyEnvelope | None]:
+    @staticmethod
+    def _bottom_slack(beam_gap_m: np.ndarray) -> np.ndarray:
+        """How far above the ground a body's lowest return may be, beyond ``max_bottom_m``: the gap between
+        beams there beyond the reference sensor's (the beam below may have passed just under the body), up
+        to 0.8 m. A 32-beam sensor over 90 degrees has its beams 0.6 m apart at 12 m: a standing body's lowest
+        return can be at the knee."""
+        return np.minimum(beam_gap_m, np.float32(0.8))
+
+    def _judge(self, s: ClusterShape, bottom_slack_m: float = 0.0) -> tuple[str, BodyEnvelope | None]:
         """The body envelope the size fits, or the reason it fits none."""
-        if s.bottom_m > self.max_bottom_m:
+        if s.bottom_m > self.max_bottom_m + bottom_slack_m:
             return "not_on_ground", None
         fits = [e for e in self.envelopes if e.top_m[0] <= s.top_m < e.top_m[1]]
         if not fits:

@@ -1,0 +1,93 @@
+"""People detection on scans it was not tuned on: sloping ground, a coarse 32-beam sensor mounted high,
+and person-sized look-alikes lying on the ground.
+
+Scenes are hand-made layouts of ``hardware.sim.ood_lidar`` rendered by sensors of ``BeamModel``'s other
+settings; truth is the pelvis centre, errors are horizontal.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hardware.sim.ood_lidar.beams import BeamModel
+from hardware.sim.ood_lidar.clutter import Clutter
+from hardware.sim.ood_lidar.people import make_person
+from hardware.sim.ood_lidar.primitives import Cylinder, Ellipsoid, Plane, frame_from_axis, yaw_rotation
+from hardware.sim.ood_lidar.scenes import GROUND_OWNER, _ground_z, layout_of, render_layout
+from hardware.sim.ood_lidar.variety import VariedSpec, varied_layout
+from skills.navigation.people_detection import ClassicalPeopleDetector
+
+DETECTOR = ClassicalPeopleDetector()
+FOUND_M = 0.3
+
+
+def _nearest(found, xy) -> float:
+    return min((math.hypot(d.position_world[0] - xy[0], d.position_world[1] - xy[1]) for d in found), default=math.inf)
+
+
+def _sloped(slope_deg: float, people_at: list[tuple[str, float, float]], sensor_height_m: float, model: BeamModel, seed: int):
+    """People (posture, x, y) on ground rising at ``slope_deg`` along +x, seen by ``model`` from ``sensor_height_m``."""
+    a = math.radians(slope_deg)
+    ground = Plane(centre=np.zeros(3), rotation=frame_from_axis(np.array([-math.sin(a), 0.0, math.cos(a)])), material="soil",
+                   owner=GROUND_OWNER, reflectivity=16.0)
+    rng = np.random.default_rng(seed)
+    people = tuple(make_person(rng, posture, np.array([x, y]), rng.uniform(-math.pi, math.pi), k, _ground_z(ground, x, y))
+                   for k, (posture, x, y) in enumerate(people_at))
+    layout = layout_of(people, (), sensor_height_m=sensor_height_m, seed=seed)
+    from dataclasses import replace
+    return render_layout(replace(layout, ground=ground), model), people
+
+
+def test_person_on_a_ten_degree_slope_is_found_within_0_3_m() -> None:
+    scene, people = _sloped(10.0, [("standing", 8.0, 1.0), ("lying", 6.0, -3.0)], 0.8, BeamModel(), seed=3)
+    found = list(DETECTOR.detect(scene.frame))
+    for p in people:
+        assert _nearest(found, p.pelvis) <= FOUND_M, (p.posture, [d.position_world for d in found])
+    assert len(found) == len(people)
+
+
+def test_a_32_beam_sensor_mounted_at_1_5_m_finds_a_standing_and_a_lying_person() -> None:
+    coarse = BeamModel(rows=32, columns=1024, el_centre_deg=0.0, el_half_deg=45.0, gradient=0.0)
+    scene, people = _sloped(0.0, [("standing", 9.0, 0.0), ("lying", -6.0, 1.0)], 1.5, coarse, seed=7)
+    found = list(DETECTOR.detect(scene.frame))
+    for p in people:
+        assert _nearest(found, p.pelvis) <= FOUND_M, (p.posture, [d.position_world for d in found])
+    assert len(found) == len(people)
+
+
+def _lying_lookalikes() -> list[Clutter]:
+    """A canvas duffel and a plastic drum on its side, each the length of a lying body."""
+    duffel = Ellipsoid(centre=np.array([5.0, 2.0, 0.2]), rotation=yaw_rotation(0.4), material="canvas", owner=0, reflectivity=34.0,
+                       radii=np.array([0.85, 0.24, 0.2]))
+    axis = np.array([math.cos(2.0), math.sin(2.0), 0.0])
+    drum = Cylinder(centre=np.array([6.0, -2.5, 0.3]) - axis * 0.85, rotation=frame_from_axis(axis), material="plastic", owner=1,
+                    reflectivity=58.0, height=1.7, radius=0.3)
+    return [Clutter(shapes=(duffel,), family="bag", kind="duffel", position=np.array([5.0, 2.0, 0.0]), owner=0),
+            Clutter(shapes=(drum,), family="barrel", kind="plastic_on_side", position=np.array([6.0, -2.5, 0.0]), owner=1)]
+
+
+def test_a_bag_and_a_drum_the_size_of_a_lying_body_are_not_reported() -> None:
+    clutter = _lying_lookalikes()
+    for night in (False, True):
+        scene = render_layout(layout_of((), tuple(clutter), sensor_height_m=0.7, night=night, seed=11), BeamModel())
+        found = list(DETECTOR.detect(scene.frame))
+        for c in clutter:
+            assert _nearest(found, c.position) > 1.0, (c.kind, night, [d.position_world for d in found])
+
+
+def test_varied_layouts_are_a_pure_function_of_the_seed() -> None:
+    (a, ma), (b, mb), (c, mc) = (varied_layout(VariedSpec(s, True)) for s in (920_001, 920_001, 920_002))
+    assert ma == mb and np.array_equal(a.sensor_to_world, b.sensor_to_world)
+    assert [p.pelvis.tolist() for p in a.people] == [p.pelvis.tolist() for p in b.people]
+    assert ma != mc
+
+
+def test_a_classifier_for_other_features_is_refused_by_name() -> None:
+    from skills.navigation.body_classifier import BoostedTrees
+    stump = BoostedTrees(features=("a",), feature=np.array([[-1]]), threshold=np.zeros((1, 1)), missing_left=np.zeros((1, 1), bool),
+                         left=np.zeros((1, 1), np.int64), right=np.zeros((1, 1), np.int64), value=np.zeros((1, 1)), bias=0.0, depth=1)
+    with pytest.raises(ValueError, match="refit"):
+        ClassicalPeopleDetector(classifier=stump)
