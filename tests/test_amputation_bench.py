@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
+
+from bench import amputation_eval
 
 BENCH = Path(__file__).resolve().parents[1] / "bench" / "amputation_eval.py"
 
@@ -35,10 +40,14 @@ def test_a_threshold_set_on_the_command_line_reaches_the_verdicts() -> None:
     assert float(_row(run.stdout, "all", "full")[1]) == 0.0
 
 
-def test_a_threshold_that_does_not_parse_is_a_parser_error_naming_it() -> None:
-    for setting, says in (("nope=1", "NAME one of"), ("min_views=2.5", "min_views takes int"),
-                          ("method=bayes", "method takes likelihood or thesis"),
-                          ("llr_normal", "llr_normal takes float")):
-        run = _bench("--cases", "1", "--set", setting)
-        assert run.returncode == 2, setting
-        assert f"--set '{setting}'" in run.stderr and says in run.stderr, run.stderr
+def test_a_threshold_that_does_not_parse_is_a_parser_error_naming_it(capsys) -> None:
+    run = _bench("--cases", "1", "--set", "nope=1")  # the command line itself: exit 2 and the message
+    assert run.returncode == 2
+    assert "--set 'nope=1'" in run.stderr and "NAME one of" in run.stderr, run.stderr
+    for setting, says in (("min_views=2.5", "min_views takes int"), ("method=bayes", "method takes likelihood or thesis"),
+                          ("llr_normal", "llr_normal takes float")):  # the same parser, in this process
+        with pytest.raises(SystemExit) as exit_:
+            amputation_eval._thresholds(argparse.ArgumentParser(), [setting])
+        assert exit_.value.code == 2, setting
+        stderr = capsys.readouterr().err
+        assert f"--set '{setting}'" in stderr and says in stderr, stderr
