@@ -8,8 +8,15 @@ Scoring (the rules of ``bench/detection_eval.py``): a detection matches the near
 person within 0.6 m horizontally of the pelvis centre; a person the sensor barely saw (fewer than 12
 returns) is hidden and not scored, nor is a detection near one; every other detection is a false alarm,
 charged to the nearest object's family (within 1.5 m of its surface, else "other"; "person" when it is
-on a person's body but off the pelvis). Run: ``python bench/detection_eval_c.py [--detector-trees PATH]
-[--png DIR] [--limit N] [--list]``; ``--freeze`` writes the manifest (refused if it exists).
+on a person's body but off the pelvis). Run: ``python bench/detection_eval_c.py [--sets C,D] [--detector-trees PATH]
+[--png DIR] [--limit N] [--list]``; ``--freeze`` writes the manifest of each set named by ``--sets`` (refused
+if one exists).
+
+Set D (manifest ``bench/data/detection_set_d.json``): 120 more scenes of the same families and ranges
+(seeds 2800000-2800119, odd seeds at night), drawn by generator version 2, which rests every object and
+person on the terrain under it (set C's version 1 floats long things above, or sinks them into, a slope).
+D was frozen before any changed detector was run on it: it holds the figures after a detector change, so
+it is scored only when asked (``--sets C,D``: one table, both sets' columns side by side), never tuned on.
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.detection_eval import finish_rates, match_people, tally_near_and_far  # noqa: E402
-from bench.lidar_c.frozen import MANIFEST, FrozenSetDrift, freeze, read_manifest, write_manifest  # noqa: E402
+from bench.lidar_c.frozen import MANIFESTS, FrozenSetDrift, freeze, read_manifest, write_manifest  # noqa: E402
 from bench.lidar_c.scenes import Scene, SceneSpec, horizontal_gap  # noqa: E402
 from skills.navigation.body_classifier import BoostedTrees  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector  # noqa: E402
@@ -33,8 +40,16 @@ from skills.navigation.people_detection import ClassicalPeopleDetector  # noqa: 
 SEEDS_C = 2_700_000  # set C: seeds 2700000-2700119, odd seeds at night
 
 
+SEEDS_D = 2_800_000  # set D: seeds 2800000-2800119, odd seeds at night, generator version 2
+
+
 def set_c_specs() -> list[SceneSpec]:
     return [SceneSpec(seed=SEEDS_C + i, night=bool(i % 2)) for i in range(120)]
+
+
+def set_d_specs() -> list[SceneSpec]:
+    """Set D: C's families and ranges, new seeds, every object resting on the terrain (version 2)."""
+    return [SceneSpec(seed=SEEDS_D + i, night=bool(i % 2), version=2) for i in range(120)]
 
 
 def _hdist(a, b) -> float:
@@ -58,7 +73,8 @@ def score_scene(scene: Scene, found: list) -> dict:
     return out
 
 
-def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None, listing: bool = False) -> tuple[dict[str, dict], float]:
+def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None, listing: bool = False,
+             name: str = "C") -> tuple[dict[str, dict], float]:
     """Per light (and both): recall, precision, errors, ms per frame, and where it fails; and ms to draw,
     render and check one scene against its checksum."""
     rows: dict[str, dict] = {}
@@ -75,12 +91,12 @@ def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None
         if listing:
             s = scene.sensor
             for p in r["missed"]:
-                print(f"miss  seed {scene.spec.seed} {p.posture:<15} {p.range_m:5.1f} m  {p.returns:4d} returns  near {p.neighbour}  "
+                print(f"{name} miss  seed {scene.spec.seed} {p.posture:<15} {p.range_m:5.1f} m  {p.returns:4d} returns  near {p.neighbour}  "
                       f"sensor {s.beams}x{s.columns} fov {s.fov_deg:.0f}")
             for f in r["false"]:
-                print(f"false seed {scene.spec.seed} {f}")
+                print(f"{name} false seed {scene.spec.seed} {f}")
         if png is not None:
-            save_png(scene, found, png / f"c_{scene.spec.seed}.png")
+            save_png(scene, found, png / f"{name.lower()}_{scene.spec.seed}.png")
         for key in ("night" if scene.spec.night else "day", "both"):
             m = rows.setdefault(key, {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "hidden": 0, "errors": [], "ms": [], "fp_by": {},
                                       "fn_by": {}, "near": [0, 0], "far": [0, 0], "scenes": 0, "missed_seeds": [], "fp_seeds": [],
@@ -108,12 +124,13 @@ def evaluate(detector: ClassicalPeopleDetector, entries, png: Path | None = None
     return rows, float(np.median(render_ms)) if render_ms else float("nan")
 
 
-def table(rows: dict[str, dict]) -> list[str]:
-    cols = [c for c in ("day", "night", "both") if c in rows]
-    lines = [f"{'set C':<22}" + "".join(f"{c:>12}" for c in cols)]
+def table(sets: dict[str, dict[str, dict]]) -> list[str]:
+    """One table: per set its day, night and both columns, side by side, the same rows for every set."""
+    cols = [(n, c) for n, rows in sets.items() for c in ("day", "night", "both") if c in rows]
+    lines = [f"{'':<22}" + "".join(f"{'set ' + n:>12}" for n, _ in cols), f"{'':<22}" + "".join(f"{c:>12}" for _, c in cols)]
 
     def line(label, fmt):
-        return f"{label:<22}" + "".join(f"{fmt(rows[c]):>12}" for c in cols)
+        return f"{label:<22}" + "".join(f"{fmt(sets[n][c]):>12}" for n, c in cols)
 
     lines += [line("scenes", lambda m: str(m["scenes"])), line("recall", lambda m: f"{m['recall']:.3f}"),
               line("precision", lambda m: f"{m['precision']:.3f}"), line("TP / FN / FP", lambda m: f"{m['tp']}/{m['fn']}/{m['fp']}"),
@@ -122,9 +139,9 @@ def table(rows: dict[str, dict]) -> list[str]:
               line("CPU ms per 128x1024", lambda m: f"{m['cpu_ms_per_128x1024']:.1f}"),
               line("near obstacle found", lambda m: f"{m['near'][0]}/{m['near'][1]}"),
               line("10-15 m found", lambda m: f"{m['far'][0]}/{m['far'][1]}"), line("hidden (not scored)", lambda m: str(m["hidden"]))]
-    for c in cols:
-        m = rows[c]
-        lines.append(f"{c}: misses by posture {dict(sorted(m['fn_by'].items()))}; false alarms by look-alike {dict(sorted(m['fp_by'].items()))}")
+    for n, c in cols:
+        m = sets[n][c]
+        lines.append(f"{n} {c}: misses by posture {dict(sorted(m['fn_by'].items()))}; false alarms by look-alike {dict(sorted(m['fp_by'].items()))}")
     return lines
 
 
@@ -159,22 +176,41 @@ def save_png(scene: Scene, found: list, path: Path) -> None:
     Image.fromarray(np.repeat(rgb, scale, axis=0)).save(path)
 
 
+SETS = {"C": ("before: frozen before the detector was run on it; never tuned on", set_c_specs),
+        "D": ("after: generator version 2 (objects rest on the terrain); frozen before any changed detector was run on it; "
+              "never tuned on", set_d_specs)}
+
+
+def parse_sets(text: str) -> list[str]:
+    """``C``, ``D`` or ``C,D``: the sets to score (or freeze), in that order, each once."""
+    names = [t.strip().upper() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if n not in SETS]
+    if not names or bad or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"--sets takes a comma-separated list of {', '.join(SETS)}, each once; got {text!r}")
+    return names
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Print set C's table; exit 2 if the frozen set drifted or the manifest is missing."""
+    """Print the sets' table; exit 2 if a frozen set drifted or its manifest is missing."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sets", type=parse_sets, default=["C"], help="sets to score, side by side: C (default), D or C,D")
     parser.add_argument("--detector-trees", type=Path, default=None, help="a body_trees.json to load instead of the default")
     parser.add_argument("--png", type=Path, default=None, help="directory to save each scene's range image with truth and detections")
-    parser.add_argument("--limit", type=int, default=None, help="score only the first N scenes (a quick look; not the figures)")
+    parser.add_argument("--limit", type=int, default=None, help="score only the first N scenes of each set (a quick look; not the figures)")
     parser.add_argument("--list", action="store_true", help="print every miss and false alarm, scene by scene")
-    parser.add_argument("--freeze", action="store_true", help="write the set C manifest (refused if one exists)")
+    parser.add_argument("--freeze", action="store_true", help="write the manifest of each set in --sets (refused if one exists)")
     args = parser.parse_args(argv)
     if args.freeze:
-        if MANIFEST.exists():
-            print(f"{MANIFEST} exists: a frozen set is never re-frozen", file=sys.stderr)
+        exists = [n for n in args.sets if MANIFESTS[n].exists()]
+        for n in exists:
+            print(f"set {n}: {MANIFESTS[n]} exists: a frozen set is never re-frozen", file=sys.stderr)
+        if exists:
             return 2
-        MANIFEST.parent.mkdir(parents=True, exist_ok=True)
-        write_manifest(MANIFEST, [freeze("C", "before: frozen before the detector was run on it; never tuned on", set_c_specs())])
-        print(f"wrote {MANIFEST}")
+        for n in args.sets:
+            note, specs = SETS[n]
+            MANIFESTS[n].parent.mkdir(parents=True, exist_ok=True)
+            write_manifest(MANIFESTS[n], [freeze(n, note, specs())])
+            print(f"wrote {MANIFESTS[n]}")
         return 0
     if args.limit is not None and args.limit < 1:
         parser.error(f"--limit must be at least 1, got {args.limit}")
@@ -188,24 +224,31 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--detector-trees: cannot load {args.detector_trees}: {exc}")
     if args.png is not None:
         args.png.mkdir(parents=True, exist_ok=True)
-    try:
-        frozen = read_manifest(MANIFEST)["C"]
-    except (FileNotFoundError, ValueError, KeyError) as exc:
-        print(f"set C: {exc}", file=sys.stderr)
-        return 2
-    entries = frozen.entries[: args.limit] if args.limit else frozen.entries
+    frozen = {}
+    for n in args.sets:
+        try:
+            frozen[n] = read_manifest(MANIFESTS[n])[n]
+        except (FileNotFoundError, ValueError, KeyError) as exc:
+            print(f"set {n}: {exc}", file=sys.stderr)
+            return 2
     detector = ClassicalPeopleDetector(classifier=classifier)
-    try:
-        rows, render_ms = evaluate(detector, entries, args.png, args.list)
-    except FrozenSetDrift as exc:
-        print(f"set C: {exc}", file=sys.stderr)
-        return 2
+    results, render_ms = {}, {}
+    for n, fs in frozen.items():
+        entries = fs.entries[: args.limit] if args.limit else fs.entries
+        try:
+            results[n], render_ms[n] = evaluate(detector, entries, args.png, args.list, name=n)
+        except FrozenSetDrift as exc:
+            print(f"set {n}: {exc}", file=sys.stderr)
+            return 2
     trees = args.detector_trees or "default body_trees.json"
-    print(f"set C (bench.lidar_c, frozen {MANIFEST.name}), people at 2-15 m, look-alikes in every scene; trees: {trees}")
-    print("\n".join(table(rows)))
-    print(f"render ms/scene (median, incl. build): {render_ms:.0f}")
-    ok = all(rows[c]["recall"] >= 0.95 and rows[c]["precision"] >= 0.95 and rows[c]["median_err_m"] <= 0.3 for c in ("day", "night") if c in rows)
-    print("targets (recall >= 0.95, precision >= 0.95, median error <= 0.3 m, day and night):", "met" if ok else "MISSED")
+    names = ", ".join(f"{n} ({MANIFESTS[n].name}, generator version {fs.entries[0].spec.version})" for n, fs in frozen.items())
+    print(f"frozen sets {names}; people at 2-15 m, look-alikes in every scene; trees: {trees}")
+    print("\n".join(table(results)))
+    print("render ms/scene (median, incl. build): " + ", ".join(f"{n} {ms:.0f}" for n, ms in render_ms.items()))
+    for n, rows in results.items():
+        ok = all(rows[c]["recall"] >= 0.95 and rows[c]["precision"] >= 0.95 and rows[c]["median_err_m"] <= 0.3
+                 for c in ("day", "night") if c in rows)
+        print(f"set {n} targets (recall >= 0.95, precision >= 0.95, median error <= 0.3 m, day and night):", "met" if ok else "MISSED")
     return 0
 
 

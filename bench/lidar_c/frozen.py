@@ -1,8 +1,10 @@
-"""Frozen set C: the manifest of scene specs and range-image checksums, and the check that refuses drift.
+"""Frozen sets C and D: manifests of scene specs and range-image checksums, and the check that refuses drift.
 
 A frozen scene is re-rendered from its spec and its range image (quantised to 0.1 mm, so the last bit of
 a float cannot flip it) must hash to the manifest's checksum; any change to the generator that alters a
 frozen scene raises ``FrozenSetDrift`` naming the scene, instead of quietly measuring a different set.
+Each set has its own manifest file, so freezing D never rewrites C's. A set records the generator version
+that renders it (``generator_version``); C's manifest predates versions and is read as version 1.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ import numpy as np
 from bench.lidar_c.scenes import Scene, SceneSpec, build_scene
 
 MANIFEST = Path(__file__).resolve().parents[1] / "data" / "detection_set_c.json"
+MANIFEST_D = MANIFEST.with_name("detection_set_d.json")
+MANIFESTS = {"C": MANIFEST, "D": MANIFEST_D}
 
 
 class FrozenSetDrift(RuntimeError):
@@ -36,13 +40,14 @@ def checksum(range_m: np.ndarray) -> str:
 class FrozenScene:
     spec: SceneSpec
     checksum: str
+    set_name: str = "C"
 
     def scene(self) -> Scene:
         """Re-render the scene and refuse it if it drifted from the manifest."""
         scene = build_scene(self.spec)
         got = checksum(scene.frame.range_m)
         if got != self.checksum:
-            raise FrozenSetDrift(f"set C scene seed {self.spec.seed} ({'night' if self.spec.night else 'day'}) renders to "
+            raise FrozenSetDrift(f"set {self.set_name} scene seed {self.spec.seed} ({'night' if self.spec.night else 'day'}) renders to "
                                  f"{got[:12]}..., the manifest froze {self.checksum[:12]}...: the generator changed; "
                                  "a frozen set is never re-frozen to fit a detector")
         return scene
@@ -61,11 +66,15 @@ class FrozenSet:
 
 def freeze(name: str, note: str, specs: list[SceneSpec]) -> dict:
     """The manifest record of a set: every scene's spec, what was drawn from it, and its checksum."""
+    versions = {s.version for s in specs}
+    if len(versions) != 1:
+        raise ValueError(f"set {name}: one generator version per set, got {sorted(versions)}")
     rows = []
     for spec in specs:
         scene = build_scene(spec)
         rows.append({**scene.summary(), "checksum": checksum(scene.frame.range_m)})
-    return {"name": name, "note": note, "scenes": rows}
+    version = versions.pop()
+    return {"name": name, "note": note, **({"generator_version": version} if version != 1 else {}), "scenes": rows}
 
 
 def write_manifest(path: Path, sets: list[dict]) -> None:
@@ -77,10 +86,14 @@ def write_manifest(path: Path, sets: list[dict]) -> None:
 def read_manifest(path: Path = MANIFEST) -> dict[str, FrozenSet]:
     """The frozen sets of a manifest, by name; a clear error if it is missing or malformed."""
     if not path.exists():
-        raise FileNotFoundError(f"no set C manifest at {path}: freeze it with `python bench/detection_eval_c.py --freeze`")
+        raise FileNotFoundError(f"no manifest at {path}: freeze it with `python bench/detection_eval_c.py --freeze`")
     try:
         data = json.loads(path.read_text())
-        return {s["name"]: FrozenSet(s["name"], s["note"], tuple(FrozenScene(SceneSpec(int(r["seed"]), bool(r["night"])), str(r["checksum"]))
-                                                               for r in s["scenes"])) for s in data["sets"]}
+        out = {}
+        for s in data["sets"]:
+            version = int(s.get("generator_version", 1))
+            out[s["name"]] = FrozenSet(s["name"], s["note"], tuple(
+                FrozenScene(SceneSpec(int(r["seed"]), bool(r["night"]), version), str(r["checksum"]), s["name"]) for r in s["scenes"]))
+        return out
     except (ValueError, KeyError, TypeError) as exc:
-        raise ValueError(f"set C manifest {path} is malformed: {exc!r}") from None
+        raise ValueError(f"manifest {path} is malformed: {exc!r}") from None

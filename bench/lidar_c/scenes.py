@@ -7,6 +7,10 @@ Layout (all drawn from the seed): the sensor stands at a random spot with a rand
 pelvis centre (hip-joint midpoint), the posture, the horizontal range, the nearest obstacle within 0.5 m
 (measured between surface samples), and how many returns the person gave (under ``HIDDEN_RETURNS``: the
 sensor barely saw them, so they are not scored).
+
+Generator versions: 1 (set C, frozen) stands every solid at the ground height under its anchor, so long
+things float or sink on a slope; 2 (set D) rests every object and person on the terrain under it
+(``resting.py``). Version 1's code path is kept exactly as it was, so set C still renders to its checksums.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from bench.lidar_c import people as bodies
+from bench.lidar_c import resting
 from bench.lidar_c.lookalikes import CLUTTER, LOOKALIKES
 from bench.lidar_c.sensor import MIXED, Ground, Render, SensorSpec, random_sensor, render, sensor_pose
 from bench.lidar_c.shapes import Primitive, rot_z
@@ -25,15 +30,17 @@ from hardware.frames import LidarFrame
 
 HIDDEN_RETURNS = 12
 NEAR_M = 0.5
+VERSIONS = (1, 2)
 GROUNDS = {"asphalt": (0.07, 0.15), "grass": (0.35, 0.55), "dirt": (0.18, 0.3), "concrete": (0.25, 0.38)}
 
 
 @dataclass(frozen=True)
 class SceneSpec:
-    """What identifies a scene: its seed and its light (the rest is drawn from the seed)."""
+    """What identifies a scene: its seed, its light and the generator version (the rest is drawn from the seed)."""
 
     seed: int
     night: bool
+    version: int = 1
 
 
 @dataclass
@@ -93,6 +100,8 @@ class Scene:
     primitives: list[Primitive]
     people: list[PersonTruth]
     clutter: list[ObjectTruth]
+    placements: list[tuple[str, list[Primitive], list[Primitive]]] = field(default_factory=list, repr=False)
+    """Per person then object: "family:kind" (people "person:posture"), its solids in its own frame and placed."""
 
     @cached_property
     def rendered(self) -> Render:
@@ -112,7 +121,8 @@ class Scene:
     def summary(self) -> dict:
         """The spec and what was drawn from it (for the manifest and for reading a failure)."""
         r = self.rendered
-        return {"seed": self.spec.seed, "night": self.spec.night, "sensor": self.sensor.to_json(),
+        version = {"version": self.spec.version} if self.spec.version != 1 else {}
+        return {"seed": self.spec.seed, "night": self.spec.night, **version, "sensor": self.sensor.to_json(),
                 "ground": {"material": self.ground.material, "slope_deg": round(float(np.degrees(np.arccos(self.ground.normal()[2]))), 2)},
                 "people": [{"posture": p.posture, "range_m": round(p.range_m, 2), "stature_m": round(p.stature_m, 2),
                             "neighbour": p.neighbour, "returns": p.returns, "hidden": p.hidden} for p in self.people],
@@ -150,6 +160,9 @@ def build_scene(spec: SceneSpec) -> Scene:
     """Draw the whole scene from ``spec.seed``."""
     if not isinstance(spec.seed, (int, np.integer)) or spec.seed < 0:
         raise ValueError(f"scene seed must be a non-negative integer, got {spec.seed!r}")
+    if spec.version not in VERSIONS:
+        raise ValueError(f"generator version must be one of {VERSIONS}, got {spec.version!r}")
+    v2 = spec.version == 2
     rng = np.random.default_rng(spec.seed)
     sensor = random_sensor(rng)
     ground = _random_ground(rng)
@@ -161,6 +174,14 @@ def build_scene(spec: SceneSpec) -> Scene:
     people: list[PersonTruth] = []
     person_prims: list[list[Primitive]] = []
     objects: list[tuple[str, str, list[Primitive], np.ndarray]] = []  # family, kind, solids, centre
+    placements: list[tuple[str, list[Primitive], list[Primitive]]] = []
+    object_locals: list[list[Primitive]] = []
+
+    def put(local: list[Primitive], kind: str, x: float, y: float, yaw_: float) -> tuple[list[Primitive], list[Primitive]]:
+        """An object's solids in its own frame and in the world (version 2 may split a wall into steps)."""
+        if v2:
+            return resting.rest_object(local, kind, x, y, yaw_, ground)
+        return local, _put(local, ground, x, y, yaw_)
     lookalike_kinds = [(f, k) for f, ks in LOOKALIKES.items() for k in ks]
 
     def object_near(person: list[Primitive], pelvis: np.ndarray, heading: float, behind: bool) -> None:
@@ -193,10 +214,11 @@ def build_scene(spec: SceneSpec) -> Scene:
                 hi = mid
         d = hi
         cx, cy = pelvis[0] + d * np.cos(theta), pelvis[1] + d * np.sin(theta)
-        placed = _put(local, ground, cx, cy, yaw_o)
+        local, placed = put(local, kind, cx, cy, yaw_o)
         c, r = _circle(placed)
         if _clear(c, r, taken[:1], 0.3) and _clear(c, r, taken[1:-1], 0.2):
             objects.append((family, kind, placed, np.array([cx, cy])))
+            object_locals.append(local)
             taken.append((c, r))
 
     for i in range(int(rng.integers(1, 5))):
@@ -208,11 +230,14 @@ def build_scene(spec: SceneSpec) -> Scene:
             d, az = rng.uniform(2.0, 15.0), rng.uniform(-np.pi, np.pi)
             x, y = sx + d * np.cos(az), sy + d * np.sin(az)
             heading = float(rng.uniform(-np.pi, np.pi))
-            tilt = None
-            if posture in bodies.LYING or posture.startswith("sitting"):
-                n = ground.normal()
-                tilt = np.array(_align(n))
-            placed, pelvis = bodies.place(local, pelvis_local, x, y, heading, float(ground.height(x, y)), tilt)
+            if v2:
+                placed, pelvis = resting.rest_person(local, pelvis_local, posture, x, y, heading, ground)
+            else:
+                tilt = None
+                if posture in bodies.LYING or posture.startswith("sitting"):
+                    n = ground.normal()
+                    tilt = np.array(_align(n))
+                placed, pelvis = bodies.place(local, pelvis_local, x, y, heading, float(ground.height(x, y)), tilt)
             c, r = bodies.footprint(placed)
             if _clear(c, r, taken, 0.4):
                 break
@@ -222,6 +247,7 @@ def build_scene(spec: SceneSpec) -> Scene:
         people.append(PersonTruth(name=f"p{i}", posture=posture, position=pelvis, range_m=float(np.hypot(pelvis[0] - sx, pelvis[1] - sy)),
                                   stature_m=stature))
         person_prims.append(placed)
+        placements.append((f"person:{posture}", local, placed))
         if posture == "sitting_against":
             object_near(placed, pelvis, heading, behind=True)
         elif rng.random() < 0.33:
@@ -231,10 +257,11 @@ def build_scene(spec: SceneSpec) -> Scene:
         for _ in range(40):
             d, az = rng.uniform(near_m, far_m), rng.uniform(-np.pi, np.pi)
             x, y = sx + d * np.cos(az), sy + d * np.sin(az)
-            placed = _put(local, ground, x, y, float(rng.uniform(-np.pi, np.pi)))
+            solids, placed = put(local, kind, x, y, float(rng.uniform(-np.pi, np.pi)))
             c, r = _circle(placed)
             if _clear(c, r, taken, 0.3):
                 objects.append((family, kind, placed, np.array([x, y])))
+                object_locals.append(solids)
                 taken.append((c, r))
                 return
 
@@ -248,6 +275,7 @@ def build_scene(spec: SceneSpec) -> Scene:
     truths: list[ObjectTruth] = []
     for i, solids in enumerate(person_prims):
         prims += [_own(p, i) for p in solids]
+    placements += [(f"{family}:{kind}", local, solids) for (family, kind, solids, _), local in zip(objects, object_locals)]
     for j, (family, kind, solids, centre) in enumerate(objects):
         owner = len(people) + j
         own = [_own(p, owner) for p in solids]
@@ -258,7 +286,8 @@ def build_scene(spec: SceneSpec) -> Scene:
         best = min(((horizontal_gap(ps, o.samples), o) for o in truths), key=lambda t: t[0], default=None)
         if best is not None and best[0] <= NEAR_M:
             person.neighbour, person.gap_m = f"{best[1].family}:{best[1].kind}", best[0]
-    return Scene(spec=spec, sensor=sensor, ground=ground, pose=pose, primitives=prims, people=people, clutter=truths)
+    return Scene(spec=spec, sensor=sensor, ground=ground, pose=pose, primitives=prims, people=people, clutter=truths,
+                 placements=placements)
 
 
 def _own(p: Primitive, owner: int) -> Primitive:
