@@ -6,6 +6,7 @@ scenes it was never fitted on; these tests pin the geometry that makes its figur
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -98,10 +99,14 @@ def test_the_manifest_check_refuses_a_drifted_scene(monkeypatch: pytest.MonkeyPa
 
 
 def test_a_frozen_scene_re_renders_to_its_checksum() -> None:
+    """Version 1 still renders set C: the scene with the fewest pixels (the cheapest to check) to its checksum."""
     entries = read_manifest(MANIFEST)["C"].entries
     assert len(entries) == 120 and sum(e.spec.night for e in entries) == 60
-    scene = entries[0].scene()
-    assert checksum(scene.frame.range_m) == entries[0].checksum
+    assert {e.spec.version for e in entries} == {1}
+    data = json.loads(MANIFEST.read_text())["sets"][0]["scenes"]
+    i = min(range(120), key=lambda k: data[k]["sensor"]["beams"] * data[k]["sensor"]["columns"])
+    scene = entries[i].scene()
+    assert checksum(scene.frame.range_m) == entries[i].checksum
 
 
 def test_bad_input_is_named() -> None:

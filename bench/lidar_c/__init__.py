@@ -5,4 +5,6 @@ Nothing here was derived from ``hardware.sim`` or the detector's internals: its 
 its own bodies (ellipsoid segments with clothing bulk, backpacks, helmets, hi-vis strips), its own
 look-alikes and clutter, and its own materials. It exists so the detector can be measured on scenes it
 was never fitted or tuned on; the frozen manifest (``frozen.py``) makes sure it stays that way.
+Version 1 of the generator renders set C as frozen; version 2 (set D) rests every object and person on
+the terrain under it (``resting.py``; ``contact.py`` measures how far each version floats or sinks them).
 """

@@ -5,7 +5,7 @@ minus base height above its own ground plane): the worst float (highest base poi
 (lowest), by kind of thing. Founded things (walls, fences, posts, trees) are sunk on purpose in version 2
 (a foundation), so only their float counts. Run: ``python -m bench.lidar_c.contact [--limit N]``: set C's
 seeds drawn by version 1 (the set as frozen) and by version 2 (the same scenes, only the placement fixed),
-and set D. Builds the scenes without rendering them (a few seconds).
+and set D. Builds the scenes without rendering them (about 20 s of CPU).
 """
 
 from __future__ import annotations
