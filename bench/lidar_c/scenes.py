@@ -182,6 +182,7 @@ def build_scene(spec: SceneSpec) -> Scene:
         if v2:
             return resting.rest_object(local, kind, x, y, yaw_, ground)
         return local, _put(local, ground, x, y, yaw_)
+
     lookalike_kinds = [(f, k) for f, ks in LOOKALIKES.items() for k in ks]
 
     def object_near(person: list[Primitive], pelvis: np.ndarray, heading: float, behind: bool) -> None:
@@ -252,6 +253,7 @@ def build_scene(spec: SceneSpec) -> Scene:
             object_near(placed, pelvis, heading, behind=True)
         elif rng.random() < 0.33:
             object_near(placed, pelvis, heading, behind=False)
+
     def scatter(family: str, kind: str, local, near_m: float, far_m: float) -> None:
         """Up to 40 tries at a random spot near_m-far_m from the sensor, clear of everything placed."""
         for _ in range(40):
