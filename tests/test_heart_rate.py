@@ -141,6 +141,16 @@ def test_skill_reports_hr_field_or_reason() -> None:
     assert "hr" in skill.analyse([]).reasons
 
 
+
+def test_a_window_that_begins_on_another_view_measures_the_face_frames() -> None:
+    """Frames filmed before the camera settled on the face (another view, another size) are left out, not fatal."""
+    frames, stamps = render_clip(FaceViewConfig(heart_rate_bpm=66.0, seed=8, **ORDINARY), 20.0, 15.0)
+    wide = np.full((40, 360, 640, 3), 90, np.uint8)  # two seconds of the scene while the gimbal still turned
+    early = _camera_frames(wide, stamps[:40] - 2.0)
+    outcome = HeartRateSkill().analyse(early + _camera_frames(frames, stamps))
+    assert abs(outcome.fields["hr"] - 66.0) < 3.0, outcome.reasons
+    assert outcome.diagnostics["frames_of_another_view"] == 40
+
 #: What makes real footage hard (see shared/data/rppg): the crop box jumps, auto exposure hunts.
 JITTERY = dict(frame_jitter_px=2.0, exposure_jitter=0.2, head_motion_px=2.0)
 

@@ -28,6 +28,7 @@ the evidence that fell shortest.
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
@@ -405,6 +406,20 @@ def estimate_heart_rate(images: Iterable[np.ndarray], stamps: Sequence[float], *
     return HeartRateEstimate(round(bpm, 1), confidence, "ok", method, diagnostics, series)
 
 
+def frames_of_one_view(frames: Sequence[CameraFrame]) -> tuple[list[CameraFrame], int]:
+    """The window's frames of its most common image size, and how many others were left out.
+
+    A window may begin before the camera settles on the face (the gimbal still turning, a zoom not yet applied):
+    those frames show another view at another size, and the face's colour cannot be followed across them.
+    """
+    sizes = Counter(np.shape(f.image)[:2] for f in frames)
+    if len(sizes) <= 1:
+        return list(frames), 0
+    size = sizes.most_common(1)[0][0]
+    kept = [f for f in frames if np.shape(f.image)[:2] == size]
+    return kept, len(frames) - len(kept)
+
+
 class HeartRateSkill:
     """The face window's skill: heart rate (``hr``) from the frames the mission collected of the face."""
 
@@ -417,12 +432,15 @@ class HeartRateSkill:
 
     def analyse(self, frames: Sequence[CameraFrame]) -> SkillOutcome:
         """Estimate ``hr`` from the window; leave it out with the reason when not confident or malformed."""
+        frames, other_view = frames_of_one_view(frames)
         try:
             est = estimate_heart_rate([f.image for f in frames], [f.stamp for f in frames], roi=self.roi,
                                       config=self.config)
         except ValueError as exc:
             return SkillOutcome(fields={}, confidence=0.0, reasons={"hr": f"bad face frames: {exc}"},
                                 diagnostics={"method": self.config.method})
+        if other_view:
+            est.diagnostics["frames_of_another_view"] = other_view
         if est.bpm is None:
             return SkillOutcome(fields={}, confidence=est.confidence, reasons={"hr": est.reason},
                                 diagnostics=est.diagnostics, signals=est.signals)
