@@ -29,7 +29,7 @@ import os
 import pickle
 import signal
 import threading
-from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import CancelledError, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Sequence
 
@@ -106,7 +106,10 @@ class ProcessSkillExecutor:
     """A :class:`mission.skill_executor.SkillExecutor` whose jobs run in the shared skill process.
 
     ``render_ahead`` lets the process render a window's close-ups while the window still films, in batches of
-    :data:`RENDER_BATCH`, instead of all at once when the window closes and the mission soon waits for it.
+    :data:`RENDER_BATCH`, instead of all at once when the window closes and the mission soon waits for it. A job
+    whose frames are still in such a batch when it is submitted goes to the process once the batch is back: sent
+    at once, it would carry those frames as recipes and render them a second time (a third of site_12's
+    close-ups were), while the batch ahead of it in the queue renders them anyway.
     """
 
     def __init__(self, *, block: bool) -> None:
@@ -114,6 +117,7 @@ class ProcessSkillExecutor:
         self._futures: list[Future] = []
         self._thread: ThreadPoolExecutor | None = None
         self._ahead: list[Any] = []
+        self._rendering: dict[int, Future] = {}  # id of a frame in a render-ahead batch not yet back -> the batch
         self._no_shared_memory = False
 
     def render_ahead(self, frames: Sequence[Any]) -> None:
@@ -137,16 +141,61 @@ class ProcessSkillExecutor:
             return
         future = _submit(packed, block)
         self._futures.append(future)
+        for frame in batch:
+            self._rendering[id(frame)] = future
 
         def keep(done: Future) -> None:
             if not done.cancelled() and done.exception() is None:
                 for frame, image in zip(batch, done.result()):
                     frame.provide(image)
+            for frame in batch:  # the ids are the batch's frames' while it holds them, so this drops only its own
+                if self._rendering.get(id(frame)) is done:
+                    del self._rendering[id(frame)]
         future.add_done_callback(keep)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> SkillJob:
         """Start ``fn(*args)`` in the process; on a thread when the job cannot be pickled, or when shared memory
-        cannot be had (a full /dev/shm, a file size limit: it is a file), which is then not tried again."""
+        cannot be had (a full /dev/shm, a file size limit: it is a file), which is then not tried again. A job
+        with frames in a render-ahead batch still out is sent when every such batch is back (see the class)."""
+        batches = self._batches_holding(args)
+        if not batches:
+            return SkillJob(self._start(fn, *args))
+        job: Future = Future()
+        self._futures.append(job)
+        waiting = [len(batches)]
+        lock = threading.Lock()
+
+        def batch_back(_: Future) -> None:  # on the pool's result thread, after the batch's frames got their images
+            with lock:
+                waiting[0] -= 1
+                if waiting[0]:
+                    return
+            if not job.set_running_or_notify_cancel():
+                return  # the mission shut down meanwhile
+            try:
+                started = self._start(fn, *args)
+            except BaseException as exc:  # the pool itself failed: the job says so when read
+                job.set_exception(exc)
+                return
+            started.add_done_callback(lambda done: _settle(job, done))
+        for batch in batches:
+            batch.add_done_callback(batch_back)
+        return SkillJob(job)
+
+    def _batches_holding(self, args: tuple[Any, ...]) -> list[Future]:
+        """The render-ahead batches still out that hold a frame of ``args`` (directly or in a list or tuple)."""
+        if not self._rendering:
+            return []
+        found: dict[int, Future] = {}
+        for arg in args:
+            for item in arg if isinstance(arg, (list, tuple)) else (arg,):
+                batch = self._rendering.get(id(item))
+                if batch is not None and not batch.done():
+                    found[id(batch)] = batch
+        return list(found.values())
+
+    def _start(self, fn: Callable[..., Any], *args: Any) -> Future:
+        """``fn(*args)`` to the process now (or to a thread, as :meth:`submit` says): its future."""
         if self._no_shared_memory:
             return self._on_thread(fn, *args)
         try:
@@ -158,14 +207,14 @@ class ProcessSkillExecutor:
             return self._on_thread(fn, *args)
         future = _submit(packed, block)
         self._futures.append(future)
-        return SkillJob(future)
+        return future
 
-    def _on_thread(self, fn: Callable[..., Any], *args: Any) -> SkillJob:
+    def _on_thread(self, fn: Callable[..., Any], *args: Any) -> Future:
         if self._thread is None:
             self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="skill")
         future = self._thread.submit(fn, *args)
         self._futures.append(future)
-        return SkillJob(future)
+        return future
 
     def shutdown(self) -> None:
         """Drop this mission's jobs not started; the process stays for the interpreter's next mission."""
@@ -174,6 +223,16 @@ class ProcessSkillExecutor:
         self._futures.clear()
         if self._thread is not None:
             self._thread.shutdown(wait=False, cancel_futures=True)
+
+
+def _settle(job: Future, done: Future) -> None:
+    """Give ``job`` the outcome of ``done`` (the job it was waiting to start)."""
+    if done.cancelled():  # the mission shut down: a reader (there should be none) is not left waiting
+        job.set_exception(CancelledError())
+    elif done.exception() is not None:
+        job.set_exception(done.exception())
+    else:
+        job.set_result(done.result())
 
 
 def _submit(packed: Packed, block: Any) -> Future:

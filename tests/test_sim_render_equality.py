@@ -1,4 +1,5 @@
-"""The faster simulator renders the same bytes as the plain one it replaced (frozen in tests/support/sim_reference).
+"""The faster simulator renders the same bytes as the plain one it replaced (frozen in tests/support/sim_reference),
+and the faster heart-rate skin masks and patch sums give the values of the plain ones (tests/support/heart_rate_reference).
 
 Each renderer is run through its new and its reference code path on the same inputs, a few poses and times
 each, covering every branch (a still, a rocking and a shifted body; zoom, odd sizes, no JPEG; frame jitter
@@ -25,6 +26,8 @@ from hardware.sim.keypoint_model import SimKeypointModel, _project
 from hardware.sim.lazy_frame import LazyCameraFrame
 from hardware.sim.lidar import SimLidar
 from hardware.sim.scene import render_scene
+from skills.physiology import heart_rate
+from tests.support import heart_rate_reference as ref_heart_rate
 from tests.support.sim_reference import cameras as ref_cameras
 from tests.support.sim_reference import chest_view as ref_chest
 from tests.support.sim_reference import face_view as ref_face
@@ -61,6 +64,44 @@ def test_face_view_frames_equal_the_reference(kwargs: dict) -> None:
     new, ref = FaceView(FaceViewConfig(**kwargs)), ref_face.FaceView(ref_face.FaceViewConfig(**kwargs))
     for t in TIMES:
         np.testing.assert_array_equal(new.frame(t), ref.frame(t), err_msg=f"{kwargs} t={t}")
+
+
+def test_face_and_chest_views_render_a_whole_window_equal_to_the_reference() -> None:
+    """Every frame of a second at 15 fps, as a window films them (shake, breath and pulse in many phases)."""
+    chest = ChestView(ChestViewConfig(seed=11, body_motion="rocking", motion_start_s=0.2))
+    ref_c = ref_chest.ChestView(ref_chest.ChestViewConfig(seed=11, body_motion="rocking", motion_start_s=0.2))
+    face = FaceView(FaceViewConfig(seed=11, heart_rate_bpm=150.0))
+    ref_f = ref_face.FaceView(ref_face.FaceViewConfig(seed=11, heart_rate_bpm=150.0))
+    for i in range(15):
+        np.testing.assert_array_equal(chest.frame(i / 15), ref_c.frame(i / 15), err_msg=f"chest frame {i}")
+        np.testing.assert_array_equal(face.frame(i / 15), ref_f.frame(i / 15), err_msg=f"face frame {i}")
+
+
+@pytest.mark.parametrize("kwargs", FACE_CONFIGS[:3])
+def test_heart_rate_skin_masks_and_patch_sums_equal_the_reference(kwargs: dict) -> None:
+    """Masks by OpenCV range checks and patch sums reduced one axis at a time: the same booleans and sums as the
+    plain formulas, on faces light and dark, still and moving, with exposure hunting (gains far from 1)."""
+    view = FaceView(FaceViewConfig(**kwargs))
+    frames = heart_rate._working_frames([view.frame(i / 15) for i in range(24)], None, 96)
+    for k, gain in enumerate((1.0, 0.55, 1.3, 2.4)):
+        np.testing.assert_array_equal(heart_rate.skin_mask(frames[k], gain), ref_heart_rate.skin_mask(frames[k], gain))
+    # Blocks of one colour (they survive the opening): random, and skin-coloured with the brightest channel at
+    # the clipping limits (bright ones at gain 1, dark ones at a gain that makes their chroma skin)
+    rng = np.random.default_rng(kwargs["seed"])
+    for limits, gain in (((247, 248, 249, 250, 251), 1.0), ((3, 4, 5, 6), 32.0)):
+        red = rng.choice(np.array(limits), (4, 16, 16)).astype(float)
+        skin = np.stack([red * rng.uniform(0.5, 0.7, red.shape), red * rng.uniform(0.65, 0.85, red.shape), red], -1)
+        skin = np.where(rng.random(red.shape + (1,)) < 0.5, skin[..., [1, 0, 2]], skin)  # the brightest first, too
+        random = rng.integers(0, 256, skin.shape)
+        blocks = np.where(rng.random(red.shape + (1,)) < 0.7, np.rint(skin), random).astype(np.uint8)
+        for image in blocks.repeat(6, axis=1).repeat(6, axis=2):
+            np.testing.assert_array_equal(heart_rate.skin_mask(image, gain), ref_heart_rate.skin_mask(image, gain))
+    for patch_px in (8, 5):
+        got = heart_rate.patch_traces(frames, patch_px=patch_px, min_skin_fraction=0.6)
+        want = ref_heart_rate.patch_traces(frames, patch_px=patch_px, min_skin_fraction=0.6)
+        assert len(want.rgb) >= 4 and got.skin_fraction == want.skin_fraction
+        np.testing.assert_array_equal(got.rgb, want.rgb)
+        np.testing.assert_array_equal(got.centres, want.centres)
 
 
 def _camera_poses(world, n: int, seed: int) -> list[np.ndarray]:

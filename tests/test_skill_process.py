@@ -115,6 +115,42 @@ def test_close_ups_rendered_ahead_come_back_with_the_bytes_they_would_render_her
         np.testing.assert_array_equal(f.image, face.frame(f.stamp))
 
 
+def _unrendered(frames: list) -> int:
+    """In a skill process: how many of the frames arrived as recipes (to render here) rather than as images."""
+    return sum(isinstance(f, LazyCameraFrame) and not f.rendered for f in frames)
+
+
+def _hold(event) -> None:
+    """In a skill process: keep it busy until the test lets go."""
+    event.wait(timeout=60)
+
+
+def test_a_job_whose_frames_are_being_rendered_ahead_waits_for_them_instead_of_rendering_them_again() -> None:
+    """Both processes busy, a batch of close-ups queued, then a job over those frames: sent at once it would take
+    them as recipes (rendered twice); it is sent when the batch is back, with the images, and answers the same."""
+    face = FaceView(FaceViewConfig(seed=4, width=64, height=48))
+    k = Intrinsics(60.0, 60.0, 32.0, 24.0, 64, 48)
+    frames = [LazyCameraFrame(stamp=i / 15, intrinsics=k, camera_to_world=np.eye(4), source="gimbal_camera:face:A",
+                              render=CloseUpRender(face.frame, i / 15), render_ahead=True) for i in range(RENDER_BATCH)]
+    executor = ProcessSkillExecutor(block=True)
+    with multiprocessing.Manager() as manager:
+        release = manager.Event()
+        try:
+            holds = [executor.submit(_hold, release) for _ in range(WORKERS)]
+            executor.render_ahead(frames)
+            job = executor.submit(_unrendered, frames)
+            assert not job.done and not any(f.rendered for f in frames)  # the batch is still out: the job waits
+            release.set()
+            assert job.result() == 0  # every frame went to the job as its rendered image
+            for hold in holds:
+                hold.result()
+        finally:
+            release.set()
+            executor.shutdown()
+    assert all(f.rendered for f in frames)
+    np.testing.assert_array_equal(frames[5].image, face.frame(5 / 15))
+
+
 def _meet(barrier) -> int:
     """In a skill process: wait until another job waits too (a job alone times out), then say which process."""
     barrier.wait(timeout=60)

@@ -90,7 +90,10 @@ class ChestView:
         self._shake = _SmoothNoise(rng, n=6, f_lo=0.6, f_hi=5.0)
         self._shift_dir = float(rng.uniform(-np.pi, np.pi))
         self._rock_dir = float(rng.uniform(-0.5, 0.5))  # mostly side to side
-        self._body_tex, self._alpha, self._floor_tex = _textures(config, rng)
+        body, alpha, self._floor_tex = _textures(config, rng)
+        # Torso and silhouette in one four-channel texture: one remap per frame samples both (each channel is
+        # interpolated with the same weights as alone, so the values are those of two remaps).
+        self._body_bgra = np.ascontiguousarray(np.dstack([body, alpha]))
 
     # ----------------------------------------------------------------- breathing
     def _breath_schedule(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -205,15 +208,21 @@ class ChestView:
         mx, my = self._breathing_displacement(bx, by, self.breath_wave(t))
         np.subtract(bx, mx, out=mx)
         np.subtract(by, my, out=my)
-        body, alpha = _sample_pair(self._body_tex, self._alpha, mx, my)
-        alpha = alpha[..., None]
-        image = alpha * body
+        blue, green, red, alpha = cv2.split(_sample(self._body_bgra, mx, my))
+        # The silhouette repeated per channel: the same float32 products as broadcasting it, which numpy does a
+        # pixel (three values) at a time, many times slower than over whole contiguous arrays.
+        alpha = cv2.merge([alpha, alpha, alpha])
+        image = alpha * cv2.merge([blue, green, red])
         floor *= 1.0 - alpha
         image += floor
 
         if cfg.noise > 0.0:
+            # Generator.normal(0, s) is 0 + s * (a standard normal draw): the same draws, scaled as it scales them,
+            # rounded to float32 as astype rounds them (the product is formed in float64, then stored).
             rng = np.random.default_rng([cfg.seed, 104729, int(round(t * 1e4)) & 0x7FFFFFFF])
-            image += rng.normal(0.0, cfg.noise, size=image.shape).astype(np.float32)
+            noise = np.empty(image.shape, np.float32)
+            np.multiply(rng.standard_normal(size=image.shape), cfg.noise, out=noise)
+            image += noise
         image += 0.5
         out = np.clip(image, 0, 255, out=image).astype(np.uint8)
         if cfg.jpeg_quality is not None:
@@ -230,22 +239,24 @@ class ChestView:
         cfg = self.config
         amp = cfg.depth * cfg.height * wave
         shape = np.broadcast_shapes(bx.shape, by.shape)
-        ddx, ddy = np.zeros(shape), np.zeros(shape)
-        g, term = np.empty(shape), np.empty(shape)
+        g = np.empty(shape)
+        ddx = ddy = None
         for cx_f, cy_f, sig_f, gain in ((0.0, -0.12, 0.34, 1.0), (0.05, 0.38, 0.28, 0.7)):
             sig = sig_f * cfg.width
             ex, ey = bx - cx_f * cfg.width, by - cy_f * cfg.height
-            np.add(ex * ex, ey * ey, out=g)
-            np.negative(g, out=g)
+            np.add(-(ex * ex), -(ey * ey), out=g)  # -(x + y): rounding is symmetric in sign, so negate the row and column
             g /= 2 * sig * sig
             np.exp(g, out=g)
             g *= gain * amp
-            np.multiply(g, 0.6, out=term)
-            term *= ex
-            term /= sig
-            ddx += term
-            np.multiply(g, 0.6 * ey / sig - 0.8, out=term)
-            ddy += term
+            tx = np.multiply(g, 0.6)
+            tx *= ex
+            tx /= sig
+            ty = np.multiply(g, 0.6 * ey / sig - 0.8)
+            if ddx is None:  # the first terms are the sums (0 + x is x; only a zero's sign could differ, which the
+                ddx, ddy = tx, ty  # caller's coordinate offsets erase)
+            else:
+                ddx += tx
+                ddy += ty
         return ddx, ddy
 
 def render_clip(config: ChestViewConfig, fps: float, duration_s: float, *, t0: float = 0.0,
@@ -284,22 +295,23 @@ def _maps(shape: tuple[int, ...], x: np.ndarray, y: np.ndarray) -> tuple[np.ndar
     """Remap coordinates (float32, full size) of a centred texture of ``shape`` at body/world coordinates."""
     h, w = shape[:2]
     size = np.broadcast_shapes(x.shape, y.shape)
-    mx = np.ascontiguousarray(np.broadcast_to((x + (w - 1) / 2.0).astype(np.float32), size))
-    my = np.ascontiguousarray(np.broadcast_to((y + (h - 1) / 2.0).astype(np.float32), size))
-    return mx, my
+    return _shifted(x, (w - 1) / 2.0, size), _shifted(y, (h - 1) / 2.0, size)
+
+
+def _shifted(v: np.ndarray, offset: float, size: tuple[int, ...]) -> np.ndarray:
+    """``(v + offset).astype(float32)`` broadcast to ``size``: a full-size ``v`` is summed in float64 straight
+    into the float32 map (the same rounding, one pass and one array fewer)."""
+    if v.shape == size:
+        out = np.empty(size, np.float32)
+        np.add(v, offset, out=out)
+        return out
+    return np.ascontiguousarray(np.broadcast_to((v + offset).astype(np.float32), size))
 
 
 def _sample(texture: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Bilinear look-up of a centred float32 texture at body/world coordinates (broadcast to one shape)."""
     mx, my = _maps(texture.shape, x, y)
     return cv2.remap(texture, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
-
-
-def _sample_pair(first: np.ndarray, second: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two same-sized textures looked up at the same coordinates: the maps are built once."""
-    mx, my = _maps(first.shape, x, y)
-    return (cv2.remap(first, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT),
-            cv2.remap(second, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT))
 
 
 def _noise_field(rng: np.random.Generator, h: int, w: int, scales: tuple[float, ...]) -> np.ndarray:

@@ -145,22 +145,28 @@ class FaceView:
             affine[:, 2] += jitter[:, 2]
             background = cv2.warpAffine(background, jitter, size, flags=cv2.INTER_LINEAR,
                                         borderMode=cv2.BORDER_REFLECT)
-        face = cv2.warpAffine(self._face_bgra, affine, size, flags=cv2.INTER_LINEAR, borderValue=0)
+        blue, green, red, alpha = cv2.split(cv2.warpAffine(self._face_bgra, affine, size, flags=cv2.INTER_LINEAR,
+                                                           borderValue=0))
         perfusion = cv2.warpAffine(self._perfusion, affine, size, flags=cv2.INTER_LINEAR, borderValue=0)
-        alpha = face[..., 3:4]
         level, gradient, drift = self._illumination(t)
         if c.exposure_jitter > 0.0:
             level *= float(np.exp(frame_rng.normal(0.0, c.exposure_jitter)))
         # The same operations on the same values as the plain formulas (tests/support/sim_reference), done in
-        # place, and the light, which varies only along x, computed for one row and broadcast.
+        # place, and the light, which varies only along x, computed for one row and broadcast. Per-pixel factors
+        # (coverage, pulse) are repeated per channel with cv2.merge: numpy broadcasts an H x W x 1 array against
+        # three channels a pixel at a time, many times slower than the same products over contiguous arrays.
         light = (level * (1.0 + gradient * self._x_rel[:1]))[..., None] * drift
-        pulse = c.pulse_amplitude * self.pulse(t) * perfusion[..., None] * self._signature_bgr
+        strength = perfusion * (c.pulse_amplitude * self.pulse(t))
+        sig_b, sig_g, sig_r = self._signature_bgr
+        pulse = cv2.merge([strength * sig_b, strength * sig_g, strength * sig_r])
         pulse += 1.0
-        pulse *= face[..., :3]
-        image = background * (1.0 - alpha)
+        pulse *= cv2.merge([blue, green, red])
+        image = background * (1.0 - cv2.merge([alpha, alpha, alpha]))
         image += pulse
         image *= light
-        noisy = frame_rng.normal(0.0, c.sensor_noise, size=image.shape)
+        # Generator.normal(0, s) is 0 + s * (a standard normal draw): the same draws, scaled as it scales them.
+        noisy = frame_rng.standard_normal(size=image.shape)
+        noisy *= c.sensor_noise
         noisy += image
         np.rint(noisy, out=noisy)
         out = np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)

@@ -45,6 +45,7 @@ BAND_HZ = (0.7, 3.5)
 #: A frame this many times brighter or darker than the running median of its neighbours is unusable: the
 #: camera's response is far from linear there (clipping, black level), so no colour ratio survives.
 MAX_EXPOSURE_JUMP = 2.0
+_SQUARE_3 = np.ones((3, 3), np.uint8)  # the skin mask's opening and erosion element
 
 
 @dataclass(frozen=True)
@@ -124,13 +125,14 @@ def skin_mask(image_bgr: np.ndarray, gain: float = 1.0) -> np.ndarray:
     """
     exposed = image_bgr if gain == 1.0 else cv2.convertScaleAbs(image_bgr, alpha=gain)
     ycrcb = cv2.cvtColor(exposed, cv2.COLOR_BGR2YCrCb)
-    cr, cb = ycrcb[..., 1], ycrcb[..., 2]
-    chroma = (cr >= 133) & (cr <= 173) & (cb >= 77) & (cb <= 127)
-    brightest = np.maximum(np.maximum(image_bgr[..., 0], image_bgr[..., 1]), image_bgr[..., 2])  # max(axis=2), faster
-    unclipped = (brightest < 250) & (brightest > 4)
-    mask = (chroma & unclipped).astype(np.uint8)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    return cv2.erode(mask, np.ones((3, 3), np.uint8)).astype(bool)  # edges mix skin with what moves past
+    # The same tests as per-channel comparisons, as OpenCV range checks (0 or 255): 133 <= Cr <= 173 and
+    # 77 <= Cb <= 127; the brightest channel under 250 (every channel <= 249) and over 4 (not all <= 4).
+    chroma = cv2.inRange(ycrcb, (0, 133, 77), (255, 173, 127))
+    unclipped = cv2.bitwise_and(cv2.inRange(image_bgr, (0, 0, 0), (249, 249, 249)),
+                                cv2.bitwise_not(cv2.inRange(image_bgr, (0, 0, 0), (4, 4, 4))))
+    mask = cv2.bitwise_and(chroma, unclipped)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _SQUARE_3)  # min and max filters: 255 opens as 1 does
+    return cv2.erode(mask, _SQUARE_3) > 0  # edges mix skin with what moves past
 
 
 @dataclass(frozen=True)
@@ -238,9 +240,12 @@ def patch_traces(frames: np.ndarray, *, patch_px: int, min_skin_fraction: float)
         masks[k] = skin_mask(frames[k], float(gains[k]))[:hh, :ww]
     # Whole-clip integer sums: a patch holds at most 256 x 256 pixels of at most 255, so every sum is exact
     # (as the float32 sums per frame were) and the values are the same, for far fewer numpy calls.
+    # Rows of a patch first (contiguous runs), then its columns: integers, so the order changes no sum.
     skin = frames[:, :hh, :ww] * masks[..., None]
-    sums = skin.reshape(n, rows, patch_px, cols, patch_px, 3).sum(axis=(2, 4), dtype=np.int64).astype(float)
-    counts = masks.reshape(n, rows, patch_px, cols, patch_px).sum(axis=(2, 4)).astype(float)
+    by_row = skin.reshape(n, rows, patch_px, ww * 3).sum(axis=2, dtype=np.int64)
+    sums = by_row.reshape(n, rows, cols, patch_px, 3).sum(axis=3).astype(float)
+    counts = masks.reshape(n, rows, patch_px, ww).sum(axis=2, dtype=np.int64).reshape(n, rows, cols, patch_px).sum(
+        axis=3).astype(float)
     if usable.sum() < 2:
         return PatchTraces(np.zeros((0, n, 3)), np.zeros((0, 2)), 0.0)
     skin_fraction = float(counts[usable].sum(axis=(1, 2)).mean() / (h * w))
