@@ -1,5 +1,5 @@
 """The faster simulator renders the same bytes as the plain one it replaced (frozen in tests/support/sim_reference),
-and the faster heart-rate skin masks and patch sums give the values of the plain ones (tests/support/heart_rate_reference).
+and the faster heart-rate skin masks and patch sums give the plain ones' values (tests/support/heart_rate_reference).
 
 Each renderer is run through its new and its reference code path on the same inputs, a few poses and times
 each, covering every branch (a still, a rocking and a shifted body; zoom, odd sizes, no JPEG; frame jitter

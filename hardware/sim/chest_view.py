@@ -244,7 +244,7 @@ class ChestView:
         for cx_f, cy_f, sig_f, gain in ((0.0, -0.12, 0.34, 1.0), (0.05, 0.38, 0.28, 0.7)):
             sig = sig_f * cfg.width
             ex, ey = bx - cx_f * cfg.width, by - cy_f * cfg.height
-            np.add(-(ex * ex), -(ey * ey), out=g)  # -(x + y): rounding is symmetric in sign, so negate the row and column
+            np.add(-(ex * ex), -(ey * ey), out=g)  # -(x + y): rounding is symmetric in sign, so negate row and column
             g /= 2 * sig * sig
             np.exp(g, out=g)
             g *= gain * amp
