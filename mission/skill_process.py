@@ -116,6 +116,9 @@ class ProcessSkillExecutor:
         self.block = block
         self._futures: list[Future] = []
         self._thread: ThreadPoolExecutor | None = None
+        # Sends the jobs that waited for a render-ahead batch: the batch's done-callback runs on the pool's manager
+        # thread, which must not pack shared memory or submit to its own pool (it could rebuild a broken one).
+        self._sender = ThreadPoolExecutor(max_workers=1, thread_name_prefix="skill-send")
         self._ahead: list[Any] = []
         self._rendering: dict[int, Future] = {}  # id of a frame in a render-ahead batch not yet back -> the batch
         self._no_shared_memory = False
@@ -165,11 +168,17 @@ class ProcessSkillExecutor:
         waiting = [len(batches)]
         lock = threading.Lock()
 
-        def batch_back(_: Future) -> None:  # on the pool's result thread, after the batch's frames got their images
+        def batch_back(_: Future) -> None:  # on the pool's manager thread, after the batch's frames got their images
             with lock:
                 waiting[0] -= 1
                 if waiting[0]:
                     return
+            try:
+                self._sender.submit(send)
+            except RuntimeError:  # the mission shut down meanwhile
+                job.cancel()
+
+        def send() -> None:
             if not job.set_running_or_notify_cancel():
                 return  # the mission shut down meanwhile
             try:
@@ -223,6 +232,7 @@ class ProcessSkillExecutor:
         self._futures.clear()
         if self._thread is not None:
             self._thread.shutdown(wait=False, cancel_futures=True)
+        self._sender.shutdown(wait=False, cancel_futures=True)
 
 
 def _settle(job: Future, done: Future) -> None:
