@@ -3,8 +3,8 @@
 A scene is a pure function of its :class:`SceneSpec` (seed, day or night and the ranges drawn from):
 1-4 people at 2-15 m in random postures, some within 0.5 m of an obstacle (beside or behind them, never
 in front), 2-7 look-alikes from at least two clutter families, walls, and pebbles, on a ground that may
-slope by up to 2 degrees, seen by a sensor 0.45-1.1 m up (``sensor_height_m``; a training draw may ask for
-higher mounts) with a little pitch and roll. Look-alikes other
+slope by up to 2 degrees (``slope_deg``), seen by a sensor 0.45-1.1 m up (``sensor_height_m``; a training draw may ask for
+higher mounts) with a little pitch and roll (``tilt_deg``). Look-alikes other
 than a person's own neighbour are kept off every person's sight line.
 
 The truth says, per person, how much of the body the sensor saw (``visible_share`` of the pixels it would
@@ -41,12 +41,18 @@ class SceneSpec:
     lookalikes: tuple[int, int] = (2, 7)
     neighbour_share: float = 0.45
     sensor_height_m: tuple[float, float] = (0.45, 1.1)
+    slope_deg: tuple[float, float] = (0.0, 2.0)
+    tilt_deg: float = 2.5  # the sensor's pitch and roll are each drawn in +- this
 
     def __post_init__(self) -> None:
         lo, hi = self.sensor_height_m
         if not 0.2 <= lo <= hi <= 3.0:
             raise ValueError(f"SceneSpec seed {self.seed}: sensor_height_m {self.sensor_height_m} must be "
                              f"an ordered (low, high) pair within 0.2-3.0 m")
+        if not 0.0 <= self.slope_deg[0] <= self.slope_deg[1] <= 25.0:
+            raise ValueError(f"SceneSpec seed {self.seed}: slope_deg {self.slope_deg} must be an ordered pair within 0-25")
+        if not 0.0 <= self.tilt_deg <= 20.0:
+            raise ValueError(f"SceneSpec seed {self.seed}: tilt_deg {self.tilt_deg} must be within 0-20")
 
     def to_json(self) -> dict:
         """The manifest form of the spec (the sensor heights only when not the default, so older manifests match)."""
@@ -54,6 +60,10 @@ class SceneSpec:
                "people": list(self.people), "lookalikes": list(self.lookalikes), "neighbour_share": self.neighbour_share}
         if self.sensor_height_m != SceneSpec.sensor_height_m:
             out["sensor_height_m"] = list(self.sensor_height_m)
+        if self.slope_deg != SceneSpec.slope_deg:
+            out["slope_deg"] = list(self.slope_deg)
+        if self.tilt_deg != SceneSpec.tilt_deg:
+            out["tilt_deg"] = self.tilt_deg
         return out
 
     @staticmethod
@@ -61,7 +71,9 @@ class SceneSpec:
         """A spec from its manifest form."""
         return SceneSpec(seed=int(d["seed"]), night=bool(d["night"]), person_range_m=tuple(d["person_range_m"]),
                          people=tuple(d["people"]), lookalikes=tuple(d["lookalikes"]), neighbour_share=float(d["neighbour_share"]),
-                         sensor_height_m=tuple(float(v) for v in d.get("sensor_height_m", SceneSpec.sensor_height_m)))
+                         sensor_height_m=tuple(float(v) for v in d.get("sensor_height_m", SceneSpec.sensor_height_m)),
+                         slope_deg=tuple(float(v) for v in d.get("slope_deg", SceneSpec.slope_deg)),
+                         tilt_deg=float(d.get("tilt_deg", SceneSpec.tilt_deg)))
 
 
 @dataclass(frozen=True)
@@ -148,14 +160,15 @@ def _seg_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[float, float
 def sample_scene(spec: SceneSpec) -> Layout:
     """Draw a scene's objects and sensor from ``spec`` (deterministic in the seed)."""
     rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x0D1D]))
-    slope = np.radians(rng.uniform(0.0, 2.0))
+    slope = np.radians(rng.uniform(*spec.slope_deg))
     slope_dir = rng.uniform(-np.pi, np.pi)
     normal = np.array([np.sin(slope) * np.cos(slope_dir), np.sin(slope) * np.sin(slope_dir), np.cos(slope)])
     ground_mat = str(rng.choice(["soil", "asphalt", "grass", "concrete", "gravel"]))
     ground = Plane(centre=np.zeros(3), rotation=frame_from_axis(normal), material=ground_mat, owner=GROUND_OWNER,
                    reflectivity=float(np.clip(MATERIALS[ground_mat][0] + MATERIALS[ground_mat][1] * rng.uniform(-1, 1), 3, 90)))
     h_s = rng.uniform(*spec.sensor_height_m)
-    pitch, roll, yaw = np.radians(rng.uniform(-2.5, 2.5)), np.radians(rng.uniform(-2.5, 2.5)), rng.uniform(-np.pi, np.pi)
+    tilt = spec.tilt_deg
+    pitch, roll, yaw = np.radians(rng.uniform(-tilt, tilt)), np.radians(rng.uniform(-tilt, tilt)), rng.uniform(-np.pi, np.pi)
     cp, sp, cr, sr = np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
     rot = yaw_rotation(yaw) @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]]) @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
     pose = np.eye(4)

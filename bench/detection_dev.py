@@ -1,0 +1,121 @@
+"""People detection on the development draw of varied sensors, terrain and look-alikes (``ood_lidar.variety``).
+
+Frozen sets A and B are all seen by one 128 x 1024 sensor on near-flat ground; here each scene has its own
+sensor (32-128 beams, 512-2048 columns, 22-90 degree field, uniform or gradient spacing, 0.4-2.0 m mount,
+tilt, noise, dropouts, mixed pixels), ground sloping up to 12 degrees with mounds, and vegetation, furniture,
+fences and containers beside the generator's own families. The dev set (seeds 910000+, frozen with range
+checksums in ``bench/data/detection_dev_set.json``) was measured with main's detector before any change; it is
+in-family to this work (the detector is refitted on a training draw of the same generator, seeds 920000+, which
+``bench/detection_fit.py`` refuses to overlap with it). Matching and rows are ``detection_eval``'s; misses and
+false alarms are also split by sensor (beams <= 48, mount >= 1.4 m, slope >= 5 degrees).
+Run: ``python bench/detection_dev.py [--freeze]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from detection_eval import _ood_table, finish_rates, score_ood_scene, tally_near_and_far  # noqa: E402
+from hardware.sim.ood_lidar.frozen import range_checksum  # noqa: E402
+from hardware.sim.ood_lidar.variety import VariedSpec, render_varied, varied_layout  # noqa: E402
+from skills.navigation.people_detection import ClassicalPeopleDetector, PeopleDetector  # noqa: E402
+
+DEV_MANIFEST = Path(__file__).resolve().parent / "data" / "detection_dev_set.json"
+DEV_SEED, DEV_SCENES = 910_000, 40  # per lighting condition
+TRAIN_SEED = 920_000
+
+
+def dev_specs() -> list[VariedSpec]:
+    """The dev set: DEV_SCENES day then DEV_SCENES night scenes."""
+    return [VariedSpec(seed=DEV_SEED + 2 * i + night, night=bool(night)) for night in (0, 1) for i in range(DEV_SCENES)]
+
+
+def read_dev() -> list[tuple[VariedSpec, str]]:
+    """The frozen dev set (spec, range checksum); exits with a message if it is missing."""
+    if not DEV_MANIFEST.exists():
+        raise SystemExit(f"{DEV_MANIFEST} missing: run python bench/detection_dev.py --freeze once")
+    doc = json.loads(DEV_MANIFEST.read_text())
+    return [(VariedSpec(int(e["seed"]), bool(e["night"])), str(e["range_sha256"])) for e in doc["scenes"]]
+
+
+def _tags(spec: VariedSpec) -> list[str]:
+    layout, model = varied_layout(spec)
+    tags = []
+    if model.rows <= 48:
+        tags.append("beams<=48")
+    if layout.sensor_to_world[2, 3] >= 1.4:
+        tags.append("mount>=1.4m")
+    if np.degrees(np.arccos(layout.ground.rotation[2, 2])) >= 5.0:
+        tags.append("slope>=5deg")
+    return tags
+
+
+def evaluate_dev(detector: PeopleDetector, entries: list[tuple[VariedSpec, str]]) -> tuple[dict[str, dict], dict[str, list[int]]]:
+    """Rows per light (as ``detection_eval.evaluate_ood``) and, per sensor tag, [tp, fn, fp]."""
+    rows: dict[str, dict] = {}
+    by_tag: dict[str, list[int]] = {}
+    for spec, expected in entries:
+        scene = render_varied(spec)
+        if range_checksum(scene.frame.range_m) != expected:
+            raise SystemExit(f"dev scene seed {spec.seed} drifted from its frozen checksum: the generator changed")
+        t0 = time.perf_counter()
+        found = list(detector.detect(scene.frame))
+        ms = 1000.0 * (time.perf_counter() - t0)
+        r = score_ood_scene(scene, found)
+        for tag in _tags(spec) + ["all"]:
+            t = by_tag.setdefault(tag, [0, 0, 0])
+            t[0] += r["tp"]
+            t[1] += r["fn"]
+            t[2] += r["fp"]
+        for key in ("night" if spec.night else "day", "both"):
+            m = rows.setdefault(key, {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "hidden": 0, "errors": [], "ms": [],
+                                      "fp_by": {}, "fn_by": {}, "near": [0, 0], "far": [0, 0], "scenes": 0})
+            m["scenes"] += 1
+            for k in ("tp", "fn", "fp", "ignored", "hidden"):
+                m[k] += r[k]
+            m["errors"] += r["errors"]
+            m["ms"].append(ms)
+            for f in r["false"]:
+                fam = f.split(":")[0]
+                m["fp_by"][fam] = m["fp_by"].get(fam, 0) + 1
+            for p in r["missed"]:
+                m["fn_by"][p.posture] = m["fn_by"].get(p.posture, 0) + 1
+            tally_near_and_far(m, r)
+    for m in rows.values():
+        finish_rates(m)
+    return rows, by_tag
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--freeze", action="store_true", help="write the dev-set manifest (refused if one exists)")
+    args = parser.parse_args(argv)
+    if args.freeze:
+        if DEV_MANIFEST.exists():
+            print(f"{DEV_MANIFEST} exists: a frozen set is never re-frozen", file=sys.stderr)
+            return 2
+        scenes = [{"seed": s.seed, "night": s.night, "range_sha256": range_checksum(render_varied(s).frame.range_m)}
+                  for s in dev_specs()]
+        DEV_MANIFEST.write_text(json.dumps({"about": "dev set of hardware.sim.ood_lidar.variety; frozen before the detector "
+                                                     "was changed for it", "scenes": scenes}, indent=1) + "\n")
+        print(f"wrote {DEV_MANIFEST}")
+        return 0
+    rows, by_tag = evaluate_dev(ClassicalPeopleDetector(), read_dev())
+    print("dev set (hardware.sim.ood_lidar.variety): a sensor of its own per scene, slopes, mounds, extra look-alike families")
+    print("\n".join(_ood_table({"dev": rows})))
+    for tag, (tp, fn, fp) in sorted(by_tag.items()):
+        print(f"  {tag:<12} recall {tp / max(tp + fn, 1):.3f}  precision {tp / max(tp + fp, 1):.3f}  TP/FN/FP {tp}/{fn}/{fp}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
