@@ -52,11 +52,9 @@ class SE2:
 
     def matrix(self, z: float = 0.0) -> np.ndarray:
         """A 4x4 homogeneous transform, body to world, lifted to height ``z``."""
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        m = np.eye(4)
-        m[:2, :2] = [[c, -s], [s, c]]
-        m[:3, 3] = (self.x, self.y, z)
-        return m
+        c, s = math.cos(self.yaw), math.sin(self.yaw)  # built in one call: the simulator asks twice a tick
+        return np.array([[c, -s, 0.0, self.x], [s, c, 0.0, self.y], [0.0, 0.0, 1.0, z], [0.0, 0.0, 0.0, 1.0]],
+                        dtype=float)
 
 
 def is_proper_rotation(matrix: np.ndarray, atol: float = 1e-3) -> bool:

@@ -19,7 +19,7 @@ from hardware.command import CommandHandle
 from mission.behaviours.reporting import flush_unreported
 from mission.context import MissionContext
 from mission.debrief.record import end_event, final_map_event
-from mission.snapshot import status_changes, take_snapshot, tree_nodes
+from mission.snapshot import TreeWatch, take_snapshot
 
 TICK_S = 0.05  # 20 Hz: the gimbal tracker's command rate
 SNAPSHOT_PERIOD_S = 1.0
@@ -168,7 +168,7 @@ def run_loop(ctx: MissionContext, tree: py_trees.trees.BehaviourTree, pacing: Pa
     stop = stop or StopRequest()
     transitions: list[tuple[float, str, str]] = []
     stats = stats if stats is not None else TickStats(budget_s=budget_s)
-    previous = None
+    watch = TreeWatch(tree.root)
     last_snapshot = -SNAPSHOT_PERIOD_S
     status = ""
     while True:
@@ -185,17 +185,15 @@ def run_loop(ctx: MissionContext, tree: py_trees.trees.BehaviourTree, pacing: Pa
             flush_unreported(ctx, f"internal error ({status[6:]})")
             break
         now = ctx.clock.now()
-        nodes = tree_nodes(tree.root)
-        changed = status_changes(previous, nodes)
+        changed = watch.changes()
         for name, node_status, _ in changed:
             transitions.append((round(now, 3), name, node_status))
         if observers and (changed or now - last_snapshot >= SNAPSHOT_PERIOD_S):
-            snap = take_snapshot(ctx, nodes)
+            snap = take_snapshot(ctx, watch.nodes())
             snap["changes"] = [list(c) for c in changed]
             for observe in observers:
                 observe(snap)
             last_snapshot = now
-        previous = nodes
         stats.add(work.elapsed())
         if tree.root.status in (py_trees.common.Status.SUCCESS, py_trees.common.Status.FAILURE) or now >= limit_s:
             status = tree.root.status.value

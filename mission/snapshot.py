@@ -23,6 +23,47 @@ def tree_nodes(root: py_trees.behaviour.Behaviour) -> list[list[Any]]:
     return out
 
 
+class TreeWatch:
+    """``tree_nodes`` and ``status_changes`` of one tree at every tick, without walking it every tick.
+
+    The tree is flattened once (the mission's trees keep their shape while they run: nothing calls py_trees'
+    insert, replace or prune on them), so a tick reads each node's status and nothing else; the rows are built
+    only when a snapshot wants them. The results are those of ``tree_nodes`` and ``status_changes``.
+    """
+
+    def __init__(self, root: py_trees.behaviour.Behaviour) -> None:
+        flat: list[tuple[int, py_trees.behaviour.Behaviour]] = []
+
+        def walk(node: py_trees.behaviour.Behaviour, depth: int) -> None:
+            flat.append((depth, node))
+            for child in node.children:
+                walk(child, depth + 1)
+
+        walk(root, 0)
+        self._depths = [d for d, _ in flat]
+        self._nodes = [n for _, n in flat]
+        # status_changes keys nodes by (depth, name), the last node of a key winning: compare each with that one
+        last: dict[tuple[int, str], int] = {}
+        for i, (d, n) in enumerate(flat):
+            last[(d, n.name)] = i
+        self._compare_with = [last[(d, n.name)] for d, n in flat]
+        self._previous: list[py_trees.common.Status] | None = None
+
+    def nodes(self) -> list[list[Any]]:
+        """What ``tree_nodes(root)`` returns now."""
+        return [[d, n.name, n.status._value_, n.feedback_message] for d, n in zip(self._depths, self._nodes)]
+
+    def changes(self) -> list[tuple[str, str, str]]:
+        """What ``status_changes`` returns for the previous call's tree and the tree now (all nodes, first)."""
+        now = [n.status for n in self._nodes]
+        before, self._previous = self._previous, now
+        invalid = py_trees.common.Status.INVALID
+        if before is None:
+            return [(n.name, s._value_, n.feedback_message) for n, s in zip(self._nodes, now) if s is not invalid]
+        return [(n.name, s._value_, n.feedback_message) for n, s, j in zip(self._nodes, now, self._compare_with)
+                if s is not before[j] and s is not invalid]
+
+
 def site_fence_odom(ctx: MissionContext) -> list[list[float]]:
     """The geofence in the odometry frame the robot and the casualties are drawn in (the site map's outline)."""
     to_odom = ctx.georeference.site_from_odom

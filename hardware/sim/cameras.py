@@ -212,18 +212,22 @@ class SimArkit:
         candidates = self._candidates(true_pose)
         if candidates:
             world_to_cam = np.linalg.inv(true_pose)
+            rot, shift = world_to_cam[:3, :3], world_to_cam[:3, 3]
             for body in candidates:
-                p = world_to_cam[:3, :3] @ body["hip"] + world_to_cam[:3, 3]
-                if p[2] <= 0 or float(np.linalg.norm(p)) > self.max_range_m:
+                p = rot @ body["hip"] + shift
+                x, y, z = p.tolist()
+                # sqrt(p . p) is how np.linalg.norm measures a vector: the same bits, without its checks
+                if z <= 0 or math.sqrt(float(p.dot(p))) > self.max_range_m:
                     continue
-                angle = math.atan2(math.hypot(p[0], p[1]), p[2])
+                angle = math.atan2(math.hypot(x, y), z)
                 if angle < half_fov and angle < best_angle:
                     best, best_angle = body, angle
         joints: dict[str, np.ndarray] = {}
         if best is not None:
             rng = np.random.default_rng((self.seed, int(round(now * 1000))))
-            for name, point in best.items():
-                joints[name] = world_to_cam[:3, :3] @ point + world_to_cam[:3, 3] + rng.normal(0.0, self.noise_m, 3)
+            noise = rng.normal(0.0, self.noise_m, (len(best), 3))  # one draw: the same numbers as one per joint
+            for (name, point), n in zip(best.items(), noise):
+                joints[name] = rot @ point + shift + n
         return ArkitReading(stamp=now, joints_in_camera=joints, camera_to_world=odom_pose)
 
     def _candidates(self, true_pose: np.ndarray) -> list[dict[str, np.ndarray]]:

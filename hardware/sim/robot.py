@@ -50,10 +50,13 @@ class RobotConfig:
 
 
 def _pose_matrix(pose: SE2, position_body: np.ndarray, rotation_body: np.ndarray) -> np.ndarray:
+    """A body-mounted sensor's 4x4 pose in the world (run every tick for the gimbal camera: kept lean)."""
     body = pose.matrix()
-    m = np.eye(4)
-    m[:3, :3] = body[:3, :3] @ rotation_body
-    m[:3, 3] = body[:3, :3] @ position_body + body[:3, 3]
+    rot = body[:3, :3]
+    m = np.empty((4, 4))
+    m[:3, :3] = rot @ rotation_body
+    m[:3, 3] = rot @ position_body + body[:3, 3]
+    m[3] = (0.0, 0.0, 0.0, 1.0)
     return m
 
 

@@ -18,6 +18,7 @@ from mission.behaviours.reporting import FlushReports, Report
 from mission.behaviours.windows import (AnalyseWindow, ArmGaze, CaptureFrames, CollectAnalyses, PolygonWalk,
                                         TrackJoint, WindowTimer)
 from mission.context import MissionContext
+from mission.trees.lean_tree import LeanBehaviourTree
 
 FACE_ZOOM = 3.0
 CHEST_ZOOM = 2.0
@@ -83,4 +84,4 @@ def build_mission_tree(ctx: MissionContext) -> py_trees.trees.BehaviourTree:
     triage = Parallel("Triage", policy=ParallelPolicy.SuccessOnSelected([loop]), children=[
         DetectPeople("Detect people"), TrackGeoreference("Georeference"), loop])
     root = Sequence("Mission", memory=True, children=[setup, triage, FlushReports("Flush reports")])
-    return py_trees.trees.BehaviourTree(root)
+    return LeanBehaviourTree(root)
