@@ -12,6 +12,9 @@ REQUIRED_DEVICES = ("base", "arm", "gimbal", "gimbal_camera", "hand_camera", "ar
 OPTIONAL_DEVICES = ("people_sensor", "lidar", "gnss")
 
 
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}  # a Devices class -> its field names, in declaration order
+
+
 @dataclass
 class Devices:
     """Every device of one robot; a composition root (a backend's builder) fills it."""
@@ -32,5 +35,9 @@ class Devices:
         return [getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None]
 
     def named(self) -> dict[str, Any]:
-        """Device name in the robot file -> device, for the health table and the guard."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+        """Device name in the robot file -> device, for the health table and the guard (every tick: the field
+        names are read once, not through ``dataclasses.fields``)."""
+        names = _FIELD_NAMES.get(type(self))
+        if names is None:
+            names = _FIELD_NAMES[type(self)] = tuple(f.name for f in fields(self))
+        return {name: device for name in names if (device := getattr(self, name)) is not None}

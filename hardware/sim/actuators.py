@@ -46,7 +46,8 @@ class SimGimbal:
 
     def command_rates(self, roll_rate: float, pitch_rate: float, yaw_rate: float) -> None:
         """Hold these joint rates (rad/s) until the next command or the watchdog."""
-        self._rates = np.clip([roll_rate, pitch_rate, yaw_rate], -self.limits.max_rate_rps, self.limits.max_rate_rps)
+        top = self.limits.max_rate_rps  # min/max: np.clip's values, without its cost at every tick
+        self._rates = np.array([min(max(float(v), -top), top) for v in (roll_rate, pitch_rate, yaw_rate)])
         self._rates_at = self.clock.now()
         if self._home is not None:
             self._home.fail("preempted by a rate command")
@@ -133,8 +134,8 @@ class SimArm:
             self._handle.succeed()
             self._stow_done_at = None
         target = desired_direction_body if desired_direction_body is not None else np.array([1.0, 0.0, 0.0])
-        target = target / np.linalg.norm(target)
-        angle = math.acos(float(np.clip(self.direction_body @ target, -1.0, 1.0)))
+        target = target / math.sqrt(float(target.dot(target)))  # np.linalg.norm's sqrt(v . v), without its checks
+        angle = math.acos(min(max(float(self.direction_body @ target), -1.0), 1.0))  # np.clip's value, cheaper
         max_step = self.slew_rate_rps * dt
         if angle <= max_step or angle < 1e-9:
             self.direction_body = target

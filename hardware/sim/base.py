@@ -13,6 +13,7 @@ from hardware.sim.world import World
 
 POSITION_TOLERANCE_M = 0.01
 YAW_TOLERANCE_RAD = math.radians(0.2)
+_REACH_SLACK_M = 1e-6  # far above rounding: an obstacle skipped by its bounding circle cannot touch the body
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,8 @@ class SimBase:
         self._caps = (limits.max_speed_mps, limits.max_yaw_rate_rps)
         self._handle: CommandHandle | None = None
         self._timed: tuple[CommandHandle, float, str] | None = None
+        # Each obstacle's centre and half-diagonal: a cheap test rules most of them out at every step
+        self._reach = [(box, box.x, box.y, math.hypot(box.size_x, box.size_y) / 2.0) for box in world.obstacles]
 
     def odom_pose(self) -> SE2:
         """Where the base believes it is."""
@@ -149,7 +152,15 @@ class SimBase:
         return SE2(c * wx + s * wy, -s * wx + c * wy, turn)
 
     def _blocked(self, pose: SE2) -> bool:
-        return any(box.contains(pose.x, pose.y, self.limits.body_radius_m) for box in self.world.obstacles)
+        """Whether the body at ``pose`` touches an obstacle; boxes whose bounding circle is out of reach are
+        skipped (a footprint is never nearer than its centre less its half-diagonal), so the answer is exact."""
+        margin = self.limits.body_radius_m
+        for box, bx, by, reach in self._reach:
+            if math.hypot(pose.x - bx, pose.y - by) > reach + margin + _REACH_SLACK_M:
+                continue
+            if box.contains(pose.x, pose.y, margin):
+                return True
+        return False
 
     def step(self, dt: float) -> None:
         """Advance the base by ``dt`` seconds of the clock."""

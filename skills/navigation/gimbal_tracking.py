@@ -81,7 +81,8 @@ class HipTracker:
                 return self._unwind(yaw)
             hold = float(np.clip(self.kp * (math.copysign(safe, target_yaw) - yaw), -self.max_rate, self.max_rate))
             return GimbalCommand(float(roll), float(pitch), hold, theta, phi, False, at_limit=True)
-        return GimbalCommand(float(roll), float(pitch), float(np.clip(yaw_rate, -self.max_rate, self.max_rate)),
+        # min/max is np.clip on one float (the same value, NaN included), without numpy's call cost at 20 Hz
+        return GimbalCommand(float(roll), float(pitch), min(max(float(yaw_rate), -self.max_rate), self.max_rate),
                              theta, phi, False)
 
     def _unwind(self, yaw: float) -> GimbalCommand:
