@@ -26,7 +26,7 @@ import numpy as np
 
 from hardware.frames import LidarFrame
 from hardware.ouster.npz import save_npz
-from hardware.sim.body import capsules, skeleton
+from hardware.sim.body import Capsule, capsules, skeleton
 from hardware.sim.world import Box, Casualty, World
 
 __all__ = ["LidarModel", "SimLidar", "MATERIAL_REFLECTIVITY", "casualty_reflectivity", "save_npz"]
@@ -122,6 +122,33 @@ def _bounding_sphere(parts: list) -> tuple[np.ndarray, float]:
     return centre, reach
 
 
+@dataclass(frozen=True)
+class _Limb:
+    """One limb capsule with what casting it needs that does not depend on the sensor pose."""
+
+    a: np.ndarray
+    b: np.ndarray
+    radius: float
+    reflectivity: float
+    centre: np.ndarray  # of its bounding sphere, which picks the rays that may meet it
+    reach: float
+    ba: np.ndarray
+    baba: float
+
+    @staticmethod
+    def of(part: Capsule, reflectivity: float) -> "_Limb":
+        """The limb of ``part``, returning ``reflectivity``."""
+        a, b = part.start, part.end
+        ba = b - a
+        return _Limb(a, b, part.radius, reflectivity, (a + b) / 2.0, float(np.linalg.norm(b - a)) / 2.0 + part.radius,
+                     ba, ba @ ba)
+
+
+def _rowwise_dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """u[i] . v[i] for N x 3 arrays, summed in index order (within an ulp of numpy's matrix-vector product)."""
+    return u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1] + u[:, 2] * v[:, 2]
+
+
 class SimLidar:
     """Ray-casts ``world`` from any sensor pose into :class:`LidarFrame` panoramas."""
 
@@ -136,6 +163,8 @@ class SimLidar:
         self._sun = sun / np.linalg.norm(sun)
         self._bodies = [(c, capsules(skeleton(c)), casualty_reflectivity(c)) for c in world.casualties]
         self._spheres = [_bounding_sphere(parts) for _, parts, _ in self._bodies]
+        self._parts = [[_Limb.of(part, MATERIAL_REFLECTIVITY["skin"] if part.part in SKIN_PARTS else clothing)
+                        for part in parts] for _, parts, clothing in self._bodies]
 
     # ---- public -------------------------------------------------------------------------------------
     def scan(self, sensor_to_world: np.ndarray, stamp: float) -> LidarFrame:
@@ -151,12 +180,11 @@ class SimLidar:
         self._cast_ground(hits, origin, dirs_world)
         for box in self.world.obstacles:
             self._cast_box(hits, box, origin, rot, dirs_world)
-        for (_, parts, clothing), (centre, radius) in zip(self._bodies, self._spheres):
-            if self._hidden(hits, centre, radius, origin, rot):
-                continue
-            for part in parts:
-                refl = MATERIAL_REFLECTIVITY["skin"] if part.part in SKIN_PARTS else clothing
-                self._cast_capsule(hits, part.start, part.end, part.radius, refl, origin, rot, dirs_world)
+        # A body hidden behind the ground and the obstacles is skipped (exactly: it could change no pixel); the
+        # limbs of the others are cast together, merged as casting them one after another would merge them.
+        shown = [i for i, (centre, radius) in enumerate(self._spheres)
+                 if not self._hidden(hits, centre, radius, origin, rot)]
+        self._cast_capsules(hits, [part for i in shown for part in self._parts[i]], origin, rot, dirs_world)
         return self._channels(hits, dirs_world, pose, float(stamp))
 
     # ---- geometry -----------------------------------------------------------------------------------
@@ -236,44 +264,69 @@ class SimLidar:
         refl = MATERIAL_REFLECTIVITY.get(box.material, DEFAULT_REFLECTIVITY)
         hits.merge(*_pixels(rows, cols, idx), t_in[idx], local_n @ to_box, refl)
 
-    def _cast_capsule(self, hits: _Hits, a: np.ndarray, b: np.ndarray, radius: float, refl: float,
-                      origin: np.ndarray, rot: np.ndarray, dirs: np.ndarray) -> None:
-        """Ray-capsule intersection (cylinder body plus hemispherical caps), vectorised over the window."""
-        rows, cols = self._window((a + b) / 2.0, float(np.linalg.norm(b - a)) / 2.0 + radius, origin, rot)
-        if rows.size == 0:
+    def _cast_capsules(self, hits: _Hits, limbs: list[_Limb], origin: np.ndarray, rot: np.ndarray,
+                       dirs: np.ndarray) -> None:
+        """Ray-capsule intersection (cylinder body plus hemispherical caps) of every limb at once.
+
+        Each limb meets only the rays of its own window; the rays of all windows are stacked with their limb's
+        constants beside them, so a frame costs a few dozen array operations instead of that many per limb. A
+        pixel two limbs cover takes the nearer, the earlier limb on a tie: what merging one limb after another
+        gives.
+        """
+        columns = self.model.columns
+        pixels, kept, consts = [], [], []
+        for limb in limbs:
+            rows, cols = self._window(limb.centre, limb.reach, origin, rot)
+            if rows.size == 0:
+                continue
+            oa, ob = origin - limb.a, origin - limb.b
+            baoa, r2 = limb.ba @ oa, limb.radius * limb.radius
+            k0 = limb.baba * (oa @ oa) - baoa * baoa - r2 * limb.baba
+            pixels.append((rows[:, None] * columns + cols[None, :]).ravel())
+            kept.append((limb.a, limb.ba, oa, ob))
+            consts.append((limb.baba, baoa, k0, oa @ oa - r2, ob @ ob - r2, limb.reflectivity))
+        if not kept:
             return
-        rd = _rays(dirs, rows, cols)
-        ba, oa = b - a, origin - a
-        baba, baoa, oaoa = ba @ ba, ba @ oa, oa @ oa
-        bard, rdoa = rd @ ba, rd @ oa
+        pix = np.concatenate(pixels)
+        owner = np.repeat(np.arange(len(kept)), [p.size for p in pixels])
+        per_limb = np.array(consts)[owner]
+        baba, baoa, k0, cq_a, cq_b, refl = (per_limb[:, j] for j in range(6))
+        vectors = np.array(kept)[owner]  # rays x (a, ba, origin - a, origin - b) x 3
+        a, ba, oa, ob = (vectors[:, j] for j in range(4))
+        rd = dirs.reshape(-1, 3)[pix]
+        bard, rdoa, rdob = _rowwise_dot(rd, ba), _rowwise_dot(rd, oa), _rowwise_dot(rd, ob)
         k2 = baba - bard * bard
         k1 = baba * rdoa - baoa * bard
-        k0 = baba * oaoa - baoa * baoa - radius * radius * baba
         disc = k1 * k1 - k2 * k0
-        t = np.full(rd.shape[0], np.inf)
         hit = disc >= 0.0
         with np.errstate(divide="ignore", invalid="ignore"):
             t_body = (-k1 - np.sqrt(np.where(hit, disc, 0.0))) / k2
         y = baoa + t_body * bard
         body = hit & (y > 0.0) & (y < baba) & (k2 > 1e-12) & (t_body > 0.0)
-        t[body] = t_body[body]
-        for cap in (a, b):
-            oc = origin - cap
-            bq = rd @ oc
-            cq = oc @ oc - radius * radius
+        t = np.where(body, t_body, np.inf)
+        for bq, cq in ((rdoa, cq_a), (rdob, cq_b)):
             hq = bq * bq - cq
             cap_hit = (hq >= 0.0) & ~body
             t_cap = -bq - np.sqrt(np.where(cap_hit, hq, 0.0))
             better = cap_hit & (t_cap > 0.0) & (t_cap < t)
-            t[better] = t_cap[better]
-        ok = np.isfinite(t) & (t > 0.0)
-        if not np.any(ok):
+            t = np.where(better, t_cap, t)
+        sel = np.flatnonzero(np.isfinite(t) & (t > 0.0))
+        if sel.size == 0:
             return
-        p = origin + rd[ok] * t[ok, None]
-        along = np.clip(((p - a) @ ba) / baba, 0.0, 1.0)
+        t, pix, a, ba = t[sel], pix[sel], a[sel], ba[sel]
+        p = origin + rd[sel] * t[:, None]
+        along = np.clip(_rowwise_dot(p - a, ba) / baba[sel], 0.0, 1.0)
         normal = p - (a + along[:, None] * ba)
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-9)
-        hits.merge(*_pixels(rows, cols, np.flatnonzero(ok)), t[ok], normal, refl)
+        order = np.lexsort((t, pix))  # by pixel, then distance; stable, so limbs in casting order on a tie
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = pix[order[1:]] != pix[order[:-1]]
+        win = order[first]
+        flat_t = hits.t.reshape(-1)
+        closer = win[t[win] < flat_t[pix[win]]]
+        flat_t[pix[closer]] = t[closer]
+        hits.normal.reshape(-1, 3)[pix[closer]] = normal[closer]
+        hits.reflectivity.reshape(-1)[pix[closer]] = refl[sel][closer]
 
     # ---- sensor physics -----------------------------------------------------------------------------
     def _channels(self, hits: _Hits, dirs_world: np.ndarray, pose: np.ndarray, stamp: float) -> LidarFrame:
