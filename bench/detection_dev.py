@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from detection_eval import _ood_table, finish_rates, score_ood_scene, tally_near_and_far  # noqa: E402
+from detection_eval import _ood_table, finish_rates, score_ood_scene, tally_scene  # noqa: E402
 from hardware.sim.ood_lidar.frozen import range_checksum  # noqa: E402
 from hardware.sim.ood_lidar.variety import VariedSpec, render_varied, varied_layout  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector, PeopleDetector  # noqa: E402
@@ -76,20 +76,7 @@ def evaluate_dev(detector: PeopleDetector, entries: list[tuple[VariedSpec, str]]
             t[0] += r["tp"]
             t[1] += r["fn"]
             t[2] += r["fp"]
-        for key in ("night" if spec.night else "day", "both"):
-            m = rows.setdefault(key, {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "hidden": 0, "errors": [], "ms": [],
-                                      "fp_by": {}, "fn_by": {}, "near": [0, 0], "far": [0, 0], "scenes": 0})
-            m["scenes"] += 1
-            for k in ("tp", "fn", "fp", "ignored", "hidden"):
-                m[k] += r[k]
-            m["errors"] += r["errors"]
-            m["ms"].append(ms)
-            for f in r["false"]:
-                fam = f.split(":")[0]
-                m["fp_by"][fam] = m["fp_by"].get(fam, 0) + 1
-            for p in r["missed"]:
-                m["fn_by"][p.posture] = m["fn_by"].get(p.posture, 0) + 1
-            tally_near_and_far(m, r)
+        tally_scene(rows, spec.night, r, ms)
     for m in rows.values():
         finish_rates(m)
     return rows, by_tag

@@ -201,6 +201,24 @@ def finish_rates(row: dict) -> None:
     row["ms_median"] = float(np.median(row["ms"]))
 
 
+def tally_scene(rows: dict[str, dict], night: bool, r: dict, ms: float) -> None:
+    """Add one scored scene (``score_ood_scene``) and its detection time to its light's row and to both."""
+    for key in ("night" if night else "day", "both"):
+        m = rows.setdefault(key, {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "hidden": 0, "errors": [], "ms": [],
+                                  "fp_by": {}, "fn_by": {}, "near": [0, 0], "far": [0, 0], "scenes": 0})
+        m["scenes"] += 1
+        for k in ("tp", "fn", "fp", "ignored", "hidden"):
+            m[k] += r[k]
+        m["errors"] += r["errors"]
+        m["ms"].append(ms)
+        for f in r["false"]:
+            fam = f.split(":")[0]
+            m["fp_by"][fam] = m["fp_by"].get(fam, 0) + 1
+        for p in r["missed"]:
+            m["fn_by"][p.posture] = m["fn_by"].get(p.posture, 0) + 1
+        tally_near_and_far(m, r)
+
+
 def evaluate_ood(detector: PeopleDetector, frozen: FrozenSet) -> dict[str, dict]:
     """Per lighting condition (and both): recall, precision, errors, ms per frame and where it fails."""
     rows: dict[str, dict] = {}
@@ -209,20 +227,7 @@ def evaluate_ood(detector: PeopleDetector, frozen: FrozenSet) -> dict[str, dict]
         found = list(detector.detect(scene.frame))
         ms = 1000.0 * (time.perf_counter() - t0)
         r = score_ood_scene(scene, found)
-        for key in ("night" if scene.spec.night else "day", "both"):
-            m = rows.setdefault(key, {"tp": 0, "fn": 0, "fp": 0, "ignored": 0, "hidden": 0, "errors": [], "ms": [],
-                                      "fp_by": {}, "fn_by": {}, "near": [0, 0], "far": [0, 0], "scenes": 0})
-            m["scenes"] += 1
-            for k in ("tp", "fn", "fp", "ignored", "hidden"):
-                m[k] += r[k]
-            m["errors"] += r["errors"]
-            m["ms"].append(ms)
-            for f in r["false"]:
-                fam = f.split(":")[0]
-                m["fp_by"][fam] = m["fp_by"].get(fam, 0) + 1
-            for p in r["missed"]:
-                m["fn_by"][p.posture] = m["fn_by"].get(p.posture, 0) + 1
-            tally_near_and_far(m, r)
+        tally_scene(rows, scene.spec.night, r, ms)
     for m in rows.values():
         finish_rates(m)
     return rows
