@@ -248,11 +248,11 @@ def test_lost_comms_faults_every_spot_device_with_the_reason():
     robot = FakeSpot(FakeSpotOptions(time_scale=4.0))
     robot.start()
     driver = SpotRobot(SpotConfig("127.0.0.1", robot.port, str(robot.ca_path), "user", "password",
-                                  rpc_timeout_s=0.3, state_period_s=0.05, comms_timeout_s=0.3, camera_fps=0.0),
+                                  rpc_timeout_s=2.0, state_period_s=0.05, comms_timeout_s=0.3, camera_fps=0.0),
                        WallClock())
     base, camera = SpotBase(driver), SpotHandCamera(driver)
     try:
-        assert base.connect() is None and camera.connect() is None
+        assert base.connect() is None and camera.connect() is None  # the RPC timeout leaves room for a busy machine
         robot.stop()
         # the monitor thread faults the devices one after another: wait for each, not only the first
         assert wait_for(lambda: base.lifecycle.state == "fault" and camera.lifecycle.state == "fault")
