@@ -59,14 +59,16 @@ _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 sys.path.append(str(_HERE))  # after the project's packages: the out-of-family sets (offfamily/)
 
-from hardware.geometry import look_at
-from hardware.frames import CameraFrame, Intrinsics
-from hardware.sim.body import KP, LIMB_CHAINS, skeleton
-from hardware.sim.keypoint_model import SimKeypointModel, SimPersonKeypoints
-from hardware.sim.world import LIMBS, POSTURES, Amputation, Casualty, Injuries
-from mission.commands.amputation import parse_views
-from skills.physiology.amputation import AmputationSkill, assess_amputations
-from skills.physiology.amputation_config import AmputationConfig
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed copy
+
+from hardware.geometry import look_at  # noqa: E402
+from hardware.frames import CameraFrame, Intrinsics  # noqa: E402
+from hardware.sim.body import KP, LIMB_CHAINS, skeleton  # noqa: E402
+from hardware.sim.keypoint_model import SimKeypointModel, SimPersonKeypoints  # noqa: E402
+from hardware.sim.world import LIMBS, POSTURES, Amputation, Casualty, Injuries  # noqa: E402
+from mission.commands.amputation import parse_views  # noqa: E402
+from skills.physiology.amputation import AmputationSkill, assess_amputations  # noqa: E402
+from skills.physiology.amputation_config import AmputationConfig  # noqa: E402
 
 INTRINSICS = Intrinsics(fx=520.0, fy=520.0, cx=320.0, cy=240.0, width=640, height=480)
 _IMAGE = np.zeros((INTRINSICS.height, INTRINSICS.width, 3), dtype=np.uint8)

@@ -27,6 +27,8 @@ import numpy as np
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed copy
+
 from hardware.geometry import look_at  # noqa: E402
 from hardware.frames import CameraFrame, Intrinsics  # noqa: E402
 from hardware.sim.body import skeleton  # noqa: E402

@@ -25,6 +25,8 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed copy
+
 from backends.loopback.arkit_sender import ArkitSender  # noqa: E402
 from hardware.arkit.link import ArkitLink, LinkConfig  # noqa: E402
 from hardware.arkit.protocol import encode_message, header_dict  # noqa: E402

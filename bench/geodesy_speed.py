@@ -26,6 +26,8 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 import numpy as np  # noqa: E402
 from pyproj.enums import TransformDirection  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed copy
+
 from hardware.geodesy import GeoOrigin, enu_transformer  # noqa: E402
 
 A = 6_378_137.0

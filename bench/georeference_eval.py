@@ -25,6 +25,8 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 import numpy as np  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed copy
+
 from hardware.geometry import SE2, wrap_angle  # noqa: E402
 from skills.navigation.georeference import FixPair, fit_georeference  # noqa: E402
 

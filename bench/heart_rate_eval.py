@@ -36,6 +36,8 @@ import numpy as np
 # Run as a script, this directory comes first on sys.path, and bench/mission.py would shadow the package.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed copy
+
 from hardware.sim.face_view import FaceViewConfig, render_clip  # noqa: E402
 from mission.commands.heart_rate import read_video  # noqa: E402
 from skills.physiology.heart_rate import HeartRateConfig, HeartRateEstimate, estimate_heart_rate  # noqa: E402

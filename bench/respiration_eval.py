@@ -16,13 +16,17 @@ skill was tuned on; set A printed the figures before the skill changed, set B wa
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from hardware.sim.chest_view import ChestView, ChestViewConfig, render_clip
-from skills.physiology.respiration import estimate_respiration, respiratory_distress
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed copy
+
+from hardware.sim.chest_view import ChestView, ChestViewConfig, render_clip  # noqa: E402
+from skills.physiology.respiration import estimate_respiration, respiratory_distress  # noqa: E402
 
 SEED_BASE = 900_000  # the tests use seeds below 1000
 

@@ -20,16 +20,20 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # one core, as the issue asks: no BLAS thread pool in the CPU time
 
 import argparse
+import sys
 import time
 import tracemalloc
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-from hardware.sim.chest_view import ChestView, ChestViewConfig
-from skills.physiology.respiration import RespirationEstimator, RobustParams
-from skills.physiology.respiration_common import FarnebackParams, prepare_gray
-from skills.physiology.respiration_thesis import ThesisEstimator, ThesisParams
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, not an installed copy
+
+from hardware.sim.chest_view import ChestView, ChestViewConfig  # noqa: E402
+from skills.physiology.respiration import RespirationEstimator, RobustParams  # noqa: E402
+from skills.physiology.respiration_common import FarnebackParams, prepare_gray  # noqa: E402
+from skills.physiology.respiration_thesis import ThesisEstimator, ThesisParams  # noqa: E402
 
 FPS = 15.0
 
