@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cache
 from typing import Any
 
 from hardware.interfaces import Arkit, Arm, Base, Camera, Gimbal, Lidar, PeopleSensor, Speaker
@@ -12,7 +13,10 @@ REQUIRED_DEVICES = ("base", "arm", "gimbal", "gimbal_camera", "hand_camera", "ar
 OPTIONAL_DEVICES = ("people_sensor", "lidar", "gnss")
 
 
-_FIELD_NAMES: dict[type, tuple[str, ...]] = {}  # a Devices class -> its field names, in declaration order
+@cache
+def _field_names(devices_class: type) -> tuple[str, ...]:
+    """A Devices class's field names, in declaration order: read once (``named`` runs every tick)."""
+    return tuple(f.name for f in fields(devices_class))
 
 
 @dataclass
@@ -32,12 +36,8 @@ class Devices:
 
     def all(self) -> list[Any]:
         """Every device present, in connection order."""
-        return [getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None]
+        return list(self.named().values())
 
     def named(self) -> dict[str, Any]:
-        """Device name in the robot file -> device, for the health table and the guard (every tick: the field
-        names are read once, not through ``dataclasses.fields``)."""
-        names = _FIELD_NAMES.get(type(self))
-        if names is None:
-            names = _FIELD_NAMES[type(self)] = tuple(f.name for f in fields(self))
-        return {name: device for name in names if (device := getattr(self, name)) is not None}
+        """Device name in the robot file -> device, for the health table and the guard."""
+        return {name: device for name in _field_names(type(self)) if (device := getattr(self, name)) is not None}

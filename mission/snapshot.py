@@ -12,23 +12,16 @@ from mission.context import MissionContext
 
 def tree_nodes(root: py_trees.behaviour.Behaviour) -> list[list[Any]]:
     """[depth, name, status, feedback] for every node, depth first."""
-    out: list[list[Any]] = []
-
-    def walk(node: py_trees.behaviour.Behaviour, depth: int) -> None:
-        out.append([depth, node.name, node.status.value, node.feedback_message])
-        for child in node.children:
-            walk(child, depth + 1)
-
-    walk(root, 0)
-    return out
+    return TreeWatch(root).nodes()
 
 
 class TreeWatch:
-    """``tree_nodes`` and ``status_changes`` of one tree at every tick, without walking it every tick.
+    """The nodes of one tree and their status changes at every tick, without walking it every tick.
 
     The tree is flattened once (the mission's trees keep their shape while they run: nothing calls py_trees'
     insert, replace or prune on them), so a tick reads each node's status and nothing else; the rows are built
-    only when a snapshot wants them. The results are those of ``tree_nodes`` and ``status_changes``.
+    only when a snapshot wants them. A change is a node whose status is no longer what the node of the same
+    (depth, name) had the tick before, to anything but INVALID (the journal's transitions).
     """
 
     def __init__(self, root: py_trees.behaviour.Behaviour) -> None:
@@ -42,7 +35,7 @@ class TreeWatch:
         walk(root, 0)
         self._depths = [d for d, _ in flat]
         self._nodes = [n for _, n in flat]
-        # status_changes keys nodes by (depth, name), the last node of a key winning: compare each with that one
+        # nodes are keyed by (depth, name), the last node of a key winning: compare each with that one
         last: dict[tuple[int, str], int] = {}
         for i, (d, n) in enumerate(flat):
             last[(d, n.name)] = i
@@ -50,11 +43,12 @@ class TreeWatch:
         self._previous: list[py_trees.common.Status] | None = None
 
     def nodes(self) -> list[list[Any]]:
-        """What ``tree_nodes(root)`` returns now."""
+        """[depth, name, status, feedback] for every node now, depth first."""
         return [[d, n.name, n.status._value_, n.feedback_message] for d, n in zip(self._depths, self._nodes)]
 
     def changes(self) -> list[tuple[str, str, str]]:
-        """What ``status_changes`` returns for the previous call's tree and the tree now (all nodes, first)."""
+        """(name, new status, feedback) of each node that changed since the last call (at the first, every node
+        that is not INVALID)."""
         now = [n.status for n in self._nodes]
         before, self._previous = self._previous, now
         invalid = py_trees.common.Status.INVALID
@@ -103,10 +97,3 @@ def take_snapshot(ctx: MissionContext, nodes: list[list[Any]]) -> dict[str, Any]
     if queue is not None:
         snap["outbox"] = queue()
     return snap
-
-
-def status_changes(previous: list[list[Any]] | None, current: list[list[Any]]) -> list[tuple[str, str, str]]:
-    """(name, new status, feedback) for every node whose status changed to something other than INVALID."""
-    before = {(n[0], n[1]): n[2] for n in previous or []}
-    return [(n[1], n[2], n[3]) for n in current
-            if before.get((n[0], n[1])) != n[2] and n[2] != py_trees.common.Status.INVALID.value]

@@ -7,7 +7,8 @@ from py_trees.behaviours import StatusQueue
 from py_trees.common import Status
 from py_trees.composites import Parallel, Selector, Sequence
 
-from mission.snapshot import TreeWatch, status_changes, tree_nodes
+from mission.snapshot import TreeWatch
+from tests.support.snapshot_reference import status_changes, tree_nodes
 from mission.trees.lean_tree import LeanBehaviourTree
 
 S, F, R = Status.SUCCESS, Status.FAILURE, Status.RUNNING

@@ -77,6 +77,24 @@ def _points(p: Primitive, u: np.ndarray) -> np.ndarray:
     return np.asarray(p.centre) + (u * np.asarray(p.size)) @ np.asarray(p.rotation).T
 
 
+def _base_gaps(local: list[Primitive], placed: list[Primitive], ground: Ground) -> list[np.ndarray | None]:
+    """Per solid, its base points' height above the terrain minus their height above the object's own ground
+    plane (None for a solid not in the base): what ``contact_error`` reports and ``settle`` closes."""
+    m = np.array([-ground.gx, -ground.gy, 1.0])
+    us = [unit_samples(w, m) for w in placed]
+    lz = [_points(lo, u)[:, 2] for lo, u in zip(local, us)]
+    floor = min(float(z.min()) for z in lz)
+    out: list[np.ndarray | None] = []
+    for w, u, z in zip(placed, us, lz):
+        base = z <= floor + BASE_M
+        if not base.any():
+            out.append(None)
+            continue
+        pw = _points(w, u[base])
+        out.append(pw[:, 2] - ground.height(pw[:, 0], pw[:, 1]) - z[base])
+    return out
+
+
 def contact_error(local: list[Primitive], placed: list[Primitive], ground: Ground) -> np.ndarray:
     """Per base point: height above the terrain minus height above the object's own ground plane (m).
 
@@ -85,17 +103,7 @@ def contact_error(local: list[Primitive], placed: list[Primitive], ground: Groun
     """
     if len(local) != len(placed) or not local:
         raise ValueError(f"contact_error needs the same solids in both frames, got {len(local)} local and {len(placed)} placed")
-    m = np.array([-ground.gx, -ground.gy, 1.0])
-    us = [unit_samples(w, m) for w in placed]
-    lz = [_points(lo, u)[:, 2] for lo, u in zip(local, us)]
-    floor = min(float(z.min()) for z in lz)
-    out = []
-    for lo, w, u, z in zip(local, placed, us, lz):
-        base = z <= floor + BASE_M
-        if base.any():
-            pw = _points(w, u[base])
-            out.append(pw[:, 2] - ground.height(pw[:, 0], pw[:, 1]) - z[base])
-    return np.concatenate(out)
+    return np.concatenate([g for g in _base_gaps(local, placed, ground) if g is not None])
 
 
 def fit_plane(ground: Ground, centre: np.ndarray, radius: float) -> tuple[float, float, float]:
@@ -157,18 +165,11 @@ def rest_person(local: list[Primitive], pelvis: np.ndarray, posture: str, x: flo
 def settle(local: list[Primitive], placed: list[Primitive], ground: Ground) -> list[Primitive]:
     """A soft thing (a body lying, sitting or kneeling; a bag) on rough ground: each solid of its base drops
     onto the terrain under it, so it follows the bumps a rigid thing would bridge (a few cm; joints overlap)."""
-    m = np.array([-ground.gx, -ground.gy, 1.0])
-    us = [unit_samples(w, m) for w in placed]
-    lz = [_points(lo, u)[:, 2] for lo, u in zip(local, us)]
-    floor = min(float(z.min()) for z in lz)
     out = []
-    for lo, w, u, z in zip(local, placed, us, lz):
-        base = z <= floor + BASE_M
-        if base.any():
-            pw = _points(w, u[base])
-            gap = float((pw[:, 2] - ground.height(pw[:, 0], pw[:, 1]) - z[base]).min())
-            if gap > 0:
-                w = w.moved(np.eye(3), np.array([0.0, 0.0, -gap]))
+    for w, gaps in zip(placed, _base_gaps(local, placed, ground)):
+        gap = float(gaps.min()) if gaps is not None else 0.0
+        if gap > 0:
+            w = w.moved(np.eye(3), np.array([0.0, 0.0, -gap]))
         out.append(w)
     return out
 
