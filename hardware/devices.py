@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cache
 from typing import Any
 
 from hardware.interfaces import Arkit, Arm, Base, Camera, Gimbal, Lidar, PeopleSensor, Speaker
@@ -10,6 +11,12 @@ from hardware.interfaces import Arkit, Arm, Base, Camera, Gimbal, Lidar, PeopleS
 #: Devices every robot file must name, in connection order; the optional ones follow.
 REQUIRED_DEVICES = ("base", "arm", "gimbal", "gimbal_camera", "hand_camera", "arkit", "speaker")
 OPTIONAL_DEVICES = ("people_sensor", "lidar", "gnss")
+
+
+@cache
+def _field_names(devices_class: type) -> tuple[str, ...]:
+    """A Devices class's field names, in declaration order: read once (``named`` runs every tick)."""
+    return tuple(f.name for f in fields(devices_class))
 
 
 @dataclass
@@ -29,8 +36,8 @@ class Devices:
 
     def all(self) -> list[Any]:
         """Every device present, in connection order."""
-        return [getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None]
+        return list(self.named().values())
 
     def named(self) -> dict[str, Any]:
         """Device name in the robot file -> device, for the health table and the guard."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
+        return {name: device for name in _field_names(type(self)) if (device := getattr(self, name)) is not None}
