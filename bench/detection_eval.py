@@ -54,13 +54,14 @@ def _blocks(box: Box, target: np.ndarray, sensor: np.ndarray) -> bool:
     return False
 
 
-def random_scene(rng: np.random.Generator, night: bool) -> tuple[World, np.ndarray]:
-    """One scene and its sensor pose (4x4), casualties 2-15 m away and obstacles clear of their sight lines."""
+def random_scene(rng: np.random.Generator, night: bool, *, max_range_m: float = 15.0) -> tuple[World, np.ndarray]:
+    """One scene and its sensor pose (4x4), casualties 2-``max_range_m`` m away and obstacles clear of their
+    sight lines (``bench/detection_fit.py`` trains on casualties beyond the 15 m evaluated)."""
     sensor = np.array([rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(0.5, 1.0)])
     casualties: list[Casualty] = []
     for i in range(int(rng.integers(1, 5))):
         for _ in range(50):
-            d, az = rng.uniform(2.0, 15.0), rng.uniform(-math.pi, math.pi)
+            d, az = rng.uniform(2.0, max_range_m), rng.uniform(-math.pi, math.pi)
             x, y = sensor[0] + d * math.cos(az), sensor[1] + d * math.sin(az)
             if all(math.hypot(x - c.x, y - c.y) > 2.5 for c in casualties):
                 casualties.append(Casualty(name=f"c{i}-{rng.integers(1_000_000)}", x=x, y=y, heading=rng.uniform(-math.pi, math.pi),

@@ -1,11 +1,11 @@
 """Fit the body classifier of the classical people detector and write ``skills/navigation/body_trees.json``.
 
 Training data, and nothing else: a TRAINING draw of the out-of-family generator (``hardware.sim.ood_lidar``),
-320 scenes with seeds from 300000 (half of them at night; the last 80 seen by a sensor mounted 1.1-2.0 m up,
+320 scenes with seeds from 300000 (people out to 18 m, beyond the 15 m evaluated; half of them at night; the last 80 seen by a sensor mounted 1.1-2.0 m up,
 as on the real OS-1 recording, the others at the generator's default 0.45-1.1 m); 320 scenes of its varied
 draw (``ood_lidar.variety``: a sensor of its own per scene, 32-128 beams, 512-2048 columns, 22-90 degree
 field, 0.4-2.0 m mount, tilt, slopes and mounds, vegetation, furniture, fences, containers) with seeds from
-920000, apart from the dev set of ``bench/detection_dev.py`` (910000+); plus 120 scenes of the project's own
+920000, apart from the dev set of ``bench/detection_dev.py`` (910000+); plus 240 scenes of the project's own
 renderer drawn from seeds its evaluation bench does not use. Frozen sets A ("before") and B
 ("after") and the dev set are never fitted on, neither is anything chosen by looking at them: the script reads only their
 seeds from the manifest and refuses to run if any training seed is one of them.
@@ -40,7 +40,10 @@ from skills.navigation.body_shape import FEATURES  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector, localise  # noqa: E402
 
 OUT = DEFAULT_TREES
-OWN_SCENES, OWN_SEED, OWN_WEIGHT = 120, 4242, 3.0
+# 240 own-renderer scenes at weight 1.5 (the same total weight as 120 at 3.0, the earlier draw): with 120, only
+# three lying bodies of the own renderer were measured at 14-15 m with two or three beams on them, against 13
+# look-alikes, and a lying body at 15 m scored below the threshold; 240 draw twice as many such bodies.
+OWN_SCENES, OWN_SEED, OWN_WEIGHT = 240, 4242, 1.5
 TRAIN_SCENES, TRAIN_SEED, TRAIN_HIGH = 320, 300_000, 80
 VARIED_SCENES, VARIED_SEED = 320, 920_000
 DEV_SEEDS = range(910_000, 920_000)  # bench/detection_dev.py's dev set lives here
@@ -48,18 +51,22 @@ DEV_SEEDS = range(910_000, 920_000)  # bench/detection_dev.py's dev set lives he
 # cross-validation (376 against 341 pieces missed or kept wrongly) and missed far bodies of the own renderer.
 TREES = {"max_iter": 200, "learning_rate": 0.08, "max_leaf_nodes": 8, "min_samples_leaf": 15, "l2_regularization": 1.0}
 HIGH_MOUNT_M = (1.1, 2.0)
+# People are placed out to 18 m in every training draw, beyond the 2-15 m the benches evaluate: drawn only to
+# 15 m, no body piece measured further than ~14.9 m while look-alikes went on to 18, so the trees learnt that
+# range alone means look-alike near 15 m (a lying body at 15 m, two beams on it, scored -0.9).
+PERSON_RANGE_M = (2.0, 18.0)
 
 
 def training_specs() -> list[SceneSpec]:
     """The out-of-family training draw: seeds TRAIN_SEED.., alternate day and night, the last TRAIN_HIGH high-mounted."""
-    return [SceneSpec(seed=TRAIN_SEED + i, night=bool(i % 2),
+    return [SceneSpec(seed=TRAIN_SEED + i, night=bool(i % 2), person_range_m=PERSON_RANGE_M,
                       **({"sensor_height_m": HIGH_MOUNT_M} if i >= TRAIN_SCENES - TRAIN_HIGH else {}))
             for i in range(TRAIN_SCENES)]
 
 
 def varied_specs() -> list[VariedSpec]:
     """The varied training draw: seeds VARIED_SEED.., alternate day and night."""
-    return [VariedSpec(seed=VARIED_SEED + i, night=bool(i % 2)) for i in range(VARIED_SCENES)]
+    return [VariedSpec(seed=VARIED_SEED + i, night=bool(i % 2), person_range_m=PERSON_RANGE_M) for i in range(VARIED_SCENES)]
 
 
 def refuse_frozen_seeds(specs: list[SceneSpec]) -> None:
@@ -128,7 +135,7 @@ def collect(jobs: int = 1) -> list[tuple[int, np.ndarray, int]]:
     specs = training_specs() + varied_specs()
     refuse_frozen_seeds(specs)
     rng = np.random.default_rng(OWN_SEED)
-    own = [(i, *random_scene(rng, night=bool(i % 2))) for i in range(OWN_SCENES)]
+    own = [(i, *random_scene(rng, night=bool(i % 2), max_range_m=PERSON_RANGE_M[1])) for i in range(OWN_SCENES)]
     if jobs <= 1:
         per_scene = list(map(_ood_rows, specs)) + list(map(_own_rows, own))
     else:
@@ -178,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     keys = np.array([r[0] for r in rows])
     x = np.array([r[1] for r in rows])
     y = np.array([r[2] for r in rows])
-    # The project's own renderer gives 120 of some 760 scenes and is the one the mission's simulation uses:
+    # The project's own renderer gives 240 of some 880 scenes and is the one the mission's simulation uses:
     # its pieces count OWN_WEIGHT times, so the varied draw does not crowd its far bodies out.
     weight = np.where(keys < 0, OWN_WEIGHT, 1.0)
     folds = np.array_split(np.random.default_rng(0).permutation(np.unique(keys)), 5)

@@ -26,8 +26,15 @@ material, and a LiDAR panorama shows both:
 
 - ``refl_spread``: the spread (interquartile range) of log reflectivity over the piece: skin, hair, cloth
   and shoes on one body against one plastic, metal or canvas surface.
-- ``range`` and ``upright``: not evidence themselves, but every feature above is coarser far away and
-  reads differently for a standing and a lying body, so the classifier is told both.
+- ``range``, ``beam_gap`` and ``upright``: not evidence themselves, but every feature above is coarser far
+  away and where the beams are further apart, and reads differently for a standing and a lying body, so the
+  classifier is told all three. ``beam_gap`` is the gap between beams at the piece (range x row step,
+  metres): a 32-beam sensor at 5 m samples a body as coarsely as a 128-beam one at 20 m. (Cross-validated in
+  ``bench/detection_fit.py``: range and beam gap together miss or keep wrongly 335 pieces, range alone 336,
+  the beam gap alone 371.)
+- ``top`` is the midpoint of what the beams bound: the highest return, plus half the beam gap to the next
+  beam up, which missed the piece. The highest return alone is low by up to a beam gap, which is most of a
+  lying body's height when two beams reach it at 15 m.
 
 Features are scored by boosted trees (``body_classifier``), fitted by ``bench/detection_fit.py`` on its
 own training scenes and shipped as data.
@@ -43,9 +50,14 @@ import numpy as np
 COARSE_ROWS = 4  # below this many beams on a piece, its silhouette and surface are not measurable
 SILHOUETTE: frozenset = frozenset({"fill", "outline", "plane_share", "kinks", "profile", "head"})
 TOP: frozenset = frozenset({"flat_top", "top_relief", "top"})
+# With two or three beams on a piece its top edge is wherever the upper beam crosses it: the column tops are
+# one beam's heights along a lying body as along a log or a box, so the top's shape says nothing there (a
+# lying body at 15 m with two beams on it had flat_top 0.46, a look-alike's value, from that alone).
+TOP_SHAPE: frozenset = frozenset({"flat_top", "top_relief"})
 MAX_POINTS = 250  # surface statistics are measured on at most this many points of a cluster
 FEATURES: tuple[str, ...] = ("fill", "outline", "surface_rms", "profile", "parts", "refl", "kinks", "head", "flat_top",
                              "top_relief", "long", "top", "short", "plane_share", "log_area", "refl_spread", "range",
+                             "beam_gap",
                              "upright")
 
 
@@ -70,6 +82,7 @@ class ShapeFeatures:
     log_area: float = 0.0
     refl_spread: float = 0.0
     range: float = 0.0
+    beam_gap: float = 0.0
     upright: float = 0.0
     unmeasured: frozenset = frozenset()  # features the sampling could not measure (NaN for the classifier)
 
@@ -236,12 +249,14 @@ def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl:
     r_pix = ranges if ranges is not None else np.full(rows.size, range_m)
     log_area = float(np.log(max(float(np.sum(r_pix.astype(np.float64) ** 2)) * beam_step_rad * row_step, 1e-4)))
     unmeasured = frozenset()
-    if int(np.ptp(rows)) + 1 < COARSE_ROWS:  # two or three beams: no silhouette to speak of
-        unmeasured |= SILHOUETTE
+    if int(np.ptp(rows)) + 1 < COARSE_ROWS:  # two or three beams: no silhouette, nor a top shape, to speak of
+        unmeasured |= SILHOUETTE | TOP_SHAPE
     if int(rows.min()) <= 1:  # cut by the top of the field of view: neither its head nor its top is seen
         unmeasured |= SILHOUETTE | TOP
     noise = 0.01 + 0.0015 * range_m
     kinks = _kinks(rows, cols, ranges, noise, (range_m * beam_step_rad, range_m * row_step)) if ranges is not None else 0.0
+    gap_m = float(range_m * row_step)
+    top_bounded = float(ground[:, 2].max()) + 0.5 * gap_m
     stride = max(1, ground.shape[0] // MAX_POINTS)  # statistics of the surface: a subsample keeps them
     ground, refl = ground[::stride], refl[::stride]
     xy = ground[:, :2]
@@ -265,9 +280,9 @@ def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl:
     lr = np.sort(np.log(np.maximum(refl, 1.0)))
     q25, q50, q75 = (float(lr[min(int(q * lr.size), lr.size - 1)]) for q in (0.25, 0.5, 0.75))
     return ShapeFeatures(fill=fill, outline=outline, surface_rms=float(np.log1p(min(surface, 1e3))), profile=profile, parts=parts,
-                         refl=float(q50), kinks=kinks, head=head, long=long_m, top=top_m,
+                         refl=float(q50), kinks=kinks, head=head, long=long_m, top=top_bounded,
                          short=short_m, plane_share=plane_share, log_area=log_area, refl_spread=float(q75 - q25),
-                         range=float(range_m), upright=float(upright), unmeasured=unmeasured)
+                         range=float(range_m), beam_gap=gap_m, upright=float(upright), unmeasured=unmeasured)
 
 
 def _lateral(xy: np.ndarray) -> np.ndarray:

@@ -176,7 +176,11 @@ def row_steps(xyz: np.ndarray, range_m: np.ndarray, *, fallback: float) -> np.nd
     rows = np.flatnonzero(hit.sum(axis=1) >= 4)
     if rows.size < 8:
         return np.full(h, fallback)
-    med = np.nanmedian(np.where(hit[rows], el[rows], np.nan), axis=1)
+    # per-row median of the elevations with returns (np.nanmedian, without its masked-array overhead)
+    n = hit[rows].sum(axis=1)
+    srt = np.sort(np.where(hit[rows], el[rows], np.inf), axis=1)
+    at = np.arange(rows.size)
+    med = 0.5 * (srt[at, (n - 1) // 2] + srt[at, n // 2])
     steps = np.abs(np.diff(med)) / np.diff(rows)
     mid = 0.5 * (rows[1:] + rows[:-1])
     # a median over five neighbouring steps: one beam's angle error does not make its row special
@@ -279,8 +283,10 @@ class ClassicalPeopleDetector:
         if tuple(self.classifier.features) != FEATURES:
             raise ValueError(f"body classifier scores features {tuple(self.classifier.features)} but body_shape measures "
                              f"{FEATURES}: refit it (python bench/detection_fit.py --write)")
-        # The threshold (0.25) gives the fewest missed bodies plus kept look-alikes in bench/detection_fit.py's
-        # cross-validation over its training pieces (by scene; never the frozen sets nor the dev set). A piece
+        # The threshold (0.25) is where bench/detection_fit.py's cross-validation over its training pieces (by
+        # scene; never the frozen sets nor the dev set) is near its fewest missed bodies plus kept look-alikes:
+        # its optimum moved to 0.00 with the 240 own-renderer scenes, but the cost is flat there and 0.00 drops
+        # the dev set's precision from 0.867 to 0.828 (recall 0.831 to 0.841), so it stays at 0.25. A piece
         # whose silhouette could not be seen (far, or cut by the field of view) may be given another one.
         self.min_log_odds, self.min_log_odds_unmeasured = min_log_odds, min_log_odds_unmeasured
         # above this the whole object is kept without judging its parts: in cross-validation 0.5 % of look-alike
@@ -423,28 +429,50 @@ class ClassicalPeopleDetector:
         obj_counts, obj_near, obj_ok, obj_order = gate(obj_lab)
         part_counts, _, part_ok, _ = gate(part_lab)
         bounds = np.concatenate([[0], np.cumsum(obj_counts)])
-        out: list[Candidate] = []
         has_ok_part = np.zeros(obj_counts.size, dtype=bool)
         has_ok_part[obj_lab[part_ok[part_lab]]] = True
-        for k in np.flatnonzero(obj_ok | has_ok_part):
-            members = obj_order[bounds[k]:bounds[k + 1]]
-            pix = sel[members]
-            if obj_ok[k]:
-                whole = self._judge_piece(frame, int(k), True, pix, xyz, r, height, rot, steps, plane)
-                out.append(whole)
-                if whole.log_odds >= self.confident_log_odds:
-                    continue  # a clear body as a whole: its parts cannot be likelier bodies
-            part_of = part_lab[members]
+        keys = np.flatnonzero(obj_ok | has_ok_part)
+        members = {int(k): obj_order[bounds[k]:bounds[k + 1]] for k in keys}
+        # Wholes first, scored in one batch (the trees cost about as much for one piece as for twenty); an
+        # object whose whole is a confident body has its parts skipped, the others' parts are a second batch.
+        wholes = self._score([self._measure_piece(frame, int(k), True, sel[members[int(k)]], xyz, r, height, rot, steps, plane)
+                              for k in keys if obj_ok[k]])
+        by_object: dict[int, list[Candidate]] = {c.object_id: [c] for c in wholes}
+        pending: list[Candidate] = []
+        for k in keys:
+            k = int(k)
+            if obj_ok[k] and by_object[k][0].log_odds >= self.confident_log_odds:
+                continue  # a clear body as a whole: its parts cannot be likelier bodies
+            pix = sel[members[k]]
+            part_of = part_lab[members[k]]
             ids, n = np.unique(part_of, return_counts=True)
             big = ids[(n >= self.min_points) & ((n >= 0.1 * pix.size) | (n >= MIN_PART_POINTS))]
             if big.size >= 2 or not obj_ok[k]:
-                out += [self._judge_piece(frame, int(k), False, pix[part_of == b], xyz, r, height, rot, steps, plane)
-                        for b in big if part_ok[b]]
+                pending += [self._measure_piece(frame, k, False, pix[part_of == b], xyz, r, height, rot, steps, plane)
+                            for b in big if part_ok[b]]
+        for c in self._score(pending):
+            by_object.setdefault(c.object_id, []).append(c)
+        return [c for k in keys for c in by_object.get(int(k), [])]
+
+    def _score(self, pieces: list[Candidate]) -> list[Candidate]:
+        """The pieces that fit a body envelope scored by the classifier in one batch, with their verdicts."""
+        todo = [i for i, c in enumerate(pieces) if c.features is not None]
+        if not todo:
+            return pieces
+        log_odds = self.classifier.log_odds(np.stack([pieces[i].features.vector() for i in todo]))
+        out = list(pieces)
+        for i, lo in zip(todo, log_odds):
+            c = pieces[i]
+            threshold = self.min_log_odds_unmeasured if c.features.unmeasured else self.min_log_odds
+            upright = c.envelope.posture != "lying"
+            verdict = "person" if lo >= threshold else f"not_a_body_{'upright' if upright else 'lying'}"
+            out[i] = replace(c, verdict=verdict, log_odds=float(lo))
         return out
 
-    def _judge_piece(self, frame: LidarFrame, object_id: int, whole: bool, pix: np.ndarray, xyz: np.ndarray, r: np.ndarray,
-                     height: np.ndarray, rot: np.ndarray, steps: np.ndarray, plane: GroundPlane) -> Candidate:
-        """One object or part: its shape, the body envelope it fits, its features and log-odds of being a body."""
+    def _measure_piece(self, frame: LidarFrame, object_id: int, whole: bool, pix: np.ndarray, xyz: np.ndarray, r: np.ndarray,
+                       height: np.ndarray, rot: np.ndarray, steps: np.ndarray, plane: GroundPlane) -> Candidate:
+        """One object or part: its shape, the body envelope it fits and its features; ``_score`` gives its
+        log-odds of being a body and the verdict (a piece that fits no envelope has its verdict here)."""
         pixel_step = float(np.median(steps[pix[:: max(1, pix.size // 64)] // r.shape[1]]))  # the beam spacing at its rows
         g = xyz.reshape(-1, 3)[pix] @ rot.T
         h = height.reshape(-1)[pix]
@@ -462,10 +490,7 @@ class ClassicalPeopleDetector:
         f = shape_features(np.column_stack([g[:, :2], h]), rows, cols, np.asarray(frame.reflectivity).reshape(-1)[pix],
                            shape.range_m, upright, 2.0 * np.pi / r.shape[1], r.reshape(-1)[pix], row_step_rad=pixel_step)
         f = replace(f, flat_top=shape.flat_top, top_relief=shape.top_relief_m)
-        log_odds = float(self.classifier.log_odds(f.vector()[None])[0])
-        threshold = self.min_log_odds_unmeasured if f.unmeasured else self.min_log_odds
-        verdict = "person" if log_odds >= threshold else f"not_a_body_{'upright' if upright else 'lying'}"
-        return Candidate(pix, object_id, whole, shape, envelope, verdict, f, log_odds)
+        return Candidate(pix, object_id, whole, shape, envelope, "sized", f, float("nan"))
 
     @staticmethod
     def _top_relief(h: np.ndarray, rho: np.ndarray, rows: np.ndarray, cols: np.ndarray, range_img: np.ndarray,

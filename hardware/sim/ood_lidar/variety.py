@@ -26,10 +26,13 @@ EXTRA_FAMILIES: tuple[str, ...] = ("vegetation", "furniture", "fence", "containe
 
 @dataclass(frozen=True)
 class VariedSpec:
-    """One varied scene: its seed and lighting (everything else is drawn from the seed)."""
+    """One varied scene: its seed and lighting (everything else is drawn from the seed); ``person_range_m``
+    is the base scene's (a training draw places people beyond the evaluated 2-15 m, so that no range near
+    15 m holds look-alikes alone)."""
 
     seed: int
     night: bool
+    person_range_m: tuple[float, float] = (2.0, 15.0)
 
 
 def random_sensor(rng: np.random.Generator) -> BeamModel:
@@ -145,7 +148,7 @@ def make_extra(rng: np.random.Generator, family: str, xy: np.ndarray, owner: int
 def varied_layout(spec: VariedSpec) -> tuple[Layout, BeamModel]:
     """The layout and sensor of one varied scene."""
     rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x5EED]))
-    base = SceneSpec(seed=spec.seed, night=spec.night, sensor_height_m=(0.4, 2.0), slope_deg=(0.0, float(rng.choice([3.0, 12.0]))),
+    base = SceneSpec(seed=spec.seed, night=spec.night, person_range_m=spec.person_range_m, sensor_height_m=(0.4, 2.0), slope_deg=(0.0, float(rng.choice([3.0, 12.0]))),
                      tilt_deg=float(rng.uniform(1.0, 8.0)), neighbour_share=0.5)
     layout = sample_scene(base)
     model = random_sensor(rng)
