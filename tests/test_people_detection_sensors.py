@@ -91,3 +91,38 @@ def test_a_classifier_for_other_features_is_refused_by_name() -> None:
                          left=np.zeros((1, 1), np.int64), right=np.zeros((1, 1), np.int64), value=np.zeros((1, 1)), bias=0.0, depth=1)
     with pytest.raises(ValueError, match="refit"):
         ClassicalPeopleDetector(classifier=stump)
+
+
+def _lying_slab(rows_spanned: int, range_m: float = 10.0, top_m: float = 0.2, row_step: float = 0.01):
+    """A lying piece's returns: ``rows_spanned`` beams, 20 columns, heights up to ``top_m``."""
+    from skills.navigation.body_shape import shape_features
+    rows = np.repeat(np.arange(50, 50 + rows_spanned), 20)
+    cols = np.tile(np.arange(300, 320), rows_spanned)
+    along = (cols - 300) * 0.08
+    height = top_m - (rows - 50) * (top_m / max(rows_spanned, 1)) - 0.01 * np.sin(along * 3.0) ** 2
+    ground = np.column_stack([np.full(rows.size, range_m) + 0.02 * (rows - 50), along - 0.8, height])
+    return shape_features(ground, rows, cols, np.full(rows.size, 30.0), range_m, False, 0.0061,
+                          np.full(rows.size, range_m), row_step_rad=row_step), float(height.max())
+
+
+def test_top_is_the_midpoint_between_the_highest_return_and_the_beam_above() -> None:
+    f, highest = _lying_slab(3, range_m=10.0, row_step=0.01)
+    assert f.top == pytest.approx(highest + 0.5 * 10.0 * 0.01, abs=1e-9)
+    assert f.beam_gap == pytest.approx(0.1, abs=1e-9)
+
+
+def test_under_four_beams_the_top_shape_is_unmeasured_and_from_four_it_is_measured() -> None:
+    from skills.navigation.body_shape import FEATURES
+    coarse, _ = _lying_slab(3)
+    fine, _ = _lying_slab(4)
+    at = [FEATURES.index("flat_top"), FEATURES.index("top_relief")]
+    assert {"flat_top", "top_relief"} <= coarse.unmeasured and np.all(np.isnan(coarse.vector()[at]))
+    assert not {"flat_top", "top_relief"} & fine.unmeasured
+    assert not np.isnan(fine.vector()[FEATURES.index("top")]) and not np.isnan(coarse.vector()[FEATURES.index("top")])
+
+
+def test_a_varied_training_draw_places_people_in_its_own_range() -> None:
+    layout, _ = varied_layout(VariedSpec(920_003, False, person_range_m=(16.0, 18.0)))
+    centre = layout.sensor_to_world[:2, 3]
+    ranges = [float(np.hypot(*(p.pelvis[:2] - centre))) for p in layout.people]
+    assert ranges and all(16.0 <= r <= 18.0 for r in ranges), ranges
