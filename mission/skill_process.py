@@ -31,9 +31,12 @@ import signal
 import threading
 from concurrent.futures import CancelledError, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from multiprocessing import shared_memory
 from typing import Any, Callable, Sequence
 
-from mission.shared_arrays import Packed, pack, unpack
+import numpy as np
+
+from mission.shared_arrays import Packed, SharedBlock, pack, unpack
 from mission.skill_executor import SkillJob
 
 #: What the forkserver imports once, so a worker starts with the heavy libraries loaded. Only installed
@@ -48,6 +51,7 @@ WORKERS = max(1, min(2, os.cpu_count() or 1))
 #: Frames rendered ahead per message: enough that a message's cost (a close-up renderer's textures travel with
 #: each) is small beside the rendering, few enough that the last batch of a window is rendered before it closes.
 RENDER_BATCH = 24
+_ALIGN = 64  # each image of a batch starts on a cache line, as in mission.shared_arrays
 
 _lock = threading.Lock()
 _pool: ProcessPoolExecutor | None = None
@@ -85,21 +89,34 @@ def _exit_with_parent() -> None:
 
 def run_packed(packed: Packed) -> Any:
     """In the worker: unpack ``(fn, args)`` and return ``fn(*args)`` (an error travels back in the future)."""
-    (fn, args), block = unpack(packed)
+    (fn, args), blocks = unpack(packed)
     try:
         return fn(*args)
     finally:
         del fn, args
-        if block is not None:
+        if blocks is not None:
             try:
-                block.close()
+                blocks.close()
             except BufferError:  # the result still holds a view of a frame: the block closes with the process
                 pass
 
 
-def render_all(recipes: list[Callable[[], Any]]) -> list[Any]:
-    """In the worker: render each frame of a batch (what :meth:`ProcessSkillExecutor.render_ahead` sends)."""
-    return [render() for render in recipes]
+def render_into(recipes: list[Callable[[], Any]], block: str, places: list[tuple[int, tuple[int, ...]]]) -> list[bool]:
+    """In the worker: render each frame of a batch (what :meth:`ProcessSkillExecutor.render_ahead` sends) into
+    its place in the batch's shared block (offset, shape of a uint8 image); False for an image of another shape,
+    which then renders where it is read."""
+    memory = shared_memory.SharedMemory(name=block)
+    done = []
+    try:
+        for render, (offset, shape) in zip(recipes, places):
+            image = np.asarray(render())
+            fits = image.dtype == np.uint8 and image.shape == tuple(shape)
+            if fits:
+                np.copyto(np.ndarray(shape, np.uint8, buffer=memory.buf, offset=offset), image)
+            done.append(fits)
+    finally:
+        memory.close()
+    return done
 
 
 class ProcessSkillExecutor:
@@ -135,22 +152,27 @@ class ProcessSkillExecutor:
         pairs = [(f, f.recipe) for f in self._ahead if f.recipe is not None]  # not rendered meanwhile (read here)
         self._ahead = []
         batch = [f for f, _ in pairs]
+        shapes = [(f.intrinsics.height, f.intrinsics.width, 3) for f in batch]  # a close-up's lens is its image's
+        offsets = np.cumsum([0] + [-(-int(np.prod(shape)) // _ALIGN) * _ALIGN for shape in shapes]).tolist()
+        places = list(zip(offsets, shapes))
         try:
-            packed, block = pack((render_all, ([r for _, r in pairs],)))
+            block = SharedBlock(offsets[-1])
+            packed, own = pack((render_into, ([r for _, r in pairs], block.name, places)))
         except (pickle.PicklingError, TypeError, AttributeError):
             return  # a render that cannot travel: the frame renders where it is read
         except OSError:
             self._no_shared_memory = True
             return
-        future = _submit(packed, block)
+        future = _submit(packed, own)
         self._futures.append(future)
         for frame in batch:
             self._rendering[id(frame)] = future
 
-        def keep(done: Future) -> None:
+        def keep(done: Future) -> None:  # the images stay in the batch's block, which their frames now keep
             if not done.cancelled() and done.exception() is None:
-                for frame, image in zip(batch, done.result()):
-                    frame.provide(image)
+                for frame, (offset, shape), fits in zip(batch, places, done.result()):
+                    if fits:
+                        frame.provide(block.view(offset, shape, np.uint8))
             for frame in batch:  # the ids are the batch's frames' while it holds them, so this drops only its own
                 if self._rendering.get(id(frame)) is done:
                     del self._rendering[id(frame)]
@@ -246,17 +268,20 @@ def _settle(job: Future, done: Future) -> None:
 
 
 def _submit(packed: Packed, block: Any) -> Future:
-    """``packed`` to the process (a new one if the last died: killed, out of memory); its block freed after."""
+    """``packed`` to the process (a new one if the last died: killed, out of memory); its block freed after,
+    and the kept blocks it names held until then."""
     try:
         future = _shared_pool().submit(run_packed, packed)
     except BrokenProcessPool:
         future = _shared_pool().submit(run_packed, packed)
-    if block is not None:
-        future.add_done_callback(lambda _: _release(block))
+    keep = packed.keep
+    future.add_done_callback(lambda _: _release(block, keep))
     return future
 
 
-def _release(block: Any) -> None:
-    """The sender's end of a job's shared block: gone once the worker has answered."""
-    block.close()
-    block.unlink()
+def _release(block: Any, keep: tuple[Any, ...]) -> None:
+    """The sender's end of a job's shared block: gone once the worker has answered (and the kept blocks it
+    named are no longer held for it: ``keep`` goes with this call)."""
+    if block is not None:
+        block.close()
+        block.unlink()

@@ -249,3 +249,37 @@ def test_lidar_scans_equal_the_reference_and_hidden_bodies_are_skipped() -> None
         for name in ("range_m", "signal", "near_ir", "reflectivity", "xyz", "sensor_to_world"):
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=f"pose {n} {name}")
     assert 0 < sum(hidden) < len(hidden)  # both branches ran: bodies skipped behind walls, and bodies cast
+
+
+def test_the_close_up_a_camera_films_is_the_one_the_plain_search_picks() -> None:
+    """The camera asks every frame which close-up it films; its pre-filtered search answers as the plain loop over
+    every body does, for poses aimed at faces and chests from near and far, at each zoom (none, face, chest)."""
+    scenario = load_scenario(str(SITE_12))
+    world, clock = scenario.world, SimClock()
+    state = {"pose": np.eye(4)}
+    cameras = [cls(name="gimbal_camera", world=world, clock=clock, model=CameraModel(),
+                   pose=lambda: (state["pose"], state["pose"]), seed=1) for cls in (SimCamera, ref_cameras.SimCamera)]
+    for camera in cameras:
+        camera.close_ups = {(c.name, view): (lambda t: np.zeros((4, 4, 3), np.uint8))
+                            for c in world.casualties for view in ("face", "chest") if c.name != world.casualties[1].name}
+    rng = np.random.default_rng(8)
+    bodies = [skeleton(c) for c in world.casualties]
+    seen = set()
+    for n in range(240):
+        body = bodies[n % len(bodies)]
+        point = body.face if n % 2 else body.chest
+        eye = point + rng.normal(0.0, 1.0, 3) * [1, 1, 0.2] + [0, 0, 0.8]
+        eye += (eye - point) / np.linalg.norm(eye - point) * rng.uniform(0.0, 5.0)  # some beyond the range
+        z = point + rng.normal(0.0, 0.05, 3) - eye
+        z /= np.linalg.norm(z)
+        x = np.cross(z, [0.0, 0.0, 1.0])
+        x /= np.linalg.norm(x)
+        pose = np.eye(4)
+        pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        pose[:3, 3] = eye
+        for camera in cameras:
+            camera.set_zoom((1.0, 2.2, 3.0)[n % 3])
+        new, ref = cameras[0]._view(pose), cameras[1]._view(pose)
+        assert new == ref, f"pose {n}"
+        seen.add(ref[1] if ref else None)
+    assert seen == {"face", "chest", None}  # each answer came up

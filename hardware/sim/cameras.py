@@ -106,20 +106,32 @@ class SimCamera:
         self._filming: tuple[tuple[str, str] | None, float] = (None, 0.0)  # close-up in view, since when
         self._rendered: dict[int, CameraFrame] = {}
         self._casualty_points = [(c.name, skeleton(c)) for c in world.casualties]
+        # Each close-up's body points, once (the bodies do not move), as a table for the pre-filter in ``_view``.
+        self._view_points = {view: [(name, body.face if view == "face" else body.chest)
+                                    for name, body in self._casualty_points] for view, _, _ in CLOSE_UP_VIEWS}
+        self._view_tables = {view: np.array([point for _, point in points]).reshape(-1, 3)
+                             for view, points in self._view_points.items()}
 
     def set_zoom(self, zoom: float) -> None:
         """Optical zoom, clipped to the lens' range."""
         self.zoom = float(min(max(zoom, 1.0), self.model.max_zoom))
 
     def _view(self, true_pose: np.ndarray) -> tuple[str, str] | None:
-        """The close-up (casualty, view) this camera is pointed at, if any."""
+        """The close-up (casualty, view) this camera is pointed at, if any.
+
+        Every frame asks, so a cheap test on all bodies at once (in range, with a margin far above rounding)
+        picks the few the exact test then runs on, in their order: the same answer as testing each exactly.
+        """
         axis, origin = true_pose[:3, 2], true_pose[:3, 3]
         half_fov = math.radians(self.model.horizontal_fov_deg) / 2.0 / self.zoom
         for view, min_zoom, max_dist in CLOSE_UP_VIEWS:
             if self.zoom < min_zoom:
                 continue
-            for name, body in self._casualty_points:
-                point = body.face if view == "face" else body.chest
+            rel = self._view_tables[view] - origin
+            near = np.einsum("ij,ij->i", rel, rel) <= (max_dist + _MARGIN_M) ** 2
+            points = self._view_points[view]
+            for i in np.flatnonzero(near):
+                name, point = points[i]
                 ray = point - origin
                 dist = float(np.linalg.norm(ray))
                 if dist < max_dist and math.acos(float(np.clip(axis @ ray / dist, -1, 1))) < 0.5 * half_fov:
