@@ -53,6 +53,13 @@ WORKERS = max(1, min(2, os.cpu_count() or 1))
 RENDER_BATCH = 24
 _ALIGN = 64  # each image of a batch starts on a cache line, as in mission.shared_arrays
 
+#: How much lower the skill processes' scheduling priority is than the mission's (``nice`` steps). The mission's
+#: tick loop is the run's critical path: a simulated mission waits for a skill only when it files the analyses,
+#: and a robot's tick must keep its 20 Hz, while a skill's answer has until then. At equal priority two busy skill
+#: processes and the mission shared two cores three ways, and the mission ran at two thirds of a core; below it,
+#: the skills take the other core and what the mission leaves.
+WORKER_NICENESS = 5
+
 _lock = threading.Lock()
 _pool: ProcessPoolExecutor | None = None
 
@@ -70,10 +77,36 @@ def _shared_pool() -> ProcessPoolExecutor:
 
 def _start_worker() -> None:
     """In the worker: Ctrl-C reaches the whole process group, but stopping is the mission's call (a safe stop
-    still files what the worker computes), so the worker leaves SIGINT to its parent; and it dies with the
-    mission process (see :func:`_exit_with_parent`)."""
+    still files what the worker computes), so the worker leaves SIGINT to its parent; it yields the cores to the
+    mission (:data:`WORKER_NICENESS`); and it dies with the mission process (see :func:`_exit_with_parent`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.nice(WORKER_NICENESS)
+    except OSError:  # a platform without it: equal priority is slower, never wrong
+        pass
+    profile_dir = os.environ.get(PROFILE_ENV)
+    if profile_dir:
+        _profile_until_exit(profile_dir)
     threading.Thread(target=_exit_with_parent, name="parent-watch", daemon=True).start()
+
+
+#: A directory here makes each skill process profile itself (cProfile) and write ``skill-PID.prof`` there when it
+#: exits: where the skills' CPU goes (``python -m pstats``), which a profile of the mission's process cannot see.
+PROFILE_ENV = "TRIAGE_SKILL_PROFILE"
+
+
+def _profile_until_exit(directory: str) -> None:
+    """Profile this worker from now on; the profile is written when the pool stops the worker."""
+    import cProfile
+    from multiprocessing import util
+
+    profile = cProfile.Profile()
+    profile.enable()
+
+    def dump() -> None:
+        profile.disable()
+        profile.dump_stats(os.path.join(directory, f"skill-{os.getpid()}.prof"))
+    util.Finalize(None, dump, exitpriority=100)  # run by the worker's own exit, before it unmaps anything
 
 
 def _exit_with_parent() -> None:
@@ -132,6 +165,7 @@ class ProcessSkillExecutor:
     def __init__(self, *, block: bool) -> None:
         self.block = block
         self._futures: list[Future] = []
+        self._futures_lock = threading.Lock()
         self._thread: ThreadPoolExecutor | None = None
         # Sends the jobs that waited for a render-ahead batch: the batch's done-callback runs on the pool's manager
         # thread, which must not pack shared memory or submit to its own pool (it could rebuild a broken one).
@@ -164,18 +198,21 @@ class ProcessSkillExecutor:
             self._no_shared_memory = True
             return
         future = _submit(packed, own)
-        self._futures.append(future)
+        self._track(future)
         for frame in batch:
             self._rendering[id(frame)] = future
+        held = [block]  # let go once the frames have their views: a done future keeps its callbacks
 
         def keep(done: Future) -> None:  # the images stay in the batch's block, which their frames now keep
             if not done.cancelled() and done.exception() is None:
                 for frame, (offset, shape), fits in zip(batch, places, done.result()):
                     if fits:
-                        frame.provide(block.view(offset, shape, np.uint8))
+                        frame.provide(held[0].view(offset, shape, np.uint8))
             for frame in batch:  # the ids are the batch's frames' while it holds them, so this drops only its own
                 if self._rendering.get(id(frame)) is done:
                     del self._rendering[id(frame)]
+            held.clear()
+            batch.clear()
         future.add_done_callback(keep)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> SkillJob:
@@ -186,7 +223,7 @@ class ProcessSkillExecutor:
         if not batches:
             return SkillJob(self._start(fn, *args))
         job: Future = Future()
-        self._futures.append(job)
+        self._track(job)
         waiting = [len(batches)]
         lock = threading.Lock()
 
@@ -237,14 +274,21 @@ class ProcessSkillExecutor:
             self._no_shared_memory = True
             return self._on_thread(fn, *args)
         future = _submit(packed, block)
-        self._futures.append(future)
+        self._track(future)
         return future
+
+    def _track(self, future: Future) -> None:
+        """Keep ``future`` for :meth:`shutdown` to cancel, dropping those done: a done future keeps what its
+        callbacks hold (a batch's block, a job's kept blocks), which would otherwise stay for the whole mission."""
+        with self._futures_lock:  # the mission's thread and the sender's both start jobs
+            self._futures = [f for f in self._futures if not f.done()]
+            self._futures.append(future)
 
     def _on_thread(self, fn: Callable[..., Any], *args: Any) -> Future:
         if self._thread is None:
             self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="skill")
         future = self._thread.submit(fn, *args)
-        self._futures.append(future)
+        self._track(future)
         return future
 
     def shutdown(self) -> None:
@@ -274,8 +318,8 @@ def _submit(packed: Packed, block: Any) -> Future:
         future = _shared_pool().submit(run_packed, packed)
     except BrokenProcessPool:
         future = _shared_pool().submit(run_packed, packed)
-    keep = packed.keep
-    future.add_done_callback(lambda _: _release(block, keep))
+    held = [block, packed.keep]  # let go when done: a done future keeps its callbacks
+    future.add_done_callback(lambda _: _release(*held) or held.clear())
     return future
 
 

@@ -30,7 +30,7 @@ from hardware.sim.robot import RobotConfig
 from hardware.sim.world import Casualty, Site, Vitals, World
 from mission.mission_config import MissionParams, WindowTimes
 from mission.shared_arrays import MIN_SHARED_BYTES, _block_of, pack, unpack
-from mission.skill_process import RENDER_BATCH, WORKERS, ProcessSkillExecutor
+from mission.skill_process import RENDER_BATCH, WORKER_NICENESS, WORKERS, ProcessSkillExecutor
 
 WORLD = World(site=Site(0, 0, 12, 10), origin=GeoOrigin(39.0, -77.0),
               casualties=(Casualty("A", 6.0, 5.0, heading=0.3, tag_id=7, vitals=Vitals(heart_rate_bpm=96.0)),))
@@ -152,7 +152,8 @@ def test_a_read_only_array_goes_to_shared_memory_once_and_a_writable_one_with_ev
 
 def test_a_batch_rendered_ahead_lies_in_one_block_that_its_skill_job_takes_without_a_copy() -> None:
     """The process renders a batch straight into one shared block; the frames keep views of it, and the window's
-    job (and its evidence's) name that block instead of copying the images into a block of their own."""
+    job (and its evidence's) name that block instead of copying the images into a block of their own. The block
+    goes with its frames: the executor, which lasts the mission, keeps none of it."""
     face = FaceView(FaceViewConfig(seed=6, width=96, height=64))  # an image large enough for shared memory
     k = Intrinsics(60.0, 60.0, 48.0, 32.0, 96, 64)
     frames = [LazyCameraFrame(stamp=i / 15, intrinsics=k, camera_to_world=np.eye(4), source="gimbal_camera:face:A",
@@ -162,19 +163,23 @@ def test_a_batch_rendered_ahead_lies_in_one_block_that_its_skill_job_takes_witho
         executor.render_ahead(frames)
         concurrent.futures.wait(list(executor._futures))
         executor.submit(len, [1]).result()  # answered after the batch's: the frames have their images
+        blocks = {id(_block_of(f.image)[0]) for f in frames if _block_of(f.image) is not None}
+        assert all(f.rendered for f in frames) and len(blocks) == 1
+        assert not frames[0].image.flags.writeable  # a view of shared memory: no one here writes it
+        packed, own = pack((len, (frames,)))
+        assert own is None and len(packed.kept) == 1  # nothing copied: the job names the batch's block
+        (_, (got,)), view = unpack(packed)
+        assert all(np.array_equal(a.image, b.image) for a, b in zip(got, frames))
+        np.testing.assert_array_equal(got[5].image, face.frame(5 / 15))
+        del got
+        view.close()
+        assert executor.submit(len, frames).result() == RENDER_BATCH  # a job in flight names the block too
+        name = _block_of(frames[0].image)[0].name
+        del frames, packed
+        gc.collect()
+        assert not Path("/dev/shm", name).exists()
     finally:
         executor.shutdown()
-    blocks = {id(_block_of(f.image)[0]) for f in frames if _block_of(f.image) is not None}
-    assert all(f.rendered for f in frames) and len(blocks) == 1
-    assert not frames[0].image.flags.writeable  # a view of shared memory: no one here writes it
-    packed, own = pack((len, (frames,)))
-    assert own is None and len(packed.kept) == 1  # nothing copied: the job names the batch's block
-    (_, (got,)), view = unpack(packed)
-    for a, b in zip(got, frames):
-        np.testing.assert_array_equal(a.image, b.image)
-    np.testing.assert_array_equal(got[5].image, face.frame(5 / 15))
-    del got
-    view.close()
 
 
 def _unrendered(frames: list) -> int:
@@ -232,6 +237,26 @@ def test_two_jobs_run_at_once_in_two_processes() -> None:
         finally:
             executor.shutdown()
     assert len(pids) == 2 and os.getpid() not in pids
+
+
+def test_the_skill_processes_run_below_the_mission_s_priority() -> None:
+    """The tick loop is the critical path; the skills' answers wait until the analyses are filed. Both processes
+    (held at a barrier so each answers) are WORKER_NICENESS steps nicer than this one."""
+    executor = ProcessSkillExecutor(block=True)
+    with multiprocessing.Manager() as manager:
+        barrier = manager.Barrier(2)
+        try:
+            jobs = [executor.submit(_niceness_at, barrier) for _ in range(2)]
+            seen = {job.result() for job in jobs}
+        finally:
+            executor.shutdown()
+    assert len(seen) == 2 and {nice for _, nice in seen} == {min(os.nice(0) + WORKER_NICENESS, 19)}
+
+
+def _niceness_at(barrier) -> tuple[int, int]:
+    """In a skill process: (its pid, its niceness), once another job waits too."""
+    barrier.wait(timeout=60)
+    return os.getpid(), os.nice(0)
 
 
 def test_a_job_that_cannot_be_pickled_runs_on_a_thread() -> None:
