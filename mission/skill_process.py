@@ -2,8 +2,9 @@
 
 On a thread, a skill (optical flow, rPPG, triangulation, the keypoint model) and the simulator (LiDAR ray
 casting, rendering, the tree) take turns on one GIL, so two cores do the work of one. A process has its own
-GIL. The frames travel through shared memory (:mod:`mission.shared_arrays`): one copy of the images, a few
-kilobytes through the pipe, and frames no one has looked at travel as their recipe and render over there.
+GIL. The frames travel through shared memory (:mod:`mission.shared_arrays`): at most one copy of the images
+(none for close-ups a process rendered ahead, which it wrote into shared memory), a few kilobytes through the
+pipe, and frames no one has looked at travel as their recipe and render over there.
 
 Only for skills that keep no state the caller reads: the process works on a copy of the skill, so what
 ``analyse`` writes into ``self`` stays there. The composition root says which skills those are
@@ -98,9 +99,10 @@ PROFILE_ENV = "TRIAGE_SKILL_PROFILE"
 def _profile_until_exit(directory: str) -> None:
     """Profile this worker from now on; the profile is written when the pool stops the worker."""
     import cProfile
+    import time
     from multiprocessing import util
 
-    profile = cProfile.Profile()
+    profile = cProfile.Profile(time.process_time)  # this process' CPU, not wall time on a machine others load
     profile.enable()
 
     def dump() -> None:
@@ -176,8 +178,11 @@ class ProcessSkillExecutor:
 
     def render_ahead(self, frames: Sequence[Any]) -> None:
         """Have the process render these frames' images (those marked ``render_ahead`` and not yet rendered),
-        a batch at a time; each frame keeps its image when it comes back. A frame a job takes before then
-        travels as its recipe and renders in that job: the same bytes either way."""
+        a batch at a time, straight into one shared block per batch (a close-up's intrinsics give its image's
+        size); each frame keeps a read-only view of its image there when the batch is back, and a later job
+        names the block rather than copying the images (:mod:`mission.shared_arrays`), so the mission copies
+        none of them. A frame a job takes before then travels as its recipe and renders in that job: the same
+        bytes either way."""
         if self._no_shared_memory:
             return
         self._ahead.extend(f for f in frames if getattr(f, "render_ahead", False) and f.recipe is not None)
