@@ -55,11 +55,13 @@ RENDER_BATCH = 24
 _ALIGN = 64  # each image of a batch starts on a cache line, as in mission.shared_arrays
 
 #: How much lower the skill processes' scheduling priority is than the mission's (``nice`` steps). The mission's
-#: tick loop is the run's critical path: a simulated mission waits for a skill only when it files the analyses,
-#: and a robot's tick must keep its 20 Hz, while a skill's answer has until then. At equal priority two busy skill
-#: processes and the mission shared two cores three ways, and the mission ran at two thirds of a core; below it,
-#: the skills take the other core and what the mission leaves.
-WORKER_NICENESS = 5
+#: tick loop is the run's critical path: a simulated mission waits for a skill only when it files the analyses
+#: (site_12 waited 0.2 % of its run), and a robot's tick must keep its 20 Hz, while a skill's answer has until
+#: then. At equal priority two busy skill processes and the mission shared two cores three ways, and the mission
+#: ran at two thirds of a core (43.7 CPU s in 60 s); one step below, the scheduler already keeps the mission on a
+#: core of its own. Two, not more: the skills also compete with whatever else the machine runs, and on a machine
+#: loaded ten times over, skill processes five steps down were starved and the mission waited for them.
+WORKER_NICENESS = 2
 
 _lock = threading.Lock()
 _pool: ProcessPoolExecutor | None = None
