@@ -2,9 +2,8 @@
 
 On a thread, a skill (optical flow, rPPG, triangulation, the keypoint model) and the simulator (LiDAR ray
 casting, rendering, the tree) take turns on one GIL, so two cores do the work of one. A process has its own
-GIL. The frames travel through shared memory (:mod:`mission.shared_arrays`): at most one copy of the images
-(none for close-ups a process rendered ahead, which it wrote into shared memory), a few kilobytes through the
-pipe, and frames no one has looked at travel as their recipe and render over there.
+GIL. The frames travel through shared memory (:mod:`mission.shared_arrays`): one copy of the images, a few
+kilobytes through the pipe, and frames no one has looked at travel as their recipe and render over there.
 
 Only for skills that keep no state the caller reads: the process works on a copy of the skill, so what
 ``analyse`` writes into ``self`` stays there. The composition root says which skills those are
@@ -32,12 +31,9 @@ import signal
 import threading
 from concurrent.futures import CancelledError, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from multiprocessing import shared_memory
 from typing import Any, Callable, Sequence
 
-import numpy as np
-
-from mission.shared_arrays import Packed, SharedBlock, pack, unpack
+from mission.shared_arrays import Packed, pack, unpack
 from mission.skill_executor import SkillJob
 
 #: What the forkserver imports once, so a worker starts with the heavy libraries loaded. Only installed
@@ -52,16 +48,6 @@ WORKERS = max(1, min(2, os.cpu_count() or 1))
 #: Frames rendered ahead per message: enough that a message's cost (a close-up renderer's textures travel with
 #: each) is small beside the rendering, few enough that the last batch of a window is rendered before it closes.
 RENDER_BATCH = 24
-_ALIGN = 64  # each image of a batch starts on a cache line, as in mission.shared_arrays
-
-#: How much lower the skill processes' scheduling priority is than the mission's (``nice`` steps). The mission's
-#: tick loop is the run's critical path: a simulated mission waits for a skill only when it files the analyses
-#: (site_12 waited 0.2 % of its run), and a robot's tick must keep its 20 Hz, while a skill's answer has until
-#: then. At equal priority two busy skill processes and the mission shared two cores three ways, and the mission
-#: ran at two thirds of a core (43.7 CPU s in 60 s); one step below, the scheduler already keeps the mission on a
-#: core of its own. Two, not more: the skills also compete with whatever else the machine runs, and on a machine
-#: loaded ten times over, skill processes five steps down were starved and the mission waited for them.
-WORKER_NICENESS = 2
 
 _lock = threading.Lock()
 _pool: ProcessPoolExecutor | None = None
@@ -80,37 +66,10 @@ def _shared_pool() -> ProcessPoolExecutor:
 
 def _start_worker() -> None:
     """In the worker: Ctrl-C reaches the whole process group, but stopping is the mission's call (a safe stop
-    still files what the worker computes), so the worker leaves SIGINT to its parent; it yields the cores to the
-    mission (:data:`WORKER_NICENESS`); and it dies with the mission process (see :func:`_exit_with_parent`)."""
+    still files what the worker computes), so the worker leaves SIGINT to its parent; and it dies with the
+    mission process (see :func:`_exit_with_parent`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        os.nice(WORKER_NICENESS)
-    except OSError:  # a platform without it: equal priority is slower, never wrong
-        pass
-    profile_dir = os.environ.get(PROFILE_ENV)
-    if profile_dir:
-        _profile_until_exit(profile_dir)
     threading.Thread(target=_exit_with_parent, name="parent-watch", daemon=True).start()
-
-
-#: A directory here makes each skill process profile itself (cProfile) and write ``skill-PID.prof`` there when it
-#: exits: where the skills' CPU goes (``python -m pstats``), which a profile of the mission's process cannot see.
-PROFILE_ENV = "TRIAGE_SKILL_PROFILE"
-
-
-def _profile_until_exit(directory: str) -> None:
-    """Profile this worker from now on; the profile is written when the pool stops the worker."""
-    import cProfile
-    import time
-    from multiprocessing import util
-
-    profile = cProfile.Profile(time.process_time)  # this process' CPU, not wall time on a machine others load
-    profile.enable()
-
-    def dump() -> None:
-        profile.disable()
-        profile.dump_stats(os.path.join(directory, f"skill-{os.getpid()}.prof"))
-    util.Finalize(None, dump, exitpriority=100)  # run by the worker's own exit, before it unmaps anything
 
 
 def _exit_with_parent() -> None:
@@ -126,34 +85,21 @@ def _exit_with_parent() -> None:
 
 def run_packed(packed: Packed) -> Any:
     """In the worker: unpack ``(fn, args)`` and return ``fn(*args)`` (an error travels back in the future)."""
-    (fn, args), blocks = unpack(packed)
+    (fn, args), block = unpack(packed)
     try:
         return fn(*args)
     finally:
         del fn, args
-        if blocks is not None:
+        if block is not None:
             try:
-                blocks.close()
+                block.close()
             except BufferError:  # the result still holds a view of a frame: the block closes with the process
                 pass
 
 
-def render_into(recipes: list[Callable[[], Any]], block: str, places: list[tuple[int, tuple[int, ...]]]) -> list[bool]:
-    """In the worker: render each frame of a batch (what :meth:`ProcessSkillExecutor.render_ahead` sends) into
-    its place in the batch's shared block (offset, shape of a uint8 image); False for an image of another shape,
-    which then renders where it is read."""
-    memory = shared_memory.SharedMemory(name=block)
-    done = []
-    try:
-        for render, (offset, shape) in zip(recipes, places):
-            image = np.asarray(render())
-            fits = image.dtype == np.uint8 and image.shape == tuple(shape)
-            if fits:
-                np.copyto(np.ndarray(shape, np.uint8, buffer=memory.buf, offset=offset), image)
-            done.append(fits)
-    finally:
-        memory.close()
-    return done
+def render_all(recipes: list[Callable[[], Any]]) -> list[Any]:
+    """In the worker: render each frame of a batch (what :meth:`ProcessSkillExecutor.render_ahead` sends)."""
+    return [render() for render in recipes]
 
 
 class ProcessSkillExecutor:
@@ -169,7 +115,6 @@ class ProcessSkillExecutor:
     def __init__(self, *, block: bool) -> None:
         self.block = block
         self._futures: list[Future] = []
-        self._futures_lock = threading.Lock()
         self._thread: ThreadPoolExecutor | None = None
         # Sends the jobs that waited for a render-ahead batch: the batch's done-callback runs on the pool's manager
         # thread, which must not pack shared memory or submit to its own pool (it could rebuild a broken one).
@@ -180,11 +125,8 @@ class ProcessSkillExecutor:
 
     def render_ahead(self, frames: Sequence[Any]) -> None:
         """Have the process render these frames' images (those marked ``render_ahead`` and not yet rendered),
-        a batch at a time, straight into one shared block per batch (a close-up's intrinsics give its image's
-        size); each frame keeps a read-only view of its image there when the batch is back, and a later job
-        names the block rather than copying the images (:mod:`mission.shared_arrays`), so the mission copies
-        none of them. A frame a job takes before then travels as its recipe and renders in that job: the same
-        bytes either way."""
+        a batch at a time; each frame keeps its image when it comes back. A frame a job takes before then
+        travels as its recipe and renders in that job: the same bytes either way."""
         if self._no_shared_memory:
             return
         self._ahead.extend(f for f in frames if getattr(f, "render_ahead", False) and f.recipe is not None)
@@ -193,33 +135,25 @@ class ProcessSkillExecutor:
         pairs = [(f, f.recipe) for f in self._ahead if f.recipe is not None]  # not rendered meanwhile (read here)
         self._ahead = []
         batch = [f for f, _ in pairs]
-        shapes = [(f.intrinsics.height, f.intrinsics.width, 3) for f in batch]  # a close-up's lens is its image's
-        offsets = np.cumsum([0] + [-(-int(np.prod(shape)) // _ALIGN) * _ALIGN for shape in shapes]).tolist()
-        places = list(zip(offsets, shapes))
         try:
-            block = SharedBlock(offsets[-1])
-            packed, own = pack((render_into, ([r for _, r in pairs], block.name, places)))
+            packed, block = pack((render_all, ([r for _, r in pairs],)))
         except (pickle.PicklingError, TypeError, AttributeError):
             return  # a render that cannot travel: the frame renders where it is read
         except OSError:
             self._no_shared_memory = True
             return
-        future = _submit(packed, own)
-        self._track(future)
+        future = _submit(packed, block)
+        self._futures.append(future)
         for frame in batch:
             self._rendering[id(frame)] = future
-        held = [block]  # let go once the frames have their views: a done future keeps its callbacks
 
-        def keep(done: Future) -> None:  # the images stay in the batch's block, which their frames now keep
+        def keep(done: Future) -> None:
             if not done.cancelled() and done.exception() is None:
-                for frame, (offset, shape), fits in zip(batch, places, done.result()):
-                    if fits:
-                        frame.provide(held[0].view(offset, shape, np.uint8))
+                for frame, image in zip(batch, done.result()):
+                    frame.provide(image)
             for frame in batch:  # the ids are the batch's frames' while it holds them, so this drops only its own
                 if self._rendering.get(id(frame)) is done:
                     del self._rendering[id(frame)]
-            held.clear()
-            batch.clear()
         future.add_done_callback(keep)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> SkillJob:
@@ -230,7 +164,7 @@ class ProcessSkillExecutor:
         if not batches:
             return SkillJob(self._start(fn, *args))
         job: Future = Future()
-        self._track(job)
+        self._futures.append(job)
         waiting = [len(batches)]
         lock = threading.Lock()
 
@@ -281,21 +215,14 @@ class ProcessSkillExecutor:
             self._no_shared_memory = True
             return self._on_thread(fn, *args)
         future = _submit(packed, block)
-        self._track(future)
+        self._futures.append(future)
         return future
-
-    def _track(self, future: Future) -> None:
-        """Keep ``future`` for :meth:`shutdown` to cancel, dropping those done: a done future keeps what its
-        callbacks hold (a batch's block, a job's kept blocks), which would otherwise stay for the whole mission."""
-        with self._futures_lock:  # the mission's thread and the sender's both start jobs
-            self._futures = [f for f in self._futures if not f.done()]
-            self._futures.append(future)
 
     def _on_thread(self, fn: Callable[..., Any], *args: Any) -> Future:
         if self._thread is None:
             self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="skill")
         future = self._thread.submit(fn, *args)
-        self._track(future)
+        self._futures.append(future)
         return future
 
     def shutdown(self) -> None:
@@ -319,20 +246,17 @@ def _settle(job: Future, done: Future) -> None:
 
 
 def _submit(packed: Packed, block: Any) -> Future:
-    """``packed`` to the process (a new one if the last died: killed, out of memory); its block freed after,
-    and the kept blocks it names held until then."""
+    """``packed`` to the process (a new one if the last died: killed, out of memory); its block freed after."""
     try:
         future = _shared_pool().submit(run_packed, packed)
     except BrokenProcessPool:
         future = _shared_pool().submit(run_packed, packed)
-    held = [block, packed.keep]  # let go when done: a done future keeps its callbacks
-    future.add_done_callback(lambda _: _release(*held) or held.clear())
+    if block is not None:
+        future.add_done_callback(lambda _: _release(block))
     return future
 
 
-def _release(block: Any, keep: tuple[Any, ...]) -> None:
-    """The sender's end of a job's shared block: gone once the worker has answered (and the kept blocks it
-    named are no longer held for it: ``keep`` goes with this call)."""
-    if block is not None:
-        block.close()
-        block.unlink()
+def _release(block: Any) -> None:
+    """The sender's end of a job's shared block: gone once the worker has answered."""
+    block.close()
+    block.unlink()

@@ -4,7 +4,6 @@ frames render there, and a mission gives the same journal, byte for byte, as wit
 from __future__ import annotations
 
 import concurrent.futures
-import gc
 import json
 import multiprocessing
 import os
@@ -29,8 +28,8 @@ from hardware.sim.lazy_frame import LazyCameraFrame
 from hardware.sim.robot import RobotConfig
 from hardware.sim.world import Casualty, Site, Vitals, World
 from mission.mission_config import MissionParams, WindowTimes
-from mission.shared_arrays import MIN_SHARED_BYTES, _block_of, pack, unpack
-from mission.skill_process import RENDER_BATCH, WORKER_NICENESS, WORKERS, ProcessSkillExecutor
+from mission.shared_arrays import MIN_SHARED_BYTES, pack, unpack
+from mission.skill_process import RENDER_BATCH, WORKERS, ProcessSkillExecutor
 
 WORLD = World(site=Site(0, 0, 12, 10), origin=GeoOrigin(39.0, -77.0),
               casualties=(Casualty("A", 6.0, 5.0, heading=0.3, tag_id=7, vitals=Vitals(heart_rate_bpm=96.0)),))
@@ -116,72 +115,6 @@ def test_close_ups_rendered_ahead_come_back_with_the_bytes_they_would_render_her
         np.testing.assert_array_equal(f.image, face.frame(f.stamp))
 
 
-def test_a_read_only_array_goes_to_shared_memory_once_and_a_writable_one_with_every_job() -> None:
-    """A texture (read-only: it cannot change) travels with every batch of its renderer's frames: it is copied
-    into a block of its own once and named after; a writable array may change between jobs, so each copies it."""
-    table = np.arange(MIN_SHARED_BYTES // 8 * 3, dtype=np.float64)
-    table.flags.writeable = False
-    scratch = np.ones(MIN_SHARED_BYTES // 8 * 2)
-    first, own_first = pack((table, scratch))
-    second, own_second = pack({"again": table, "scratch": scratch})
-    own_third = None
-    try:
-        assert first.kept == second.kept and len(first.kept) == 1  # the table: one kept block, named twice
-        assert own_first is not None and own_second is not None and len(first.places) == len(second.places) == 1
-        scratch[:] = 7.0  # what a later job sees of a writable array is what it holds then
-        third, own_third = pack(scratch)
-        (t, s), view = unpack(first)
-        np.testing.assert_array_equal(t, table)
-        np.testing.assert_array_equal(s, 1.0)
-        got, view_third = unpack(third)
-        np.testing.assert_array_equal(got, 7.0)
-        del t, s, got
-        view.close()
-        view_third.close()
-    finally:
-        for own in (own_first, own_second, own_third):
-            if own is not None:
-                own.close()
-                own.unlink()
-    name = first.kept[0]
-    assert Path("/dev/shm", name).exists()
-    del table, first, second, third
-    gc.collect()
-    assert not Path("/dev/shm", name).exists()  # gone with the array and the jobs that named it
-
-
-def test_a_batch_rendered_ahead_lies_in_one_block_that_its_skill_job_takes_without_a_copy() -> None:
-    """The process renders a batch straight into one shared block; the frames keep views of it, and the window's
-    job (and its evidence's) name that block instead of copying the images into a block of their own. The block
-    goes with its frames: the executor, which lasts the mission, keeps none of it."""
-    face = FaceView(FaceViewConfig(seed=6, width=96, height=64))  # an image large enough for shared memory
-    k = Intrinsics(60.0, 60.0, 48.0, 32.0, 96, 64)
-    frames = [LazyCameraFrame(stamp=i / 15, intrinsics=k, camera_to_world=np.eye(4), source="gimbal_camera:face:A",
-                              render=CloseUpRender(face.frame, i / 15), render_ahead=True) for i in range(RENDER_BATCH)]
-    executor = ProcessSkillExecutor(block=True)
-    try:
-        executor.render_ahead(frames)
-        concurrent.futures.wait(list(executor._futures))
-        executor.submit(len, [1]).result()  # answered after the batch's: the frames have their images
-        blocks = {id(_block_of(f.image)[0]) for f in frames if _block_of(f.image) is not None}
-        assert all(f.rendered for f in frames) and len(blocks) == 1
-        assert not frames[0].image.flags.writeable  # a view of shared memory: no one here writes it
-        packed, own = pack((len, (frames,)))
-        assert own is None and len(packed.kept) == 1  # nothing copied: the job names the batch's block
-        (_, (got,)), view = unpack(packed)
-        assert all(np.array_equal(a.image, b.image) for a, b in zip(got, frames))
-        np.testing.assert_array_equal(got[5].image, face.frame(5 / 15))
-        del got
-        view.close()
-        assert executor.submit(len, frames).result() == RENDER_BATCH  # a job in flight names the block too
-        name = _block_of(frames[0].image)[0].name
-        del frames, packed
-        gc.collect()
-        assert not Path("/dev/shm", name).exists()
-    finally:
-        executor.shutdown()
-
-
 def _unrendered(frames: list) -> int:
     """In a skill process: how many of the frames arrived as recipes (to render here) rather than as images."""
     return sum(isinstance(f, LazyCameraFrame) and not f.rendered for f in frames)
@@ -237,26 +170,6 @@ def test_two_jobs_run_at_once_in_two_processes() -> None:
         finally:
             executor.shutdown()
     assert len(pids) == 2 and os.getpid() not in pids
-
-
-def test_the_skill_processes_run_below_the_mission_s_priority() -> None:
-    """The tick loop is the critical path; the skills' answers wait until the analyses are filed. Both processes
-    (held at a barrier so each answers) are WORKER_NICENESS steps nicer than this one."""
-    executor = ProcessSkillExecutor(block=True)
-    with multiprocessing.Manager() as manager:
-        barrier = manager.Barrier(2)
-        try:
-            jobs = [executor.submit(_niceness_at, barrier) for _ in range(2)]
-            seen = {job.result() for job in jobs}
-        finally:
-            executor.shutdown()
-    assert len(seen) == 2 and {nice for _, nice in seen} == {min(os.nice(0) + WORKER_NICENESS, 19)}
-
-
-def _niceness_at(barrier) -> tuple[int, int]:
-    """In a skill process: (its pid, its niceness), once another job waits too."""
-    barrier.wait(timeout=60)
-    return os.getpid(), os.nice(0)
 
 
 def test_a_job_that_cannot_be_pickled_runs_on_a_thread() -> None:

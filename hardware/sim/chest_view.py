@@ -94,10 +94,6 @@ class ChestView:
         # Torso and silhouette in one four-channel texture: one remap per frame samples both (each channel is
         # interpolated with the same weights as alone, so the values are those of two remaps).
         self._body_bgra = np.ascontiguousarray(np.dstack([body, alpha]))
-        # Read-only, as they never change after this: a skill process that renders this view's frames is sent
-        # them once, not with every batch of frames (mission.shared_arrays keeps a read-only array's copy).
-        for table in (self._body_bgra, self._floor_tex, self._breath_starts, self._breath_depths):
-            table.flags.writeable = False
 
     # ----------------------------------------------------------------- breathing
     def _breath_schedule(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -90,14 +90,8 @@ class FaceView:
         self._flicker_hz = rng.uniform(0.5, 3.0, size=5)
         self._flicker_phase = rng.uniform(0.0, 2.0 * np.pi, size=5)
         h, w = config.height, config.width
-        x_rel = (np.arange(w, dtype=np.float32) - w / 2) / w
-        x_rel.flags.writeable = False
-        self._x_rel = np.broadcast_to(x_rel, (h, w))
+        self._x_rel = np.broadcast_to((np.arange(w, dtype=np.float32) - w / 2) / w, (h, w))
         self._signature_bgr = np.array(PULSE_SIGNATURE_RGB[::-1], dtype=np.float32)
-        # Read-only, as they never change after this: a skill process that renders this view's frames is sent
-        # them once, not with every batch of frames (mission.shared_arrays keeps a read-only array's copy).
-        for table in (self._background, self._face_bgra, self._perfusion):
-            table.flags.writeable = False
 
     def pulse(self, t: float) -> float:
         """The pulse waveform at ``t`` in [-1, 1]: systolic upstroke plus a dicrotic wave, with slow HRV."""
