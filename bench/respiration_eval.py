@@ -8,9 +8,12 @@ A null rate counts as a miss in "within ±3"; "answered" and "acc. when answered
     python bench/respiration_eval.py --n 0.3    # a smaller share of every group
     python bench/respiration_eval.py --offfamily A,B   # also the frozen out-of-family sets, side by side
     python bench/respiration_eval.py --n 0 --offfamily A,B --jobs 2   # only the out-of-family sets
+    python bench/respiration_eval.py --n 0 --dev 8 --jobs 2   # the dev generator (bench/respiration_dev)
 
 The out-of-family sets (``bench/offfamily``) are drawn by a generator written apart from the renderer the
 skill was tuned on; set A printed the figures before the skill changed, set B was never looked at while tuning.
+The dev set (``bench/respiration_dev``) is a third generator the rigid-motion separation and the breath count
+were developed against: in-family to the skill now, printed so a change can be checked without sets A and B.
 """
 
 from __future__ import annotations
@@ -155,12 +158,18 @@ def main() -> None:
     parser.add_argument("--misses", action="store_true", help="also list every clip a method got wrong")
     parser.add_argument("--offfamily", default="", help="frozen out-of-family sets to evaluate, e.g. A,B")
     parser.add_argument("--jobs", type=int, default=1, help="processes for the out-of-family sets (default 1)")
+    parser.add_argument("--dev", type=int, default=0, help="clips per family of the dev generator (default 0)")
     args = parser.parse_args()
     if args.n > 0:
         rows = evaluate(bench_set(args.n), tuple(args.methods.split(",")))
         report(rows)
         if args.misses:
             print_misses(rows)
+    if args.dev > 0:
+        from respiration_dev.evaluate import main_dev
+
+        print()
+        main_dev(args.dev, args.jobs, args.misses)
     if args.offfamily:
         from offfamily.evaluate import evaluate_set, print_misses as offfamily_misses, report as offfamily_report
         from offfamily.manifest import DriftError

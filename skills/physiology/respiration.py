@@ -31,8 +31,12 @@ import numpy as np
 
 from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
-from skills.physiology.arrhythmia import ArrhythmiaParams, SegmentSpectrum, cell_power, judge_rhythm, segment_spectrum
+from skills.physiology.arrhythmia import (ArrhythmiaParams, RhythmVerdict, SegmentSpectrum, cell_power, judge_rhythm,
+                                          segment_spectrum)
+from skills.physiology.body_layer import BodyLayerParams, BodyMotion, separate_body_motion
+from skills.physiology.breath_count import BreathCount, BreathCountParams, count_breaths
 from skills.physiology.breathing_spectrum import SpectralSums, parabolic_peak
+from skills.physiology.cell_store import CellStore
 from skills.physiology.motion_separation import LargeMotionDetector, MotionSeparationParams, merge_spans
 from skills.physiology.respiration_common import FarnebackParams, FrameChecks, RespirationResult, Roi, prepare_gray
 from skills.physiology.respiration_thesis import ThesisEstimator, ThesisParams
@@ -71,6 +75,10 @@ class RobustParams:
     farneback: FarnebackParams = field(default_factory=FarnebackParams)
     motion: MotionSeparationParams = field(default_factory=MotionSeparationParams)
     rhythm: ArrhythmiaParams = field(default_factory=ArrhythmiaParams)
+    body: BodyLayerParams = field(default_factory=BodyLayerParams)
+    count: BreathCountParams = field(default_factory=BreathCountParams)
+    waveform_confidence: float = 0.2
+    store_bin_s: float = 0.2
 
     def __post_init__(self) -> None:
         if not 0.0 < self.rr_min_bpm < self.rr_max_bpm:
@@ -120,6 +128,8 @@ class RespirationEstimator:
         self._removed: list[float] = []
         self._dt_sum = 0.0
         self._pairs = 0
+        self._store: CellStore | None = None
+        self._cell_xy = np.empty((0, 2))
 
     # ------------------------------------------------------------------ streaming
     def push(self, stamp: float, image: np.ndarray) -> None:
@@ -142,9 +152,10 @@ class RespirationEstimator:
         flow = p.farneback.flow(prev, gray)
         gh, gw = self._grid
         cells = cv2.resize(flow, (gw, gh), interpolation=cv2.INTER_AREA).reshape(-1, 2) / dt  # velocity, px/s
-        cells -= np.median(cells, axis=0)  # the camera's common translation (shake)
-        values = np.concatenate([cells[:, 0], cells[:, 1]])
         tau = 0.5 * (stamp + prev_stamp) - self._t0
+        self._store.add(tau, cells)
+        cells = cells - np.median(cells, axis=0)  # the camera's common translation (shake)
+        values = np.concatenate([cells[:, 0], cells[:, 1]])
         self._dt_sum += dt
         self._pairs += 1
         self._pending.append((tau, values, score))
@@ -174,6 +185,10 @@ class RespirationEstimator:
         self._segment_sums = {length: SpectralSums(self._omega, n_signals) for length in p.rhythm.segment_s}
         self._detector = LargeMotionDetector(p.motion, w)
         self._detector.reset(gray)
+        gh, gw = self._grid
+        self._store = CellStore(gh * gw, bin_s=p.store_bin_s)
+        ys, xs = np.mgrid[0:gh, 0:gw]
+        self._cell_xy = np.column_stack([(xs.ravel() + 0.5) * w / gw, (ys.ravel() + 0.5) * h / gh])
 
     def _commit(self, tau: float, values: np.ndarray, dropped: bool) -> None:
         if dropped:
@@ -238,6 +253,31 @@ class RespirationEstimator:
         explained, variance = cell_power(total)
         if variance.max() <= 1e-9:
             return self._null("no motion at all in the window (static scene)", spans, diagnostics)
+        vote = self._vote(explained, variance, kept_s, survival)
+        if vote is None:
+            mask_n = int(self._vote_mask(explained, variance, kept_s)[0].sum())
+            return self._null(f"only {mask_n} image cells show periodic motion in the breathing band",
+                              spans, diagnostics)
+        rr, mask, j, terms = vote
+        diagnostics.update({"voting_cells": int(mask.sum()), "cells": int(len(mask)), "raw_rr_bpm": round(rr, 2)})
+        times, velocities = self._store.signals(removed)
+        motion = separate_body_motion(times, velocities, self._cell_xy, self._omega, p.body)
+        at_rate = motion.at(j) if motion is not None else None
+        if at_rate is not None:
+            diagnostics["body_motion"] = {"body_cells": int(motion.body.sum()),
+                                          "rigid_share_at_rate": round(at_rate.rigid_share, 3),
+                                          "sideways_share_at_rate": round(at_rate.sideways_share, 3)}
+        if at_rate is not None and at_rate.is_body_motion(p.body):
+            return self._separated(motion, rr, kept_s, survival, spans, diagnostics)
+        verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
+        shake_free = velocities - np.nanmedian(velocities, axis=1, keepdims=True)
+        count = count_breaths(shake_free[:, mask], self._store.bin_s, p.count)
+        return self._finish(rr, terms, verdict, count, spans, diagnostics)
+
+    def _vote_mask(self, explained: np.ndarray, variance: np.ndarray,
+                   kept_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(voting cells, each cell's dominant rate index, each cell's share of in-band energy per rate)."""
+        p = self.params
         step_hz = float(self._freqs[1] - self._freqs[0]) / 60.0
         band_energy = explained.sum(axis=1) * step_hz * kept_s  # Parseval: each cell's in-band variance
         share = np.minimum(explained / np.maximum(band_energy[:, None], 1e-12), 1.0)
@@ -245,11 +285,18 @@ class RespirationEstimator:
         peak = share[np.arange(len(idx)), idx]
         gate = max(float(np.percentile(peak, p.percentile)), p.min_peak_share)
         mask = (idx > 0) & (idx < len(self._freqs) - 1) & (peak >= gate) & (variance > 1e-9)
-        if mask.sum() < 3:
-            return self._null(f"only {int(mask.sum())} image cells show periodic motion in the breathing band",
-                              spans, diagnostics)
+        return mask, idx, share
 
-        # The vote: the voters' normalised spectra are averaged and the peak is placed between grid rates.
+    def _vote(self, explained: np.ndarray, variance: np.ndarray, kept_s: float,
+              survival: float) -> tuple[float, np.ndarray, int, dict[str, float]] | None:
+        """The vote: the voters' normalised spectra are averaged and the peak placed between grid rates.
+
+        Returns (rate, voting cells, rate index, confidence terms), or None when fewer than 3 cells vote.
+        """
+        p = self.params
+        mask, idx, share = self._vote_mask(explained, variance, kept_s)
+        if mask.sum() < 3:
+            return None
         voters = share[mask]
         spectrum = voters.mean(axis=0)
         j = int(np.argmax(spectrum))
@@ -260,20 +307,79 @@ class RespirationEstimator:
             "few cells voted": min(1.0, float(mask.sum()) / max(3.0, (1.0 - p.percentile / 100.0) * len(idx))),
             "much of the window was removed": min(1.0, survival / 0.8),
         }
+        return rr, mask, j, terms
+
+    def _separated(self, motion: BodyMotion, body_rr: float, kept_s: float, survival: float,
+                   spans: tuple[tuple[float, float], ...], diagnostics: dict[str, Any]) -> RespirationResult:
+        """The winning rate is the body's rigid motion: vote again on the body cells' residual.
+
+        A rate is reported only when the residual's own winner is not the body's motion too; the rhythm is
+        judged from the residual waveform's breath intervals (the short-time spectra still hold the rocking).
+        """
+        p = self.params
+        explained = motion.residual_explained.copy()
+        body_j = int(np.argmin(np.abs(self._freqs - body_rr)))
+        near = np.zeros(len(self._freqs), bool)
+        for k in (0.5, 1.0, 2.0, 3.0):  # the body's rate and the harmonics its flow leaves in the residual
+            near |= np.abs(self._freqs - k * body_rr) <= p.agree_bpm * max(1.0, k)
+        explained[:, near] = 0.0  # what the rigid fit left of the body's own rate is not breathing
+        vote = self._vote(explained, motion.residual_variance, kept_s, survival)
+        why = (f"body motion: the winning rate {body_rr:.1f} BPM is the body's rigid sideways motion, and no "
+               f"breathing separates from it")
+        diagnostics["body_motion"]["separated_from_bpm"] = round(body_rr, 2)
+        if vote is None:
+            return self._null(why, spans, diagnostics)
+        rr, mask, j, terms = vote
+        at_rate = motion.at(j)
+        diagnostics.update({"voting_cells": int(mask.sum()), "raw_rr_bpm": round(rr, 2)})
+        diagnostics["body_motion"].update({"residual_rr_bpm": round(rr, 2),
+                                           "residual_rigid_share": round(at_rate.rigid_share, 3)})
+        if at_rate.is_body_motion(p.body) or body_j == j:
+            return self._null(why, spans, diagnostics)
+        count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count)
+        return self._finish(rr, terms, None, count, spans, diagnostics)
+
+    def _finish(self, rr: float, terms: dict[str, float], verdict: RhythmVerdict | None, count: BreathCount | None,
+                spans: tuple[tuple[float, float], ...], diagnostics: dict[str, Any]) -> RespirationResult:
+        """Rate, rhythm and confidence from the vote, the spectral rhythm verdict and the breath count.
+
+        No rhythm flag without a breathing waveform: the confidence terms other than the voters' agreement
+        (which irregular breathing lowers by its nature) must reach ``waveform_confidence``. When the rhythm
+        is irregular or pauses, the rate is the breaths counted over the window, not the spectral peak.
+        """
+        p = self.params
         confidence = float(np.prod(list(terms.values())))
-        diagnostics.update({"voting_cells": int(mask.sum()), "cells": int(len(idx)), "raw_rr_bpm": round(rr, 2),
-                            "confidence_terms": {k: round(v, 3) for k, v in terms.items()}})
-        verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
-        diagnostics["rhythm"] = verdict.evidence
+        waveform = float(np.prod([v for k, v in terms.items() if k != "voters disagree on the rate"]))
+        diagnostics["confidence_terms"] = {k: round(v, 3) for k, v in terms.items()}
+        diagnostics["rhythm"] = dict(verdict.evidence) if verdict is not None else {}
+        if count is not None:
+            diagnostics["rhythm"]["breath_count"] = count.evidence()
+        if waveform < p.waveform_confidence:
+            reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: no breathing waveform"
+            why = "no breathing waveform to judge the rhythm on"
+            return RespirationResult(None, confidence, reason, None, why, None, spans, self.method, diagnostics)
+        arrhythmic = verdict.arrhythmic if verdict is not None else None
+        apnoea = verdict.apnoea if verdict is not None else None
+        rhythm_reason = verdict.reason if verdict is not None else None
+        if count is not None:
+            arrhythmic = bool(arrhythmic) or count.irregular or count.pause
+            apnoea = bool(apnoea) or count.longest_pause_s >= p.count.apnoea_s
+            rhythm_reason = None
+        elif verdict is None:
+            rhythm_reason = "too few breaths on the separated waveform to judge the rhythm"
         reason = None
-        if verdict.apnoea or verdict.arrhythmic:
-            what = "apnoea pauses" if verdict.apnoea else "arrhythmic breathing"
-            reason = f"{what}: the dominant rhythm ({rr:.1f} BPM) is not the window's mean rate"
+        if arrhythmic or apnoea:
+            if count is None:
+                what = "apnoea pauses" if apnoea else "arrhythmic breathing"
+                reason = f"{what}: the dominant rhythm ({rr:.1f} BPM) is not the window's mean rate"
+            else:
+                rr = count.rate_bpm
+                confidence = waveform
         elif confidence < p.min_confidence:
             weakest = min(terms, key=terms.__getitem__)
             reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: {weakest}"
-        return RespirationResult(rr if reason is None else None, confidence, reason, verdict.arrhythmic,
-                                 verdict.reason, verdict.apnoea, spans, self.method, diagnostics)
+        return RespirationResult(rr if reason is None else None, confidence, reason, arrhythmic,
+                                 rhythm_reason, apnoea, spans, self.method, diagnostics)
 
     def _snapshot(self) -> tuple[SpectralSums, list[float]]:
         """The whole-window sums including frames not yet committed, and the removed sample times."""

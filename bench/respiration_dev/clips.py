@@ -1,0 +1,239 @@
+"""The respiration DEV generator: chest clips with nuisances as randomised families (the `--dev` group).
+
+Written apart from both the simulator's chest view (``hardware/sim/chest_view.py``) and the frozen
+out-of-family sets (``bench/offfamily``, never read while writing this), so the skill has a third, different
+renderer to be developed against. It is in-family to the skill once tuned on it: the frozen sets A and B,
+not this, are the out-of-family figure.
+
+A scene is a static floor and a body layer (a soft ellipse of its own texture) that moves rigidly (translation
+and a small rotation about a pivot below the chest) over it; the breath is a local, non-rigid swelling and
+rise of the chest inside the body layer. The camera shakes a little; lighting drifts; noise and JPEG follow.
+Families: ``still``, ``rocking`` (whole-clip or a bout, 0.1-1.2 Hz, 4-10 px at 160 px width), ``shift``
+(one move of up to 25 px in about a second), ``irregular`` (slow/fast/paused phases every few seconds),
+``apnoea`` (long pauses) and ``nosignal`` (a forehead close-up, no breathing).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+FAMILIES = ("still", "rocking", "shift", "irregular", "apnoea", "nosignal")
+SEED_BASE = 5_550_000  # disjoint from the tests (< 1000), respiration_eval (900_000+) and the frozen sets
+
+
+@dataclass(frozen=True)
+class DevClip:
+    """One dev clip: its family, size, frame rate, length and the seed that fixes everything else."""
+
+    family: str
+    seed: int
+    width: int
+    height: int
+    fps: float
+    duration_s: float
+
+
+def dev_set(per_family: int = 8) -> list[DevClip]:
+    """``per_family`` clips of each family; most are small so the whole set runs in a few minutes."""
+    rng = np.random.default_rng(SEED_BASE)
+    clips = []
+    for f_index, family in enumerate(FAMILIES):
+        for i in range(per_family):
+            big = rng.uniform() < 0.15
+            width = int(rng.integers(400, 721)) if big else int(rng.integers(160, 240))
+            height = int(width * rng.uniform(0.6, 0.85)) // 2 * 2
+            fps = float(rng.choice([12.0, 15.0])) if big else float(rng.choice([12.0, 15.0, 20.0, 30.0, 60.0]))
+            duration = float(rng.uniform(10.0, 15.0)) if big or fps > 30 else float(rng.uniform(14.0, 40.0))
+            if family in ("irregular", "apnoea"):
+                duration = max(duration, 20.0)
+            clips.append(DevClip(family, SEED_BASE + 1000 * f_index + i, width, height, fps, duration))
+    return clips
+
+
+def _texture(rng: np.random.Generator, h: int, w: int, colour: np.ndarray, scale: float) -> np.ndarray:
+    """Band-limited noise at a random grain with a few blobs and stripes: something for the flow to track."""
+    octaves = np.zeros((h, w), np.float32)
+    for s in (scale, scale * 2.5, scale * 6.0):
+        small = rng.standard_normal((max(2, int(h / s)), max(2, int(w / s)))).astype(np.float32)
+        octaves += cv2.resize(small, (w, h), interpolation=cv2.INTER_CUBIC) / (1 + s / scale)
+    if rng.uniform() < 0.5:
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        angle = rng.uniform(0, np.pi)
+        octaves += 0.6 * np.sin((xx * np.cos(angle) + yy * np.sin(angle)) / rng.uniform(3.0, 9.0))
+    octaves /= max(float(octaves.std()), 1e-6)
+    tex = colour[None, None, :] * (1.0 + rng.uniform(0.15, 0.35) * octaves[..., None])
+    return np.clip(tex, 0, 255).astype(np.float32)
+
+
+class BreathSchedule:
+    """Breaths as (start, duration, depth) with pauses between; phase(t) counts breaths (the truth)."""
+
+    def __init__(self, family: str, rate_bpm: float, horizon_s: float, rng: np.random.Generator) -> None:
+        starts, durs, depths = [], [], []
+        t = -float(rng.uniform(0.0, 60.0 / rate_bpm))
+        block_end, mult, pause_next = t, 1.0, False
+        while t < horizon_s + 5.0:
+            if family == "irregular" and t >= block_end:
+                kind = rng.choice(["slow", "fast", "pause", "normal"], p=[0.3, 0.3, 0.25, 0.15])
+                mult = {"slow": rng.uniform(0.45, 0.7), "fast": rng.uniform(1.4, 1.9), "normal": 1.0,
+                        "pause": 1.0}[kind]
+                pause_next = kind == "pause"
+                block_end = t + float(rng.uniform(3.0, 7.0))
+            if family == "apnoea" and t >= block_end:
+                if starts:
+                    t += float(rng.uniform(8.0, 14.0))
+                block_end = t + float(rng.uniform(6.0, 12.0))
+            if pause_next:
+                t += float(rng.uniform(2.0, 4.0))
+                pause_next = False
+            jitter = 0.04 if family not in ("irregular",) else 0.12
+            d = 60.0 / (rate_bpm * mult) * float(np.exp(jitter * rng.standard_normal()))
+            starts.append(t)
+            durs.append(d)
+            depths.append(float(np.exp((0.25 if family == "irregular" else 0.06) * rng.standard_normal())))
+            t += d
+        self.starts, self.durs, self.depths = np.array(starts), np.array(durs), np.array(depths)
+
+    def phase(self, t: float) -> float:
+        """Breaths completed by ``t`` (fractional inside a breath, flat during a pause)."""
+        i = int(np.searchsorted(self.starts, t, side="right") - 1)
+        if i < 0:
+            return 0.0
+        return i + min(1.0, (t - self.starts[i]) / self.durs[i])
+
+    def wave(self, t: float) -> float:
+        """Chest excursion in [0, depth]: a quick inhalation and a slower exhalation."""
+        i = int(np.searchsorted(self.starts, t, side="right") - 1)
+        if i < 0:
+            return 0.0
+        u = (t - self.starts[i]) / self.durs[i]
+        if u >= 1.0:
+            return 0.0
+        v = 0.5 * u / 0.4 if u < 0.4 else 0.5 + 0.5 * (u - 0.4) / 0.6
+        return self.depths[i] * 0.5 * (1.0 - np.cos(2 * np.pi * v))
+
+    def mean_rate_bpm(self, t0: float, t1: float) -> float:
+        """Breaths counted per minute over [t0, t1]: what the scorer's average compares against."""
+        return 60.0 * (self.phase(t1) - self.phase(t0)) / (t1 - t0)
+
+
+class DevScene:
+    """Renders one dev clip; ``frame(t)`` is a pure function of the clip and ``t``."""
+
+    def __init__(self, clip: DevClip) -> None:
+        self.clip = clip
+        rng = np.random.default_rng([clip.seed, 31337])
+        h, w, s = clip.height, clip.width, clip.width / 160.0
+        self.scale = s
+        self.rate_bpm = float(rng.uniform(7.0, 38.0) if clip.family in ("still", "rocking", "shift")
+                              else rng.uniform(12.0, 24.0))
+        self.breaths = BreathSchedule(clip.family, self.rate_bpm, clip.duration_s + 1.0, rng)
+        self.close_up = clip.family == "nosignal"
+        skin = np.array([rng.uniform(90, 150), rng.uniform(110, 170), rng.uniform(150, 220)])
+        cloth = rng.uniform(40, 200, size=3)
+        floor = rng.uniform(60, 170, size=3)
+        self.floor = _texture(rng, h, w, floor, float(rng.uniform(2.0, 6.0)) * s)
+        pad = int(0.35 * w)
+        self.pad = pad
+        self.body = _texture(rng, h + 2 * pad, w + 2 * pad, skin if self.close_up else cloth,
+                             float(rng.uniform(1.5, 5.0)) * s)
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        self.xx, self.yy = xx, yy
+        if self.close_up:  # the forehead fills the frame: no background, no breath
+            self.mask = np.ones((h + 2 * pad, w + 2 * pad), np.float32)
+        else:
+            by, bx = np.mgrid[0:h + 2 * pad, 0:w + 2 * pad].astype(np.float32)
+            cx, cy = pad + w * rng.uniform(0.4, 0.6), pad + h * rng.uniform(0.45, 0.6)
+            ax, ay = w * rng.uniform(0.25, 0.42), h * rng.uniform(0.45, 0.8)
+            r = ((bx - cx) / ax) ** 2 + ((by - cy) / ay) ** 2
+            self.mask = np.clip((1.0 - r) / 0.15, 0.0, 1.0).astype(np.float32)
+        self.chest = (w * rng.uniform(0.4, 0.6), h * rng.uniform(0.35, 0.55))
+        self.chest_sigma = w * rng.uniform(0.12, 0.22)
+        self.breath_px = 0.0 if self.close_up else float(rng.uniform(0.8, 2.2)) * s  # peak rise
+        self.swell = float(rng.uniform(0.01, 0.04))
+        self.pivot = (w * rng.uniform(0.3, 0.7), h * rng.uniform(1.2, 2.0))
+        self.shake_px = float(rng.uniform(0.0, 0.4)) * s
+        self.shake_f = rng.uniform(0.5, 4.0, size=(2, 4))
+        self.shake_p = rng.uniform(0, 2 * np.pi, size=(2, 4))
+        self.light = (float(rng.uniform(0.0, 0.15)), float(rng.uniform(0.01, 0.08)), float(rng.uniform(0, 6.3)))
+        self.noise = float(rng.uniform(0.5, 4.0))
+        self.jpeg = int(rng.choice([35, 50, 70, 85, 95]))
+        self.motion = self._motion(rng, clip)
+
+    def _motion(self, rng: np.random.Generator, clip: DevClip) -> dict:
+        s = self.scale
+        if clip.family == "rocking":
+            whole = rng.uniform() < 0.7
+            start = 0.0 if whole else float(rng.uniform(1.0, 0.5 * clip.duration_s))
+            length = clip.duration_s + 1.0 if whole else float(rng.uniform(4.0, 10.0))
+            return {"kind": "rocking", "f": float(rng.uniform(0.1, 1.2)), "amp": float(rng.uniform(4.0, 10.0)) * s,
+                    "dir": float(rng.uniform(-0.4, 0.4)), "rot": float(rng.uniform(0.0, 0.03)),
+                    "start": start, "end": start + length, "phase": float(rng.uniform(0, 2 * np.pi))}
+        if clip.family == "shift":
+            return {"kind": "shift", "start": float(rng.uniform(0.3, 0.7)) * clip.duration_s,
+                    "length": float(rng.uniform(0.6, 1.4)), "dx": float(rng.uniform(-25, 25)) * s,
+                    "dy": float(rng.uniform(-12, 12)) * s, "rot": float(rng.uniform(-0.04, 0.04))}
+        return {"kind": "none"}
+
+    def rigid(self, t: float) -> tuple[float, float, float]:
+        """The body's rigid motion at ``t``: (dx, dy) output pixels and a rotation (rad) about the pivot."""
+        m = self.motion
+        if m["kind"] == "rocking" and m["start"] <= t <= m["end"]:
+            ramp = min(1.0, (t - m["start"]) / 0.8, (m["end"] - t) / 0.8) if m["start"] > 0 else 1.0
+            wave = ramp * np.sin(2 * np.pi * m["f"] * t + m["phase"])
+            return (m["amp"] * wave * np.cos(m["dir"]), m["amp"] * wave * np.sin(m["dir"]), m["rot"] * wave)
+        if m["kind"] == "shift":
+            u = float(np.clip((t - m["start"]) / m["length"], 0.0, 1.0))
+            e = 0.5 * (1.0 - np.cos(np.pi * u))
+            return m["dx"] * e, m["dy"] * e, m["rot"] * e
+        return 0.0, 0.0, 0.0
+
+    def frame(self, t: float) -> np.ndarray:
+        """The BGR uint8 frame at ``t``."""
+        h, w = self.clip.height, self.clip.width
+        sx = self.shake_px * float(np.sum(np.sin(2 * np.pi * self.shake_f[0] * t + self.shake_p[0]))) / 2.0
+        sy = self.shake_px * float(np.sum(np.sin(2 * np.pi * self.shake_f[1] * t + self.shake_p[1]))) / 2.0
+        # output pixel -> scene pixel (undo the camera shake), then scene -> body (undo the rigid motion)
+        x, y = self.xx - sx, self.yy - sy
+        floor = cv2.remap(self.floor, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        dx, dy, rot = (np.float32(v) for v in self.rigid(t))
+        px, py = np.float32(self.pivot[0]), np.float32(self.pivot[1])
+        c, s = np.float32(np.cos(-rot)), np.float32(np.sin(-rot))
+        ux, uy = x - dx - px, y - dy - py
+        bx, by = c * ux - s * uy + px, s * ux + c * uy + py
+        wave = np.float32(self.breaths.wave(t))
+        if self.breath_px > 0.0:  # the chest rises (up in the image) and swells around its centre
+            cx, cy = np.float32(self.chest[0]), np.float32(self.chest[1])
+            g = np.exp(((bx - cx) ** 2 + (by - cy) ** 2) * np.float32(-0.5 / self.chest_sigma ** 2)) * wave
+            lift, swell = g * np.float32(self.breath_px), g * np.float32(self.swell)
+            bx, by = bx - swell * (bx - cx), by + lift - swell * (by - cy)
+        bx, by = (bx + self.pad).astype(np.float32), (by + self.pad).astype(np.float32)
+        body = cv2.remap(self.body, bx, by, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        alpha = cv2.remap(self.mask, bx, by, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)[..., None]
+        out = floor + alpha * (body - floor)
+        amp, drift, ph = self.light
+        gain = np.float32(1.0 + amp * np.sin(2 * np.pi * drift * t + ph))
+        noise = np.random.default_rng([self.clip.seed, int(round(t * 1000))]).standard_normal(out.shape, np.float32)
+        out = out * gain + noise * np.float32(self.noise)
+        img = np.clip(out, 0, 255).astype(np.uint8)
+        ok, buf = cv2.imencode(".jpg", img, [int(cv2.IMWRITE_JPEG_QUALITY), self.jpeg])
+        return cv2.imdecode(buf, cv2.IMREAD_COLOR) if ok else img
+
+    def stamps(self) -> np.ndarray:
+        """Frame stamps with a little jitter, as a real camera's."""
+        clip = self.clip
+        n = int(clip.duration_s * clip.fps)
+        jitter = np.random.default_rng([clip.seed, 5]).uniform(-0.1, 0.1, n) / clip.fps
+        return np.arange(n) / clip.fps + jitter + 0.15 / clip.fps
+
+    def truth(self, stamps: np.ndarray) -> dict:
+        """What a correct answer is: the mean rate (None without breathing), arrhythmic, apnoea, distress."""
+        if self.close_up:
+            return {"rate": None, "arrhythmic": None, "apnoea": None, "distress": None}
+        rate = self.breaths.mean_rate_bpm(float(stamps[0]), float(stamps[-1]))
+        irregular = self.clip.family in ("irregular", "apnoea")
+        return {"rate": rate, "arrhythmic": irregular, "apnoea": self.clip.family == "apnoea",
+                "distress": 1 if irregular or not 10.0 <= rate <= 30.0 else 0}

@@ -1,0 +1,110 @@
+"""The body's rigid motion, fitted where it lives: on the body layer, never on the static floor (issue 27).
+
+A casualty who rocks or sways moves the whole torso rigidly (a translation and a small rotation) over a
+static background; the breath is a non-rigid motion of the chest inside that layer. Subtracting one common
+motion from every cell (the median) makes the floor cells carry minus the rocking and vote for it. Here:
+
+1. the camera's own shake is what the stillest cells share (``reference_share`` of the cells with the least
+   motion energy, which is the floor, or the body's edges on a close-up) and is removed from every cell;
+2. the body layer is the cells whose remaining motion energy is a real share of the strongest cells';
+3. per time bin, a rigid motion (translation + rotation about the layer's centroid) is fitted to the body
+   cells alone; what it does not explain is their breathing residual. Background cells neither vote nor
+   get the rigid motion subtracted.
+
+The per-rate energies let the estimator ask whether a rate is the body's rigid, sideways motion (rocking) or
+a motion inside it (breathing), and vote again on the residual.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from skills.physiology.breathing_spectrum import SpectralSums
+
+
+@dataclass(frozen=True)
+class BodyLayerParams:
+    """``reference_share``: share of cells, the stillest, whose median motion is the camera's shake.
+    ``body_energy_ratio``: a body cell's motion energy is at least this share of the 90th-percentile cell's.
+    ``rigid_share`` / ``sideways_share``: a rate is the body's own motion when the rigid fit explains at least
+    ``rigid_share`` of the body layer's energy at it and at least ``sideways_share`` of the rigid translation
+    there is horizontal (breathing lifts the chest; rocking and sway are side to side).
+    """
+
+    reference_share: float = 0.3
+    body_energy_ratio: float = 0.15
+    min_body_cells: int = 6
+    rigid_share: float = 0.6
+    sideways_share: float = 0.5
+
+
+@dataclass(frozen=True)
+class RateMotion:
+    """How the body layer moves at one rate: rigid share of its energy and the horizontal share of the rigid."""
+
+    rigid_share: float
+    sideways_share: float
+
+    def is_body_motion(self, params: BodyLayerParams) -> bool:
+        """Whether this rate is the body's rigid sideways motion rather than breathing."""
+        return self.rigid_share >= params.rigid_share and self.sideways_share >= params.sideways_share
+
+
+@dataclass(frozen=True)
+class BodyMotion:
+    """The separation of one window: which cells are body, the rigid and residual energies per rate."""
+
+    body: np.ndarray  # bool per cell
+    rigid_energy: np.ndarray  # (freqs,) energy the rigid fit explains over the body cells
+    sideways_energy: np.ndarray  # (freqs,) its horizontal-translation part
+    residual_explained: np.ndarray  # (body cells, freqs) explained variance of each body cell's residual
+    residual_variance: np.ndarray  # (body cells,)
+    residual: np.ndarray  # (T, body cells, 2) residual velocities, NaN where removed
+
+    def at(self, j: int) -> RateMotion:
+        """The layer's motion at trial rate index ``j``."""
+        rigid = float(self.rigid_energy[j])
+        residual = float(self.residual_explained[:, j].sum())
+        return RateMotion(rigid / max(rigid + residual, 1e-12), float(self.sideways_energy[j]) / max(rigid, 1e-12))
+
+
+def separate_body_motion(times: np.ndarray, velocities: np.ndarray, cell_xy: np.ndarray, omega: np.ndarray,
+                         params: BodyLayerParams) -> BodyMotion | None:
+    """Split the cells' velocities (T, cells, 2; NaN = removed bin) into rigid body motion and residual.
+
+    ``cell_xy`` (cells, 2) are the cell centres in pixels. None when too few bins or body cells remain.
+    """
+    kept = ~np.isnan(velocities).any(axis=(1, 2))
+    if kept.sum() < 10:
+        return None
+    v = velocities[kept]
+    t = times[kept]
+    energy = np.var(v, axis=0).sum(axis=1)
+    reference = energy <= np.quantile(energy, params.reference_share)
+    v = v - np.median(v[:, reference], axis=1, keepdims=True)  # the camera's shake
+    energy = np.var(v, axis=0).sum(axis=1)
+    body = energy >= params.body_energy_ratio * np.quantile(energy, 0.9)
+    if body.sum() < params.min_body_cells:
+        return None
+    vb = v[:, body]
+    r = cell_xy[body] - cell_xy[body].mean(axis=0)
+    perp = np.stack([-r[:, 1], r[:, 0]], axis=1)  # velocity of a unit rotation at each cell
+    trans = vb.mean(axis=1)  # (T, 2): least squares translation (the rotation term sums to zero)
+    rot = np.einsum("tcd,cd->t", vb, perp) / max(float((perp ** 2).sum()), 1e-12)
+    rigid = trans[:, None, :] + rot[:, None, None] * perp[None]
+    residual = vb - rigid
+    params_sums = SpectralSums(omega, 3)
+    params_sums.add(t, np.column_stack([trans, rot]))
+    explained, _ = params_sums.power()
+    n_body = int(body.sum())
+    rigid_energy = n_body * (explained[0] + explained[1]) + float((perp ** 2).sum()) * explained[2]
+    res_sums = SpectralSums(omega, 2 * n_body)
+    res_sums.add(t, residual.reshape(len(t), -1))
+    res_explained, res_var = res_sums.power()
+    res_explained = res_explained[0::2] + res_explained[1::2]
+    res_var = res_var[0::2] + res_var[1::2]
+    full = np.full((len(times), n_body, 2), np.nan)
+    full[kept] = residual
+    return BodyMotion(body, rigid_energy, n_body * explained[0], res_explained, res_var, full)

@@ -1,0 +1,112 @@
+"""Rigid body motion, a large shift, irregular breathing and a breathing-free close-up, on dev-generator clips.
+
+The clips come from ``bench/respiration_dev`` (a renderer apart from the simulator's chest view): a textured
+body layer over a static floor, with a known mean breath count. Low resolution and short, to stay fast.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skills.physiology.body_layer import BodyLayerParams, separate_body_motion
+from skills.physiology.breath_count import BreathCountParams, count_breaths
+from skills.physiology.breathing_spectrum import SpectralSums
+from skills.physiology.respiration import RespirationResult, estimate_respiration
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+from respiration_dev.clips import DevClip, DevScene  # noqa: E402
+
+
+def run(family: str, seed: int, duration_s: float, fps: float = 12.0) -> tuple[RespirationResult, dict, DevScene]:
+    scene = DevScene(DevClip(family, seed, 160, 112, fps, duration_s))
+    stamps = scene.stamps()
+    result = estimate_respiration([scene.frame(float(t)) for t in stamps], stamps)
+    return result, scene.truth(stamps), scene
+
+
+@pytest.fixture(scope="module")
+def rocking() -> tuple[RespirationResult, dict, DevScene]:
+    return run("rocking", ROCKING_SEED, 20.0)
+
+
+ROCKING_SEED = 4
+
+
+# ----------------------------------------------------------------------------- synthetic cell signals
+FREQS = np.linspace(5.0, 60.0, 111)
+OMEGA = 2 * np.pi * FREQS / 60.0
+
+
+def synthetic_cells(rock_bpm: float, breath_bpm: float, *, rock_px_s: float = 6.0, breath_px_s: float = 1.5,
+                    seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A 20 x 14 grid at 5 Hz: floor cells still, a body ellipse rocking sideways, its chest breathing up."""
+    rng = np.random.default_rng(seed)
+    gx, gy = np.meshgrid(np.arange(20) * 8.0 + 4.0, np.arange(14) * 8.0 + 4.0)
+    xy = np.column_stack([gx.ravel(), gy.ravel()])
+    body = ((xy[:, 0] - 80) / 45) ** 2 + ((xy[:, 1] - 56) / 50) ** 2 < 1.0
+    chest = body & (np.hypot(xy[:, 0] - 80, xy[:, 1] - 45) < 22)
+    t = np.arange(0.0, 30.0, 0.2) + 0.1
+    v = rng.normal(0.0, 0.1, (len(t), len(xy), 2))
+    v += rng.normal(0.0, 0.3, (len(t), 1, 2))  # camera shake: every cell
+    v[:, body, 0] += rock_px_s * np.sin(2 * np.pi * rock_bpm / 60 * t)[:, None]
+    v[:, chest, 1] += breath_px_s * np.cos(2 * np.pi * breath_bpm / 60 * t)[:, None]
+    return t, v, xy, body
+
+
+def index(bpm: float) -> int:
+    return int(np.argmin(np.abs(FREQS - bpm)))
+
+
+def test_rigid_fit_lives_on_the_body_layer_and_leaves_the_breath() -> None:
+    t, v, xy, body = synthetic_cells(rock_bpm=24.0, breath_bpm=14.0)
+    motion = separate_body_motion(t, v, xy, OMEGA, BodyLayerParams())
+    assert motion is not None
+    assert np.mean(motion.body == body) >= 0.95  # the floor is not in the body layer
+    rock, breath = motion.at(index(24.0)), motion.at(index(14.0))
+    assert rock.is_body_motion(BodyLayerParams()) and rock.rigid_share > 0.9 and rock.sideways_share > 0.95
+    assert not breath.is_body_motion(BodyLayerParams())
+    # the residual's strongest rate, over the body cells, is the breath's
+    assert abs(FREQS[int(np.argmax(motion.residual_explained.sum(axis=0)))] - 14.0) <= 0.5
+
+
+def test_a_breath_that_lifts_the_whole_chest_is_not_taken_for_rocking() -> None:
+    t, v, xy, body = synthetic_cells(rock_bpm=40.0, breath_bpm=16.0, rock_px_s=0.0, breath_px_s=2.0)
+    v[:, body, 1] += 1.0 * np.cos(2 * np.pi * 16.0 / 60 * t)[:, None]  # the whole body rises with the breath
+    motion = separate_body_motion(t, v, xy, OMEGA, BodyLayerParams())
+    assert motion is not None and not motion.at(index(16.0)).is_body_motion(BodyLayerParams())
+
+
+def waveform_velocities(rates_bpm: list[tuple[float, float]], pause: tuple[float, float] | None = None,
+                        bin_s: float = 0.2) -> tuple[np.ndarray, float]:
+    """Cells' velocities of a breath whose rate changes by phase; returns (T, 6, 2) and the true count."""
+    t = np.arange(0.0, sum(d for d, _ in rates_bpm), bin_s)
+    rate = np.concatenate([np.full(int(round(d / bin_s)), r) for d, r in rates_bpm])[:len(t)]
+    if pause is not None:
+        rate[(t >= pause[0]) & (t < pause[1])] = 0.0
+    phase = np.cumsum(rate / 60.0 * bin_s)
+    disp = 1.0 - np.cos(2 * np.pi * phase)
+    vel = np.gradient(disp, bin_s)
+    v = np.zeros((len(t), 6, 2))
+    v[:, :, 1] = vel[:, None] * np.linspace(0.5, 1.5, 6)[None]
+    v += np.random.default_rng(1).normal(0.0, 0.05, v.shape)
+    return v, float(phase[-1])
+
+
+def test_breaths_are_counted_over_slow_fast_and_paused_phases() -> None:
+    v, true_breaths = waveform_velocities([(6.0, 10.0), (6.0, 30.0), (6.0, 16.0), (6.0, 12.0)], pause=(12.0, 15.0))
+    count = count_breaths(v, 0.2, BreathCountParams())
+    assert count is not None
+    assert abs(count.breaths - true_breaths) <= 0.75
+    assert abs(count.rate_bpm - 60.0 * true_breaths / 24.0) <= 2.0
+    assert count.irregular or count.pause
+
+
+def test_a_steady_breath_counts_as_regular() -> None:
+    v, true_breaths = waveform_velocities([(24.0, 15.0)])
+    count = count_breaths(v, 0.2, BreathCountParams())
+    assert count is not None and not count.irregular and not count.pause
+    assert abs(count.breaths - true_breaths) <= 0.75
