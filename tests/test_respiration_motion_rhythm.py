@@ -74,13 +74,14 @@ def test_fast_breathing_is_distress() -> None:
     assert "outside" in outcome.diagnostics["distress_reason"]
 
 
-def test_apnoea_is_distress_and_gives_no_rate() -> None:
-    frames, stamps, _ = rendered(26.0, rate_bpm=18.0, pattern="apnoea", apnoea_every_s=9.0, apnoea_pause_s=9.0,
-                                 seed=25)
+def test_apnoea_is_distress_and_the_rate_is_the_mean_count() -> None:
+    frames, stamps, truth = rendered(26.0, rate_bpm=18.0, pattern="apnoea", apnoea_every_s=9.0,
+                                     apnoea_pause_s=9.0, seed=25)
     outcome = RespirationSkill().analyse(camera_frames(frames, stamps))
     assert outcome.fields.get("respiratory_distress") == 1
-    assert "rr" not in outcome.fields
-    assert "apnoea" in outcome.reasons["rr"] or "arrhythmic" in outcome.reasons["rr"]
+    assert outcome.diagnostics["apnoea"] is True
+    # the breaths counted over the window (pauses included), what the scorer's average compares against
+    assert abs(outcome.fields["rr"] - truth) <= 3.0 and abs(outcome.fields["rr"] - 18.0) > 3.0
 
 
 @pytest.fixture(scope="module")

@@ -31,6 +31,8 @@ class BodyLayerParams:
     ``rigid_share`` / ``sideways_share``: a rate is the body's own motion when the rigid fit explains at least
     ``rigid_share`` of the body layer's energy at it and at least ``sideways_share`` of the rigid translation
     there is horizontal (breathing lifts the chest; rocking and sway are side to side).
+    ``max_residual_rigid_share``: a rate voted on the residual is breathing only when the rigid fit explains
+    at most this share of the body layer's energy at it.
     """
 
     reference_share: float = 0.3
@@ -38,6 +40,7 @@ class BodyLayerParams:
     min_body_cells: int = 6
     rigid_share: float = 0.6
     sideways_share: float = 0.5
+    max_residual_rigid_share: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,13 @@ class BodyMotion:
     residual_explained: np.ndarray  # (body cells, freqs) explained variance of each body cell's residual
     residual_variance: np.ndarray  # (body cells,)
     residual: np.ndarray  # (T, body cells, 2) residual velocities, NaN where removed
+
+    def body_rates(self, params: BodyLayerParams) -> np.ndarray:
+        """Bool per trial rate: the rates at which the body layer's motion is its own rigid sideways motion."""
+        residual = self.residual_explained.sum(axis=0)
+        rigid_share = self.rigid_energy / np.maximum(self.rigid_energy + residual, 1e-12)
+        sideways = self.sideways_energy / np.maximum(self.rigid_energy, 1e-12)
+        return (rigid_share >= params.rigid_share) & (sideways >= params.sideways_share)
 
     def at(self, j: int) -> RateMotion:
         """The layer's motion at trial rate index ``j``."""

@@ -52,24 +52,40 @@ class BreathCount:
                 "irregular": self.irregular, "pause": self.pause}
 
 
-def breathing_waveform(velocities: np.ndarray, bin_s: float, band_hz: tuple[float, float]) -> np.ndarray:
-    """One waveform (T,) from cells' velocities (T, cells, 2; NaN = removed): integrate, band-pass, 1st PC."""
+def breathing_waveform(velocities: np.ndarray, bin_s: float, band_hz: tuple[float, float],
+                       rate_bpm: float | None = None) -> np.ndarray:
+    """One waveform (T,) from cells' velocities (T, cells, 2; NaN = removed): clip, integrate, band-pass, project.
+
+    With ``rate_bpm`` the projection is the cells' spatial pattern at that rate (a matched filter: a shift
+    or a drift that moves the cells in another pattern hardly enters) and the pass band starts at 0.3 x the
+    rate (slow drift under the breath would hide crossings); without, the first principal component.
+    """
     v = np.nan_to_num(velocities.reshape(len(velocities), -1), nan=0.0)
+    bound = 4.0 * 1.4826 * np.median(np.abs(v - np.median(v, axis=0)), axis=0)
+    v = np.clip(v, -bound, bound)  # a shift's few fast bins would otherwise be a step that rings for seconds
     disp = np.cumsum(v, axis=0) * bin_s
     nyquist = 0.5 / bin_s
-    sos = butter(2, [band_hz[0] / nyquist, min(band_hz[1] / nyquist, 0.95)], btype="band", output="sos")
+    low = band_hz[0] if rate_bpm is None else max(band_hz[0], 0.3 * rate_bpm / 60.0)  # drift rides slower
+    sos = butter(2, [low / nyquist, min(band_hz[1] / nyquist, 0.95)], btype="band", output="sos")
     padlen = min(3 * 13, len(disp) - 1)
     filtered = sosfiltfilt(sos, disp - disp.mean(axis=0), axis=0, padlen=padlen)
-    u, s, _ = np.linalg.svd(filtered, full_matrices=False)
-    return u[:, 0] * s[0]
+    if rate_bpm is None:
+        u, s, _ = np.linalg.svd(filtered, full_matrices=False)
+        return u[:, 0] * s[0]
+    t = (np.arange(len(filtered)) + 0.5) * bin_s
+    z = filtered.T @ np.exp(-2j * np.pi * rate_bpm / 60.0 * t)  # each column's complex amplitude at the rate
+    pattern = np.real(z * np.exp(-0.5j * np.angle(np.sum(z * z))))  # the best real (standing) pattern
+    return filtered @ (pattern / max(float(np.linalg.norm(pattern)), 1e-12))
 
 
-def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParams) -> BreathCount | None:
-    """Count breaths on the cells' waveform; None when the waveform holds fewer than ``min_breaths``."""
+def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParams,
+                  rate_bpm: float | None = None) -> BreathCount | None:
+    """Count breaths on the cells' waveform (matched to ``rate_bpm``'s spatial pattern when given); None when
+    it holds fewer than ``min_breaths``."""
     if len(velocities) < 20:
         return None
     kept = ~np.isnan(velocities).any(axis=(1, 2))
-    wave = breathing_waveform(velocities, bin_s, params.band_hz)
+    wave = breathing_waveform(velocities, bin_s, params.band_hz, rate_bpm)
     level = params.hysteresis * 1.4826 * float(np.median(np.abs(wave[kept])))
     if level <= 0.0:
         return None

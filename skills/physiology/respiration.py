@@ -54,7 +54,9 @@ class RobustParams:
     trial rates in [rr_min, rr_max]. Mask: a cell votes when its dominant rate is inside the band and the
     share of its in-band energy at that rate is at least the ``percentile``-th over cells and
     ``min_peak_share``.
-    ``agree_bpm``: a voter agrees with the winning rate within this distance. ``min_confidence`` is the
+    ``agree_bpm``: a voter agrees with the winning rate within this distance. ``waveform_confidence``: the
+    confidence without the voters' agreement a rhythm flag needs (no flag without a breathing waveform);
+    ``count_flag_confidence``: the whole confidence the breath count's interval evidence needs. ``min_confidence`` is the
     threshold below which no rate is returned; ``min_survival`` the share of the window that must survive
     motion removal.
     """
@@ -78,6 +80,7 @@ class RobustParams:
     body: BodyLayerParams = field(default_factory=BodyLayerParams)
     count: BreathCountParams = field(default_factory=BreathCountParams)
     waveform_confidence: float = 0.2
+    count_flag_confidence: float = 0.12
     store_bin_s: float = 0.2
 
     def __post_init__(self) -> None:
@@ -270,8 +273,8 @@ class RespirationEstimator:
         if at_rate is not None and at_rate.is_body_motion(p.body):
             return self._separated(motion, rr, kept_s, survival, spans, diagnostics)
         verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
-        shake_free = velocities - np.nanmedian(velocities, axis=1, keepdims=True)
-        count = count_breaths(shake_free[:, mask], self._store.bin_s, p.count)
+        shake_free = velocities - np.median(np.nan_to_num(velocities), axis=1, keepdims=True)  # NaN stays NaN
+        count = count_breaths(shake_free[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, verdict, count, spans, diagnostics)
 
     def _vote_mask(self, explained: np.ndarray, variance: np.ndarray,
@@ -313,16 +316,19 @@ class RespirationEstimator:
                    spans: tuple[tuple[float, float], ...], diagnostics: dict[str, Any]) -> RespirationResult:
         """The winning rate is the body's rigid motion: vote again on the body cells' residual.
 
-        A rate is reported only when the residual's own winner is not the body's motion too; the rhythm is
-        judged from the residual waveform's breath intervals (the short-time spectra still hold the rocking).
+        A rate is reported only when the residual's own winner is not the body's motion too and the rigid fit
+        explains little of the body's motion at it (on rendered rocking the flow's artefacts at the moving
+        body's edges leave rocking-like residuals that vote confidently for wrong rates: withholding is
+        then the calibrated answer). The rhythm is judged from the residual waveform's breath intervals (the
+        short-time spectra still hold the rocking).
         """
         p = self.params
         explained = motion.residual_explained.copy()
         body_j = int(np.argmin(np.abs(self._freqs - body_rr)))
-        near = np.zeros(len(self._freqs), bool)
-        for k in (0.5, 1.0, 2.0, 3.0):  # the body's rate and the harmonics its flow leaves in the residual
+        near = motion.body_rates(p.body)  # every rate where the body's rigid sideways motion dominates
+        for k in (0.5, 2.0, 3.0):  # and the harmonics its flow leaves in the residual
             near |= np.abs(self._freqs - k * body_rr) <= p.agree_bpm * max(1.0, k)
-        explained[:, near] = 0.0  # what the rigid fit left of the body's own rate is not breathing
+        explained[:, near] = 0.0  # what the rigid fit left of the body's own motion is not breathing
         vote = self._vote(explained, motion.residual_variance, kept_s, survival)
         why = (f"body motion: the winning rate {body_rr:.1f} BPM is the body's rigid sideways motion, and no "
                f"breathing separates from it")
@@ -334,9 +340,9 @@ class RespirationEstimator:
         diagnostics.update({"voting_cells": int(mask.sum()), "raw_rr_bpm": round(rr, 2)})
         diagnostics["body_motion"].update({"residual_rr_bpm": round(rr, 2),
                                            "residual_rigid_share": round(at_rate.rigid_share, 3)})
-        if at_rate.is_body_motion(p.body) or body_j == j:
+        if near[j] or body_j == j or at_rate.rigid_share > p.body.max_residual_rigid_share:
             return self._null(why, spans, diagnostics)
-        count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count)
+        count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, None, count, spans, diagnostics)
 
     def _finish(self, rr: float, terms: dict[str, float], verdict: RhythmVerdict | None, count: BreathCount | None,
@@ -361,6 +367,9 @@ class RespirationEstimator:
         arrhythmic = verdict.arrhythmic if verdict is not None else None
         apnoea = verdict.apnoea if verdict is not None else None
         rhythm_reason = verdict.reason if verdict is not None else None
+        if count is not None and confidence < p.count_flag_confidence:
+            diagnostics["rhythm"]["breath_count"]["ignored"] = "confidence too low to trust its intervals"
+            count = None
         if count is not None:
             arrhythmic = bool(arrhythmic) or count.irregular or count.pause
             apnoea = bool(apnoea) or count.longest_pause_s >= p.count.apnoea_s
