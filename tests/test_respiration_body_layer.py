@@ -14,7 +14,6 @@ import pytest
 
 from skills.physiology.body_layer import BodyLayerParams, separate_body_motion
 from skills.physiology.breath_count import BreathCountParams, count_breaths
-from skills.physiology.breathing_spectrum import SpectralSums
 from skills.physiology.respiration import RespirationResult, estimate_respiration
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
@@ -28,12 +27,32 @@ def run(family: str, seed: int, duration_s: float, fps: float = 12.0) -> tuple[R
     return result, scene.truth(stamps), scene
 
 
-@pytest.fixture(scope="module")
-def rocking() -> tuple[RespirationResult, dict, DevScene]:
-    return run("rocking", ROCKING_SEED, 20.0)
+def test_rocking_body_is_right_or_withheld_never_wrong() -> None:
+    result, truth, scene = run("rocking", 1, 16.0)  # sways at 23 BPM over a 36.5 BPM breath
+    assert scene.motion["kind"] == "rocking" and abs(60 * scene.motion["f"] - truth["rate"]) > 6.0
+    assert result.rr_bpm is None or abs(result.rr_bpm - truth["rate"]) <= 3.0
+    assert result.rr_bpm is None and "body motion" in result.reason
+    assert result.diagnostics["body_motion"]["sideways_share_at_rate"] > 0.8
 
 
-ROCKING_SEED = 4
+def test_shifted_body_keeps_its_rate_and_regular_rhythm() -> None:
+    result, truth, scene = run("shift", 2, 16.0)
+    assert scene.motion["kind"] == "shift"
+    assert result.rr_bpm is not None and abs(result.rr_bpm - truth["rate"]) <= 3.0
+    assert result.arrhythmic is False
+
+
+def test_irregular_breathing_is_flagged_and_the_rate_is_the_mean_count() -> None:
+    result, truth, _ = run("irregular", 2, 24.0)
+    assert result.arrhythmic is True
+    assert result.rr_bpm is not None and abs(result.rr_bpm - truth["rate"]) <= 3.0
+    assert result.rr_bpm == pytest.approx(result.diagnostics["rhythm"]["breath_count"]["count_rate_bpm"], abs=0.01)
+
+
+def test_forehead_close_up_is_not_flagged_and_gives_no_rate() -> None:
+    result, truth, _ = run("nosignal", 1, 12.0)
+    assert truth["rate"] is None
+    assert result.rr_bpm is None and result.arrhythmic is not True and result.apnoea is not True
 
 
 # ----------------------------------------------------------------------------- synthetic cell signals
