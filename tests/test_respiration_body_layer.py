@@ -50,7 +50,10 @@ def test_irregular_breathing_is_flagged_and_the_rate_is_the_mean_count() -> None
 
 
 def test_forehead_close_up_is_not_flagged_and_gives_no_rate() -> None:
-    result, truth, _ = run("nosignal", 1, 12.0)
+    scene = DevScene(DevClip("nosignal", 5555007, 165, 98, 30.0, 16.0))  # flagged (and a rate) without the gates
+    stamps = scene.stamps()
+    result = estimate_respiration([scene.frame(float(t)) for t in stamps], stamps)
+    truth = scene.truth(stamps)
     assert truth["rate"] is None
     assert result.rr_bpm is None and result.arrhythmic is not True and result.apnoea is not True
 

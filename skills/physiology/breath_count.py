@@ -111,4 +111,5 @@ def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParam
     cv = 1.4826 * float(np.median(np.abs(periods - med))) / max(med, 1e-9)
     longest = float(max(np.max(halves, initial=0.0), lead, tail))
     pause = longest >= max(params.min_pause_s, params.pause_ratio * half)
-    return BreathCount(60.0 * breaths / kept_s, breaths, kept_s, cv, longest, cv > params.irregular_cv, pause)
+    return BreathCount(float(60.0 * breaths / kept_s), float(breaths), kept_s, cv, longest, cv > params.irregular_cv,
+                       bool(pause))

@@ -381,6 +381,8 @@ class RespirationEstimator:
             if count is None:
                 what = "apnoea pauses" if apnoea else "arrhythmic breathing"
                 reason = f"{what}: the dominant rhythm ({rr:.1f} BPM) is not the window's mean rate"
+            elif waveform < p.min_confidence:
+                reason = f"confidence {waveform:.2f} below {p.min_confidence:.2f}: the breath count is too faint to report"
             else:
                 rr = count.rate_bpm
                 confidence = waveform
@@ -411,10 +413,12 @@ class RespirationEstimator:
         return RespirationResult(None, 0.0, reason, None, reason, None, spans, self.method, diagnostics)
 
     def state_nbytes(self) -> int:
-        """Bytes held by the spectral state (sums, rhythm blocks, pending frames): fixed for a resolution."""
+        """Bytes held by the state: the spectral sums, rhythm blocks and pending frames (fixed for a resolution)
+        and the decimated cell store (a few hundred bytes per 0.2 s)."""
         sums = [self._total, self._block, *self._ring, *self._segment_sums.values()]
         pending = sum(values.nbytes for _, values, _ in self._pending) + sum(y.nbytes for y in self._batch_y)
-        return sum(s.nbytes for s in sums if s is not None) + pending
+        store = self._store.nbytes if self._store is not None else 0
+        return sum(s.nbytes for s in sums if s is not None) + pending + store
 
     @property
     def _mean_dt(self) -> float:
