@@ -115,6 +115,6 @@ def separate_body_motion(times: np.ndarray, velocities: np.ndarray, cell_xy: np.
     res_explained, res_var = res_sums.power()
     res_explained = res_explained[0::2] + res_explained[1::2]
     res_var = res_var[0::2] + res_var[1::2]
-    full = np.full((len(times), n_body, 2), np.nan)
+    full = np.full((len(times), n_body, 2), np.nan, np.float32)
     full[kept] = residual
     return BodyMotion(body, rigid_energy, n_body * explained[0], res_explained, res_var, full)

@@ -36,8 +36,8 @@ class CellStore:
         n = len(self._sums)
         if n == 0:
             return np.empty(0), np.empty((0, self.n_cells, 2))
-        counts = np.asarray(self._counts, float)
-        values = np.stack(self._sums).astype(float) / np.maximum(counts, 1.0)[:, None, None]
+        counts = np.asarray(self._counts, np.float32)
+        values = np.stack(self._sums) / np.maximum(counts, 1.0)[:, None, None]  # float32: one copy, not four
         values[counts == 0] = np.nan
         for tau in removed_taus:
             index = int(tau // self.bin_s)
