@@ -7,10 +7,16 @@ the locations that breathe and a vote — and fixes what the thesis names as its
   so a 12 s window still lands within ±3 BPM;
 * body motion: large-motion spans found on a coarse Laplacian level are removed from the fine-level signal
   (Lomb–Scargle accepts the gaps) and reported;
+* whole-window body motion (rocking, sway): the cells' velocities are also kept decimated
+  (``cell_store``); the body layer is segmented from the static floor and its rigid motion fitted on the
+  body cells only (``body_layer``). When the winning rate is that rigid sideways motion, the body cells'
+  residual votes again, and the rate is withheld unless the residual's winner is clearly not rigid;
 * confidence: the share of the voting cells' in-band spectral energy at the winning rate, how many voters
   agree on it, how many voted and how much of the window survived; below ``min_confidence`` no rate is
-  returned, with the reason. When the rhythm is arrhythmic or has apnoea pauses, no rate is returned either:
-  the spectral peak is then the dominant rhythm, not the mean rate the scorer compares against;
+  returned, with the reason. No rhythm flag without a breathing waveform (``waveform_confidence``);
+* irregular rhythm: breaths are counted on the voters' waveform (``breath_count``); their interval spread
+  or a pause flags the rhythm besides the short-time spectra, and an arrhythmic or apnoeic window reports
+  the counted mean rate (what the scorer's average compares against), not the spectral peak;
 * memory: frames are consumed as they arrive. The flow of each frame is pooled into cells (and the camera's
   common translation removed), then folded into running spectral sums; only a ring of short time blocks is
   kept for the rhythm analysis, so memory does not grow with the window length.
