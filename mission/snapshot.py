@@ -12,15 +12,50 @@ from mission.context import MissionContext
 
 def tree_nodes(root: py_trees.behaviour.Behaviour) -> list[list[Any]]:
     """[depth, name, status, feedback] for every node, depth first."""
-    out: list[list[Any]] = []
+    return TreeWatch(root).nodes()
 
-    def walk(node: py_trees.behaviour.Behaviour, depth: int) -> None:
-        out.append([depth, node.name, node.status.value, node.feedback_message])
-        for child in node.children:
-            walk(child, depth + 1)
 
-    walk(root, 0)
-    return out
+class TreeWatch:
+    """The nodes of one tree and their status changes at every tick, without walking it every tick.
+
+    The tree is flattened once (the mission's trees keep their shape while they run: nothing calls py_trees'
+    insert, replace or prune on them), so a tick reads each node's status and nothing else; the rows are built
+    only when a snapshot wants them. A change is a node whose status is no longer what the node of the same
+    (depth, name) had the tick before, to anything but INVALID (the journal's transitions).
+    """
+
+    def __init__(self, root: py_trees.behaviour.Behaviour) -> None:
+        flat: list[tuple[int, py_trees.behaviour.Behaviour]] = []
+
+        def walk(node: py_trees.behaviour.Behaviour, depth: int) -> None:
+            flat.append((depth, node))
+            for child in node.children:
+                walk(child, depth + 1)
+
+        walk(root, 0)
+        self._depths = [d for d, _ in flat]
+        self._nodes = [n for _, n in flat]
+        # nodes are keyed by (depth, name), the last node of a key winning: compare each with that one
+        last: dict[tuple[int, str], int] = {}
+        for i, (d, n) in enumerate(flat):
+            last[(d, n.name)] = i
+        self._compare_with = [last[(d, n.name)] for d, n in flat]
+        self._previous: list[py_trees.common.Status] | None = None
+
+    def nodes(self) -> list[list[Any]]:
+        """[depth, name, status, feedback] for every node now, depth first."""
+        return [[d, n.name, n.status._value_, n.feedback_message] for d, n in zip(self._depths, self._nodes)]
+
+    def changes(self) -> list[tuple[str, str, str]]:
+        """(name, new status, feedback) of each node that changed since the last call (at the first, every node
+        that is not INVALID)."""
+        now = [n.status for n in self._nodes]
+        before, self._previous = self._previous, now
+        invalid = py_trees.common.Status.INVALID
+        if before is None:
+            return [(n.name, s._value_, n.feedback_message) for n, s in zip(self._nodes, now) if s is not invalid]
+        return [(n.name, s._value_, n.feedback_message) for n, s, j in zip(self._nodes, now, self._compare_with)
+                if s is not before[j] and s is not invalid]
 
 
 def site_fence_odom(ctx: MissionContext) -> list[list[float]]:
@@ -62,10 +97,3 @@ def take_snapshot(ctx: MissionContext, nodes: list[list[Any]]) -> dict[str, Any]
     if queue is not None:
         snap["outbox"] = queue()
     return snap
-
-
-def status_changes(previous: list[list[Any]] | None, current: list[list[Any]]) -> list[tuple[str, str, str]]:
-    """(name, new status, feedback) for every node whose status changed to something other than INVALID."""
-    before = {(n[0], n[1]): n[2] for n in previous or []}
-    return [(n[1], n[2], n[3]) for n in current
-            if before.get((n[0], n[1])) != n[2] and n[2] != py_trees.common.Status.INVALID.value]
