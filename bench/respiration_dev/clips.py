@@ -8,7 +8,11 @@ not this, are the out-of-family figure.
 A scene is a static floor and a body layer (a soft ellipse of its own texture) that moves rigidly (translation
 and a small rotation about a pivot below the chest) over it; the breath is a local, non-rigid swelling and
 rise of the chest inside the body layer. The camera shakes a little; lighting drifts; noise and JPEG follow.
-Families: ``still``, ``rocking`` (whole-clip or a bout, 0.1-1.2 Hz, 4-10 px at 160 px width), ``shift``
+Families: ``still``, ``rocking`` (whole-clip or a bout, 0.1-1.2 Hz or within -25/+30 % of the breathing rate,
+4-10 px at 160 px width, with an amplitude that waxes and wanes, a wandering frequency, second and third
+harmonics of the sway and a rotation that leads or lags the translation; in some the body fills most of the
+frame, so little still floor is left to tell the rocking from camera shake, and in others the whole scene
+sways, floor included), ``shift``
 (one move of up to 25 px in about a second), ``irregular`` (slow/fast/paused phases every few seconds),
 ``apnoea`` (long pauses) and ``nosignal`` (a forehead close-up, no breathing).
 """
@@ -148,6 +152,8 @@ class DevScene:
             by, bx = np.mgrid[0:h + 2 * pad, 0:w + 2 * pad].astype(np.float32)
             cx, cy = pad + w * rng.uniform(0.4, 0.6), pad + h * rng.uniform(0.45, 0.6)
             ax, ay = w * rng.uniform(0.25, 0.42), h * rng.uniform(0.45, 0.8)
+            if clip.family == "rocking" and np.random.default_rng([clip.seed, 4242]).uniform() < 0.4:
+                ax, ay = w * 0.75, h * 1.1  # a chest close-up: the rocking body fills most of the frame
             r = ((bx - cx) / ax) ** 2 + ((by - cy) / ay) ** 2
             self.mask = np.clip((1.0 - r) / 0.15, 0.0, 1.0).astype(np.float32)
         self.chest = (w * rng.uniform(0.4, 0.6), h * rng.uniform(0.35, 0.55))
@@ -162,6 +168,11 @@ class DevScene:
         self.noise = float(rng.uniform(0.5, 4.0))
         self.jpeg = int(rng.choice([35, 50, 70, 85, 95]))
         self.motion = self._motion(rng, clip)
+        close_rocking = clip.family == "rocking" and np.random.default_rng([clip.seed, 4242]).uniform() < 0.4
+        # the whole scene sways (a stretcher, a swaying camera holder): the rocking's translation moves the
+        # floor too, so it is the motion every cell shares; the body keeps its rotation over the floor
+        self.frame_sway = (clip.family == "rocking" and not close_rocking
+                           and np.random.default_rng([clip.seed, 4243]).uniform() < 0.45)
 
     def _motion(self, rng: np.random.Generator, clip: DevClip) -> dict:
         s = self.scale
@@ -169,9 +180,17 @@ class DevScene:
             whole = rng.uniform() < 0.7
             start = 0.0 if whole else float(rng.uniform(1.0, 0.5 * clip.duration_s))
             length = clip.duration_s + 1.0 if whole else float(rng.uniform(4.0, 10.0))
-            return {"kind": "rocking", "f": float(rng.uniform(0.1, 1.2)), "amp": float(rng.uniform(4.0, 10.0)) * s,
-                    "dir": float(rng.uniform(-0.4, 0.4)), "rot": float(rng.uniform(0.0, 0.03)),
-                    "start": start, "end": start + length, "phase": float(rng.uniform(0, 2 * np.pi))}
+            near = rng.uniform() < 0.35  # rocking near the breath: the rate alone cannot tell them apart
+            f = (self.rate_bpm / 60.0 * float(rng.uniform(0.75, 1.3)) if near else float(rng.uniform(0.1, 1.2)))
+            return {"kind": "rocking", "f": f, "amp": float(rng.uniform(4.0, 10.0)) * s,
+                    "dir": float(rng.uniform(-0.6, 0.6)), "rot": float(rng.uniform(0.0, 0.05)),
+                    "rot_lag": float(rng.uniform(-1.0, 1.0)),  # the rotation leads or lags the translation
+                    "start": start, "end": start + length, "phase": float(rng.uniform(0, 2 * np.pi)),
+                    # amplitude that waxes and wanes, a wandering frequency, and a non-sinusoidal sway
+                    "am": float(rng.uniform(0.0, 0.7)), "am_f": float(rng.uniform(0.03, 0.2)),
+                    "am_phase": float(rng.uniform(0, 2 * np.pi)), "fm": float(rng.uniform(0.0, 0.15)),
+                    "fm_f": float(rng.uniform(0.02, 0.1)), "h2": float(rng.uniform(0.0, 0.5)),
+                    "h3": float(rng.uniform(0.0, 0.4)), "h_phase": rng.uniform(0, 2 * np.pi, 2).tolist()}
         if clip.family == "shift":
             return {"kind": "shift", "start": float(rng.uniform(0.3, 0.7)) * clip.duration_s,
                     "length": float(rng.uniform(0.6, 1.4)), "dx": float(rng.uniform(-25, 25)) * s,
@@ -183,8 +202,14 @@ class DevScene:
         m = self.motion
         if m["kind"] == "rocking" and m["start"] <= t <= m["end"]:
             ramp = min(1.0, (t - m["start"]) / 0.8, (m["end"] - t) / 0.8) if m["start"] > 0 else 1.0
-            wave = ramp * np.sin(2 * np.pi * m["f"] * t + m["phase"])
-            return (m["amp"] * wave * np.cos(m["dir"]), m["amp"] * wave * np.sin(m["dir"]), m["rot"] * wave)
+            ramp *= 1.0 + m["am"] * np.sin(2 * np.pi * m["am_f"] * t + m["am_phase"])
+            theta = 2 * np.pi * m["f"] * t + m["phase"]
+            theta += m["fm"] * m["f"] / m["fm_f"] * np.sin(2 * np.pi * m["fm_f"] * t)  # +-fm relative drift
+            h2, h3, (p2, p3) = m["h2"], m["h3"], m["h_phase"]
+            norm = 1.0 / (1.0 + h2 + h3)
+            wave = ramp * norm * (np.sin(theta) + h2 * np.sin(2 * theta + p2) + h3 * np.sin(3 * theta + p3))
+            turn = ramp * norm * (np.sin(theta + m["rot_lag"]) + h2 * np.sin(2 * theta + m["rot_lag"] + p2))
+            return (m["amp"] * wave * np.cos(m["dir"]), m["amp"] * wave * np.sin(m["dir"]), m["rot"] * turn)
         if m["kind"] == "shift":
             u = float(np.clip((t - m["start"]) / m["length"], 0.0, 1.0))
             e = 0.5 * (1.0 - np.cos(np.pi * u))
@@ -197,9 +222,11 @@ class DevScene:
         sx = self.shake_px * float(np.sum(np.sin(2 * np.pi * self.shake_f[0] * t + self.shake_p[0]))) / 2.0
         sy = self.shake_px * float(np.sum(np.sin(2 * np.pi * self.shake_f[1] * t + self.shake_p[1]))) / 2.0
         # output pixel -> scene pixel (undo the camera shake), then scene -> body (undo the rigid motion)
+        dx, dy, rot = (np.float32(v) for v in self.rigid(t))
+        if self.frame_sway:
+            sx, sy, dx, dy = sx + dx, sy + dy, np.float32(0.0), np.float32(0.0)
         x, y = self.xx - sx, self.yy - sy
         floor = cv2.remap(self.floor, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
-        dx, dy, rot = (np.float32(v) for v in self.rigid(t))
         px, py = np.float32(self.pivot[0]), np.float32(self.pivot[1])
         c, s = np.float32(np.cos(-rot)), np.float32(np.sin(-rot))
         ux, uy = x - dx - px, y - dy - py

@@ -65,6 +65,7 @@ class BodyMotion:
     residual_explained: np.ndarray  # (body cells, freqs) explained variance of each body cell's residual
     residual_variance: np.ndarray  # (body cells,)
     residual: np.ndarray  # (T, body cells, 2) residual velocities, NaN where removed
+    vertical_energy: np.ndarray  # (freqs,) the rigid fit's vertical-translation part (what a breath lifts)
 
     def body_rates(self, params: BodyLayerParams) -> np.ndarray:
         """Bool per trial rate: the rates at which the body layer's motion is its own rigid sideways motion."""
@@ -78,6 +79,16 @@ class BodyMotion:
         rigid = float(self.rigid_energy[j])
         residual = float(self.residual_explained[:, j].sum())
         return RateMotion(rigid / max(rigid + residual, 1e-12), float(self.sideways_energy[j]) / max(rigid, 1e-12))
+
+    def sway_share(self) -> np.ndarray:
+        """Per trial rate: the share of the body layer's energy that is rigid motion other than a vertical lift.
+
+        Sideways translation and rotation are how a body rocks or sways; a breath lifts the chest and swells it
+        (vertical translation and a non-rigid residual). A rate where sway dominates is not separable breathing.
+        """
+        residual = self.residual_explained.sum(axis=0)
+        sway = np.maximum(self.rigid_energy - self.vertical_energy, 0.0)
+        return sway / np.maximum(self.rigid_energy + residual, 1e-12)
 
 
 def separate_body_motion(times: np.ndarray, velocities: np.ndarray, cell_xy: np.ndarray, omega: np.ndarray,
@@ -117,4 +128,4 @@ def separate_body_motion(times: np.ndarray, velocities: np.ndarray, cell_xy: np.
     res_var = res_var[0::2] + res_var[1::2]
     full = np.full((len(times), n_body, 2), np.nan, np.float32)
     full[kept] = residual
-    return BodyMotion(body, rigid_energy, n_body * explained[0], res_explained, res_var, full)
+    return BodyMotion(body, rigid_energy, n_body * explained[0], res_explained, res_var, full, n_body * explained[1])

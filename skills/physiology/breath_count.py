@@ -102,14 +102,21 @@ def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParam
     if 0.5 * len(crossings) < params.min_breaths:
         return None
     times = np.asarray(crossings)
+    removed_before = np.cumsum(~kept)  # removed bins up to each bin: an interval holding some is no evidence
+    index = np.minimum((times / bin_s).astype(int), len(kept) - 1)
+    whole = removed_before[index[1:]] == removed_before[index[:-1]]
     halves = np.diff(times)
-    half = float(np.median(halves))
+    half = float(np.median(halves[whole])) if whole.any() else float(np.median(halves))
     lead, tail = times[0], len(wave) * bin_s - times[-1]  # the part-breaths before the first, after the last
     breaths = 0.5 * (len(times) - 1 + min(1.0, lead / half) + min(1.0, tail / half))
-    periods = times[2:] - times[:-2]
+    periods = (times[2:] - times[:-2])[whole[1:] & whole[:-1]]
+    if len(periods) == 0:
+        return None
     med = float(np.median(periods))
     cv = 1.4826 * float(np.median(np.abs(periods - med))) / max(med, 1e-9)
-    longest = float(max(np.max(halves, initial=0.0), lead, tail))
+    edges = [s for s, k in ((lead, removed_before[index[0]] == 0),
+                            (tail, removed_before[-1] == removed_before[index[-1]])) if k]
+    longest = float(max(np.max(halves[whole], initial=0.0), *edges, 0.0))
     pause = longest >= max(params.min_pause_s, params.pause_ratio * half)
     return BreathCount(float(60.0 * breaths / kept_s), float(breaths), kept_s, cv, longest, cv > params.irregular_cv,
                        bool(pause))

@@ -45,7 +45,7 @@ def laplacian_band(gray: np.ndarray, level: int) -> np.ndarray:
         g = cv2.pyrDown(g)
     g = g.astype(np.float32)
     low = cv2.pyrUp(cv2.pyrDown(g), dstsize=(g.shape[1], g.shape[0]))
-    return np.clip((g - low) * 2.0 + 128.0, 0, 255).astype(np.uint8)
+    return cv2.addWeighted(g, 2.0, low, -2.0, 128.0, dtype=cv2.CV_8U)  # 2 (g - low) + 128, saturated
 
 
 class LargeMotionDetector:

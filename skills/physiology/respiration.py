@@ -11,11 +11,15 @@ the locations that breathe and a vote — and fixes what the thesis names as its
   (``cell_store``); the body layer is segmented from the static floor and its rigid motion fitted on the
   body cells only (``body_layer``). When the winning rate is that rigid sideways motion, the body cells'
   residual votes again, and the rate is withheld unless the residual's winner is clearly not rigid;
-* confidence: the share of the voting cells' in-band spectral energy at the winning rate, how many voters
-  agree on it, how many voted and how much of the window survived; below ``min_confidence`` no rate is
-  returned, with the reason. No rhythm flag without a breathing waveform (``waveform_confidence``);
-* irregular rhythm: breaths are counted on the voters' waveform (``breath_count``); their interval spread
-  or a pause flags the rhythm besides the short-time spectra, and an arrhythmic or apnoeic window reports
+* confidence: one product of terms that say how separable and dominant the breathing is: the share of the
+  voting cells' in-band spectral energy at the winning rate, how many voters agree on it, how many voted,
+  how much of the window survived, how small the motion every cell shares is against the voters' (a large
+  common motion leaves flow artefacts that vote), and how little of the body layer's energy at the rate is
+  rigid sway. Below ``flag_confidence`` neither a rate nor a rhythm flag is returned, below
+  ``min_confidence`` no rate, with the reason;
+* irregular rhythm: breaths are counted on the voters' waveform (``breath_count``); a pause between them
+  flags the rhythm besides the short-time spectra (their interval spread is evidence, not a flag: on a faint
+  waveform it spreads for a steady breath too), and an arrhythmic or apnoeic window reports
   the counted mean rate (what the scorer's average compares against), not the spectral peak;
 * memory: frames are consumed as they arrive. The flow of each frame is pooled into cells (and the camera's
   common translation removed), then folded into running spectral sums; only a ring of short time blocks is
@@ -60,11 +64,14 @@ class RobustParams:
     trial rates in [rr_min, rr_max]. Mask: a cell votes when its dominant rate is inside the band and the
     share of its in-band energy at that rate is at least the ``percentile``-th over cells and
     ``min_peak_share``.
-    ``agree_bpm``: a voter agrees with the winning rate within this distance. ``waveform_confidence``: the
-    confidence without the voters' agreement a rhythm flag needs (no flag without a breathing waveform);
-    ``count_flag_confidence``: the whole confidence the breath count's interval evidence needs. ``min_confidence`` is the
-    threshold below which no rate is returned; ``min_survival`` the share of the window that must survive
-    motion removal.
+    ``agree_bpm``: a voter agrees with the winning rate within this distance. One confidence (a product of
+    terms in [0, 1], each saying how separable and dominant the breathing is) gates everything:
+    ``min_confidence`` for a rate, ``flag_confidence`` for the arrhythmic and apnoea flags (a flag needs the
+    breathing waveform, not a point estimate, so it is judged a little lower). ``common_ratio_scale``: the
+    ratio of the in-band motion every cell shares to the voters' energy at the rate that halves the
+    confidence; ``sway_free`` / ``sway_max``: the share of the body layer's energy at the rate that is rigid
+    sway at which the confidence starts to fall and reaches 0. ``min_survival`` the share of the window that
+    must survive motion removal.
     """
 
     analysis_width: int = 160
@@ -85,8 +92,10 @@ class RobustParams:
     rhythm: ArrhythmiaParams = field(default_factory=ArrhythmiaParams)
     body: BodyLayerParams = field(default_factory=BodyLayerParams)
     count: BreathCountParams = field(default_factory=BreathCountParams)
-    waveform_confidence: float = 0.2
-    count_flag_confidence: float = 0.12
+    flag_confidence: float = 0.2
+    common_ratio_scale: float = 20.0
+    sway_free: float = 0.2
+    sway_max: float = 0.6
     store_bin_s: float = 0.2
 
     def __post_init__(self) -> None:
@@ -161,14 +170,18 @@ class RespirationEstimator:
         flow = p.farneback.flow(prev, gray)
         gh, gw = self._grid
         cells = cv2.resize(flow, (gw, gh), interpolation=cv2.INTER_AREA).reshape(-1, 2) / dt  # velocity, px/s
+        self._fold(stamp, prev_stamp, cells, score)
+
+    def _fold(self, stamp: float, prev_stamp: float, cells: np.ndarray, score: float) -> None:
+        """Fold one frame pair's cell velocities and large-motion score into the state (after the flow)."""
         tau = 0.5 * (stamp + prev_stamp) - self._t0
         self._store.add(tau, cells)
-        cells = cells - np.median(cells, axis=0)  # the camera's common translation (shake)
+        cells = cells - column_median(cells)  # the camera's common translation (shake)
         values = np.concatenate([cells[:, 0], cells[:, 1]])
-        self._dt_sum += dt
+        self._dt_sum += stamp - prev_stamp
         self._pairs += 1
         self._pending.append((tau, values, score))
-        guard = p.motion.guard_s
+        guard = self.params.motion.guard_s
         while self._pending and self._pending[0][0] < tau - guard and self._detector.ready:
             entry = self._pending.popleft()
             self._commit(entry[0], entry[1], self._is_dropped(entry[0], entry[2], self._detector.threshold()))
@@ -275,13 +288,47 @@ class RespirationEstimator:
         if at_rate is not None:
             diagnostics["body_motion"] = {"body_cells": int(motion.body.sum()),
                                           "rigid_share_at_rate": round(at_rate.rigid_share, 3),
-                                          "sideways_share_at_rate": round(at_rate.sideways_share, 3)}
+                                          "sideways_share_at_rate": round(at_rate.sideways_share, 3),
+                                          "sway_share_at_rate": round(float(motion.sway_share()[j]), 3)}
         if at_rate is not None and at_rate.is_body_motion(p.body):
-            return self._separated(motion, rr, kept_s, survival, spans, diagnostics)
+            return self._separated(motion, velocities, rr, kept_s, survival, spans, diagnostics)
+        shake_free = velocities - column_median(np.moveaxis(np.nan_to_num(velocities), 1, 0))[:, None, :]
+        common = self._common_ratio(velocities, shake_free[:, mask], j)
+        diagnostics["common_motion_ratio"] = round(common, 3)
+        terms.update(self._separation_terms(common, None if motion is None else float(motion.sway_share()[j])))
         verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
-        shake_free = velocities - np.median(np.nan_to_num(velocities), axis=1, keepdims=True)  # NaN stays NaN
         count = count_breaths(shake_free[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, verdict, count, spans, diagnostics)
+
+    def _sway_term(self, sway_share: float) -> float:
+        """1 while rigid sway (sideways translation, rotation) is at most ``sway_free`` of the body layer's energy
+        at the rate, falling linearly to 0 at ``sway_max``: a rate the body sways at is not separable breathing."""
+        p = self.params
+        return float(np.clip((p.sway_max - sway_share) / (p.sway_max - p.sway_free), 0.0, 1.0))
+
+    def _common_ratio(self, velocities: np.ndarray, voters: np.ndarray, j: int) -> float:
+        """In-band energy of the motion every cell shares (camera shake, a swaying scene, a body filling the
+        frame) over the mean voter's energy at the rate: flow is not linear, so a large common motion leaves
+        artefacts behind that vote. ``velocities`` (T, cells, 2) as stored, ``voters`` (T, voters, 2) the
+        voters' signals the rate was voted on; NaN marks removed bins."""
+        kept = ~np.isnan(velocities).any(axis=(1, 2)) & ~np.isnan(voters).any(axis=(1, 2))
+        if kept.sum() < 10 or voters.shape[1] == 0:
+            return 0.0
+        common = column_median(np.moveaxis(velocities[kept], 1, 0))  # (T, 2)
+        signals = np.column_stack([common, voters[kept].reshape(int(kept.sum()), -1)]).astype(np.float64)
+        sums = SpectralSums(self._omega, signals.shape[1])
+        sums.add(self._store.signals([])[0][kept], signals)
+        explained, _ = sums.power()
+        band_common = float((explained[0] + explained[1]).max())
+        at_rate = float(explained[2:, j].sum()) / voters.shape[1]
+        return band_common / max(at_rate, 1e-12)
+
+    def _separation_terms(self, common: float, sway_share: float | None) -> dict[str, float]:
+        """The confidence terms that say how well the breathing separates from the nuisance motion."""
+        terms = {"the motion every cell shares dwarfs the breathing": 1.0 / (1.0 + common / self.params.common_ratio_scale)}
+        if sway_share is not None:
+            terms["the body's rigid sway explains the motion at the rate"] = self._sway_term(sway_share)
+        return terms
 
     def _vote_mask(self, explained: np.ndarray, variance: np.ndarray,
                    kept_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -318,7 +365,7 @@ class RespirationEstimator:
         }
         return rr, mask, j, terms
 
-    def _separated(self, motion: BodyMotion, body_rr: float, kept_s: float, survival: float,
+    def _separated(self, motion: BodyMotion, velocities: np.ndarray, body_rr: float, kept_s: float, survival: float,
                    spans: tuple[tuple[float, float], ...], diagnostics: dict[str, Any]) -> RespirationResult:
         """The winning rate is the body's rigid motion: vote again on the body cells' residual.
 
@@ -345,9 +392,13 @@ class RespirationEstimator:
         at_rate = motion.at(j)
         diagnostics.update({"voting_cells": int(mask.sum()), "raw_rr_bpm": round(rr, 2)})
         diagnostics["body_motion"].update({"residual_rr_bpm": round(rr, 2),
-                                           "residual_rigid_share": round(at_rate.rigid_share, 3)})
+                                           "residual_rigid_share": round(at_rate.rigid_share, 3),
+                                           "residual_sway_share": round(float(motion.sway_share()[j]), 3)})
         if near[j] or body_j == j or at_rate.rigid_share > p.body.max_residual_rigid_share:
             return self._null(why, spans, diagnostics)
+        common = self._common_ratio(velocities, motion.residual[:, mask], j)
+        diagnostics["common_motion_ratio"] = round(common, 3)
+        terms.update(self._separation_terms(common, float(motion.sway_share()[j])))
         count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, None, count, spans, diagnostics)
 
@@ -355,29 +406,28 @@ class RespirationEstimator:
                 spans: tuple[tuple[float, float], ...], diagnostics: dict[str, Any]) -> RespirationResult:
         """Rate, rhythm and confidence from the vote, the spectral rhythm verdict and the breath count.
 
-        No rhythm flag without a breathing waveform: the confidence terms other than the voters' agreement
-        (which irregular breathing lowers by its nature) must reach ``waveform_confidence``. When the rhythm
-        is irregular or pauses, the rate is the breaths counted over the window, not the spectral peak.
+        One confidence gates the rate and the flags: below ``flag_confidence`` neither is reported (a clip with
+        no separable breathing is not "arrhythmic"), below ``min_confidence`` no rate. Arrhythmia is the
+        short-time spectra's verdict or a pause between counted breaths; the breath count's interval spread
+        alone is evidence in the diagnostics, not a flag (on a faint waveform it also spreads for a steady
+        breath). When the rhythm is irregular or pauses, the rate is the breaths counted over the window.
         """
         p = self.params
         confidence = float(np.prod(list(terms.values())))
-        waveform = float(np.prod([v for k, v in terms.items() if k != "voters disagree on the rate"]))
         diagnostics["confidence_terms"] = {k: round(v, 3) for k, v in terms.items()}
         diagnostics["rhythm"] = dict(verdict.evidence) if verdict is not None else {}
         if count is not None:
             diagnostics["rhythm"]["breath_count"] = count.evidence()
-        if waveform < p.waveform_confidence:
-            reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: no breathing waveform"
-            why = "no breathing waveform to judge the rhythm on"
+        weakest = min(terms, key=terms.__getitem__)
+        if confidence < p.flag_confidence:
+            reason = f"confidence {confidence:.2f} below {p.flag_confidence:.2f}: {weakest}"
+            why = f"no separable breathing waveform to judge the rhythm on ({weakest})"
             return RespirationResult(None, confidence, reason, None, why, None, spans, self.method, diagnostics)
         arrhythmic = verdict.arrhythmic if verdict is not None else None
         apnoea = verdict.apnoea if verdict is not None else None
         rhythm_reason = verdict.reason if verdict is not None else None
-        if count is not None and confidence < p.count_flag_confidence:
-            diagnostics["rhythm"]["breath_count"]["ignored"] = "confidence too low to trust its intervals"
-            count = None
         if count is not None:
-            arrhythmic = bool(arrhythmic) or count.irregular or count.pause
+            arrhythmic = bool(arrhythmic) or count.pause
             apnoea = bool(apnoea) or count.longest_pause_s >= p.count.apnoea_s
             rhythm_reason = None
         elif verdict is None:
@@ -387,13 +437,9 @@ class RespirationEstimator:
             if count is None:
                 what = "apnoea pauses" if apnoea else "arrhythmic breathing"
                 reason = f"{what}: the dominant rhythm ({rr:.1f} BPM) is not the window's mean rate"
-            elif waveform < p.min_confidence:
-                reason = f"confidence {waveform:.2f} below {p.min_confidence:.2f}: the breath count is too faint to report"
             else:
                 rr = count.rate_bpm
-                confidence = waveform
-        elif confidence < p.min_confidence:
-            weakest = min(terms, key=terms.__getitem__)
+        if reason is None and confidence < p.min_confidence:
             reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: {weakest}"
         return RespirationResult(rr if reason is None else None, confidence, reason, arrhythmic,
                                  rhythm_reason, apnoea, spans, self.method, diagnostics)
@@ -429,6 +475,16 @@ class RespirationEstimator:
     @property
     def _mean_dt(self) -> float:
         return self._dt_sum / max(self._pairs, 1)
+
+
+def column_median(values: np.ndarray) -> np.ndarray:
+    """``np.median(values, axis=0)`` through one partition: np.median's overhead was a tenth of the per-frame cost."""
+    n = len(values)
+    k = n // 2
+    if n % 2:
+        return np.partition(values, k, axis=0)[k]
+    part = np.partition(values, (k - 1, k), axis=0)
+    return 0.5 * (part[k - 1] + part[k])
 
 
 def make_estimator(method: str = "robust", *, roi: Roi | None = None,

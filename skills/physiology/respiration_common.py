@@ -110,7 +110,7 @@ class FrameChecks:
             self.blank += 1
         if prev is not None and prev.shape == gray.shape:
             self.pairs += 1
-            if int(cv2.absdiff(prev, gray).max()) <= 1:
+            if cv2.norm(prev, gray, cv2.NORM_INF) <= 1:
                 self.identical_pairs += 1
         return True
 
