@@ -14,48 +14,47 @@ import pytest
 
 from skills.physiology.body_layer import BodyLayerParams, separate_body_motion
 from skills.physiology.breath_count import BreathCountParams, count_breaths
-from skills.physiology.respiration import RespirationResult, estimate_respiration
+from skills.physiology.respiration import RespirationResult, RobustParams, estimate_respiration
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 from respiration_dev.clips import DevClip, DevScene  # noqa: E402
 
 
-def run(family: str, seed: int, duration_s: float, fps: float = 12.0) -> tuple[RespirationResult, dict, DevScene]:
+def run(family: str, seed: int, duration_s: float, fps: float = 10.0) -> tuple[RespirationResult, dict, DevScene]:
     scene = DevScene(DevClip(family, seed, 160, 112, fps, duration_s))
     stamps = scene.stamps()
     result = estimate_respiration([scene.frame(float(t)) for t in stamps], stamps)
     return result, scene.truth(stamps), scene
 
 
-def test_rocking_body_is_right_or_withheld_never_wrong() -> None:
-    result, truth, scene = run("rocking", 1, 16.0)  # sways at 23 BPM over a 36.5 BPM breath
-    assert scene.motion["kind"] == "rocking" and abs(60 * scene.motion["f"] - truth["rate"]) > 6.0
+def test_rocking_scene_is_right_or_withheld_never_wrong() -> None:
+    result, truth, scene = run("rocking", 5551005, 12.0)  # the whole scene sways, harmonics and all
+    assert scene.motion["kind"] == "rocking" and scene.frame_sway
     assert result.rr_bpm is None or abs(result.rr_bpm - truth["rate"]) <= 3.0
     assert result.rr_bpm is None and "body motion" in result.reason
-    assert result.diagnostics["body_motion"]["sideways_share_at_rate"] > 0.8
+    assert result.arrhythmic is None and result.apnoea is None
 
 
 def test_shifted_body_keeps_its_rate_and_regular_rhythm() -> None:
-    result, truth, scene = run("shift", 2, 16.0)
-    assert scene.motion["kind"] == "shift"
+    result, truth, scene = run("shift", 5552002, 16.0)
+    assert scene.motion["kind"] == "shift" and result.removed_spans_s
     assert result.rr_bpm is not None and abs(result.rr_bpm - truth["rate"]) <= 3.0
     assert result.arrhythmic is False
 
 
 def test_irregular_breathing_is_flagged_and_the_rate_is_the_mean_count() -> None:
-    result, truth, _ = run("irregular", 2, 24.0)
+    result, truth, _ = run("irregular", 5553004, 20.0)
     assert result.arrhythmic is True
     assert result.rr_bpm is not None and abs(result.rr_bpm - truth["rate"]) <= 3.0
     assert result.rr_bpm == pytest.approx(result.diagnostics["rhythm"]["breath_count"]["count_rate_bpm"], abs=0.01)
 
 
 def test_forehead_close_up_is_not_flagged_and_gives_no_rate() -> None:
-    scene = DevScene(DevClip("nosignal", 5555007, 165, 98, 30.0, 16.0))  # flagged (and a rate) without the gates
-    stamps = scene.stamps()
-    result = estimate_respiration([scene.frame(float(t)) for t in stamps], stamps)
-    truth = scene.truth(stamps)
+    result, truth, _ = run("nosignal", 5555005, 20.0)  # the camera's shake leaves flow artefacts that vote
     assert truth["rate"] is None
-    assert result.rr_bpm is None and result.arrhythmic is not True and result.apnoea is not True
+    assert result.rr_bpm is None and result.arrhythmic is None and result.apnoea is None
+    assert result.confidence < RobustParams().flag_confidence
+    assert "every cell shares" in result.reason  # the separation term, not chance, rejects it
 
 
 # ----------------------------------------------------------------------------- synthetic cell signals
@@ -90,6 +89,7 @@ def test_rigid_fit_lives_on_the_body_layer_and_leaves_the_breath() -> None:
     assert np.mean(motion.body == body) >= 0.95  # the floor is not in the body layer
     rock, breath = motion.at(index(24.0)), motion.at(index(14.0))
     assert rock.is_body_motion(BodyLayerParams()) and rock.rigid_share > 0.9 and rock.sideways_share > 0.95
+    assert motion.sway_share()[index(24.0)] > 0.9 and motion.sway_share()[index(14.0)] < 0.2
     assert not breath.is_body_motion(BodyLayerParams())
     # the residual's strongest rate, over the body cells, is the breath's
     assert abs(FREQS[int(np.argmax(motion.residual_explained.sum(axis=0)))] - 14.0) <= 0.5
@@ -132,3 +132,10 @@ def test_a_steady_breath_counts_as_regular() -> None:
     count = count_breaths(v, 0.2, BreathCountParams())
     assert count is not None and not count.irregular and not count.pause
     assert abs(count.breaths - true_breaths) <= 0.75
+
+
+def test_a_removed_span_inside_a_steady_breath_is_not_a_pause() -> None:
+    v, _ = waveform_velocities([(30.0, 15.0)])
+    v[60:85] = np.nan  # 5 s removed (a large shift): no evidence either way, not a 7 s pause between breaths
+    count = count_breaths(v, 0.2, BreathCountParams())
+    assert count is not None and not count.pause and count.longest_pause_s < 4.0
