@@ -9,7 +9,7 @@ each frame into fixed-size spectral sums. Frames are rendered on the fly so the 
 
 Tables: peak traced memory (MB) per run, the robust/baseline ratio, growth against the first row; then
 CPU time per second of video for the whole robust skill against bare Farneback flow on the same frames, on one
-core (OpenCV and BLAS limited to one thread).
+core (OpenCV and BLAS limited to one thread), each the fastest of three interleaved runs.
 """
 
 from __future__ import annotations
@@ -53,23 +53,29 @@ def peak_mb(method: str, *, seconds: float, width: int) -> float:
     return peak / 1e6
 
 
-def speed(seconds: float = 20.0, width: int = 160) -> tuple[float, float]:
-    """(robust skill, bare Farneback) seconds of CPU per second of video on pre-rendered frames."""
+def speed(seconds: float = 20.0, width: int = 160, repeats: int = 3) -> tuple[float, float]:
+    """(robust skill, bare Farneback) seconds of CPU per second of video on pre-rendered frames.
+
+    Each is the fastest of ``repeats`` interleaved runs: on a shared machine a run is only ever slowed down
+    (cache and core contention), so the minimum is the closest to the code's own cost.
+    """
     view = ChestView(ChestViewConfig(rate_bpm=18.0, width=width, height=width * 3 // 4, seed=78))
     stamps = np.arange(int(seconds * FPS)) / FPS
     frames = [view.frame(float(t)) for t in stamps]
     flow = FarnebackParams()
-    start = time.process_time()
-    grays = [prepare_gray(f, width=width) for f in frames]
-    for a, b in zip(grays, grays[1:]):
-        flow.flow(a, b)
-    bare = time.process_time() - start
-    start = time.process_time()
-    estimator = RespirationEstimator(RobustParams(analysis_width=width))
-    for t, f in zip(stamps, frames):
-        estimator.push(float(t), f)
-    estimator.result()
-    robust = time.process_time() - start
+    bare, robust = float("inf"), float("inf")
+    for _ in range(repeats):
+        start = time.process_time()
+        grays = [prepare_gray(f, width=width) for f in frames]
+        for a, b in zip(grays, grays[1:]):
+            flow.flow(a, b)
+        bare = min(bare, time.process_time() - start)
+        start = time.process_time()
+        estimator = RespirationEstimator(RobustParams(analysis_width=width))
+        for t, f in zip(stamps, frames):
+            estimator.push(float(t), f)
+        estimator.result()
+        robust = min(robust, time.process_time() - start)
     return robust / seconds, bare / seconds
 
 
@@ -77,11 +83,14 @@ def main() -> None:
     """Print the memory table and the speed ratio."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter windows and fewer resolutions")
+    parser.add_argument("--speed-only", action="store_true", help="only the CPU-time ratio, not the memory table")
     args = parser.parse_args()
     cv2.setNumThreads(1)
     lengths = (30.0, 60.0) if args.quick else (30.0, 60.0, 120.0)
     widths = (160, 240) if args.quick else (160, 240, 320)
     runs = [(s, 160) for s in lengths] + [(30.0, w) for w in widths[1:]]
+    if args.speed_only:
+        runs = []
     print(f"{'window':>7s} {'width':>6s} {'robust MB':>10s} {'stacked MB':>11s} {'robust/stacked':>15s} "
           f"{'robust growth':>14s} {'stacked growth':>15s}")
     first: tuple[float, float] | None = None
