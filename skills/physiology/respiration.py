@@ -7,10 +7,20 @@ the locations that breathe and a vote — and fixes what the thesis names as its
   so a 12 s window still lands within ±3 BPM;
 * body motion: large-motion spans found on a coarse Laplacian level are removed from the fine-level signal
   (Lomb–Scargle accepts the gaps) and reported;
-* confidence: the share of the voting cells' in-band spectral energy at the winning rate, how many voters
-  agree on it, how many voted and how much of the window survived; below ``min_confidence`` no rate is
-  returned, with the reason. When the rhythm is arrhythmic or has apnoea pauses, no rate is returned either:
-  the spectral peak is then the dominant rhythm, not the mean rate the scorer compares against;
+* whole-window body motion (rocking, sway): the cells' velocities are also kept decimated
+  (``cell_store``); the body layer is segmented from the static floor and its rigid motion fitted on the
+  body cells only (``body_layer``). When the winning rate is that rigid sideways motion, the body cells'
+  residual votes again, and the rate is withheld unless the residual's winner is clearly not rigid;
+* confidence: one product of terms that say how separable and dominant the breathing is: the share of the
+  voting cells' in-band spectral energy at the winning rate, how many voters agree on it, how many voted,
+  how much of the window survived, how small the motion every cell shares is against the voters' (a large
+  common motion leaves flow artefacts that vote), and how little of the body layer's energy at the rate is
+  rigid sway. Below ``flag_confidence`` neither a rate nor a rhythm flag is returned, below
+  ``min_confidence`` no rate, with the reason;
+* irregular rhythm: breaths are counted on the voters' waveform (``breath_count``); a pause between them
+  flags the rhythm besides the short-time spectra (their interval spread is evidence, not a flag: on a faint
+  waveform it spreads for a steady breath too), and an arrhythmic or apnoeic window reports
+  the counted mean rate (what the scorer's average compares against), not the spectral peak;
 * memory: frames are consumed as they arrive. The flow of each frame is pooled into cells (and the camera's
   common translation removed), then folded into running spectral sums; only a ring of short time blocks is
   kept for the rhythm analysis, so memory does not grow with the window length.
@@ -31,8 +41,12 @@ import numpy as np
 
 from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
-from skills.physiology.arrhythmia import ArrhythmiaParams, SegmentSpectrum, cell_power, judge_rhythm, segment_spectrum
+from skills.physiology.arrhythmia import (ArrhythmiaParams, RhythmVerdict, SegmentSpectrum, cell_power, judge_rhythm,
+                                          segment_spectrum)
+from skills.physiology.body_layer import BodyLayerParams, BodyMotion, separate_body_motion
+from skills.physiology.breath_count import BreathCount, BreathCountParams, count_breaths
 from skills.physiology.breathing_spectrum import SpectralSums, parabolic_peak
+from skills.physiology.cell_store import CellStore
 from skills.physiology.motion_separation import LargeMotionDetector, MotionSeparationParams, merge_spans
 from skills.physiology.respiration_common import FarnebackParams, FrameChecks, RespirationResult, Roi, prepare_gray
 from skills.physiology.respiration_thesis import ThesisEstimator, ThesisParams
@@ -50,9 +64,14 @@ class RobustParams:
     trial rates in [rr_min, rr_max]. Mask: a cell votes when its dominant rate is inside the band and the
     share of its in-band energy at that rate is at least the ``percentile``-th over cells and
     ``min_peak_share``.
-    ``agree_bpm``: a voter agrees with the winning rate within this distance. ``min_confidence`` is the
-    threshold below which no rate is returned; ``min_survival`` the share of the window that must survive
-    motion removal.
+    ``agree_bpm``: a voter agrees with the winning rate within this distance. One confidence (a product of
+    terms in [0, 1], each saying how separable and dominant the breathing is) gates everything:
+    ``min_confidence`` for a rate, ``flag_confidence`` for the arrhythmic and apnoea flags (a flag needs the
+    breathing waveform, not a point estimate, so it is judged a little lower). ``common_ratio_scale``: the
+    ratio of the in-band motion every cell shares to the voters' energy at the rate that halves the
+    confidence; ``sway_free`` / ``sway_max``: the share of the body layer's energy at the rate that is rigid
+    sway at which the confidence starts to fall and reaches 0. ``min_survival`` the share of the window that
+    must survive motion removal.
     """
 
     analysis_width: int = 160
@@ -71,6 +90,13 @@ class RobustParams:
     farneback: FarnebackParams = field(default_factory=FarnebackParams)
     motion: MotionSeparationParams = field(default_factory=MotionSeparationParams)
     rhythm: ArrhythmiaParams = field(default_factory=ArrhythmiaParams)
+    body: BodyLayerParams = field(default_factory=BodyLayerParams)
+    count: BreathCountParams = field(default_factory=BreathCountParams)
+    flag_confidence: float = 0.2
+    common_ratio_scale: float = 20.0
+    sway_free: float = 0.2
+    sway_max: float = 0.6
+    store_bin_s: float = 0.2
 
     def __post_init__(self) -> None:
         if not 0.0 < self.rr_min_bpm < self.rr_max_bpm:
@@ -120,6 +146,8 @@ class RespirationEstimator:
         self._removed: list[float] = []
         self._dt_sum = 0.0
         self._pairs = 0
+        self._store: CellStore | None = None
+        self._cell_xy = np.empty((0, 2))
 
     # ------------------------------------------------------------------ streaming
     def push(self, stamp: float, image: np.ndarray) -> None:
@@ -142,13 +170,18 @@ class RespirationEstimator:
         flow = p.farneback.flow(prev, gray)
         gh, gw = self._grid
         cells = cv2.resize(flow, (gw, gh), interpolation=cv2.INTER_AREA).reshape(-1, 2) / dt  # velocity, px/s
-        cells -= np.median(cells, axis=0)  # the camera's common translation (shake)
-        values = np.concatenate([cells[:, 0], cells[:, 1]])
+        self._fold(stamp, prev_stamp, cells, score)
+
+    def _fold(self, stamp: float, prev_stamp: float, cells: np.ndarray, score: float) -> None:
+        """Fold one frame pair's cell velocities and large-motion score into the state (after the flow)."""
         tau = 0.5 * (stamp + prev_stamp) - self._t0
-        self._dt_sum += dt
+        self._store.add(tau, cells)
+        cells = cells - column_median(cells)  # the camera's common translation (shake)
+        values = np.concatenate([cells[:, 0], cells[:, 1]])
+        self._dt_sum += stamp - prev_stamp
         self._pairs += 1
         self._pending.append((tau, values, score))
-        guard = p.motion.guard_s
+        guard = self.params.motion.guard_s
         while self._pending and self._pending[0][0] < tau - guard and self._detector.ready:
             entry = self._pending.popleft()
             self._commit(entry[0], entry[1], self._is_dropped(entry[0], entry[2], self._detector.threshold()))
@@ -174,6 +207,10 @@ class RespirationEstimator:
         self._segment_sums = {length: SpectralSums(self._omega, n_signals) for length in p.rhythm.segment_s}
         self._detector = LargeMotionDetector(p.motion, w)
         self._detector.reset(gray)
+        gh, gw = self._grid
+        self._store = CellStore(gh * gw, bin_s=p.store_bin_s)
+        ys, xs = np.mgrid[0:gh, 0:gw]
+        self._cell_xy = np.column_stack([(xs.ravel() + 0.5) * w / gw, (ys.ravel() + 0.5) * h / gh])
 
     def _commit(self, tau: float, values: np.ndarray, dropped: bool) -> None:
         if dropped:
@@ -238,6 +275,65 @@ class RespirationEstimator:
         explained, variance = cell_power(total)
         if variance.max() <= 1e-9:
             return self._null("no motion at all in the window (static scene)", spans, diagnostics)
+        vote = self._vote(explained, variance, kept_s, survival)
+        if vote is None:
+            mask_n = int(self._vote_mask(explained, variance, kept_s)[0].sum())
+            return self._null(f"only {mask_n} image cells show periodic motion in the breathing band",
+                              spans, diagnostics)
+        rr, mask, j, terms = vote
+        diagnostics.update({"voting_cells": int(mask.sum()), "cells": int(len(mask)), "raw_rr_bpm": round(rr, 2)})
+        times, velocities = self._store.signals(removed)
+        motion = separate_body_motion(times, velocities, self._cell_xy, self._omega, p.body)
+        at_rate = motion.at(j) if motion is not None else None
+        if at_rate is not None:
+            diagnostics["body_motion"] = {"body_cells": int(motion.body.sum()),
+                                          "rigid_share_at_rate": round(at_rate.rigid_share, 3),
+                                          "sideways_share_at_rate": round(at_rate.sideways_share, 3),
+                                          "sway_share_at_rate": round(float(motion.sway_share()[j]), 3)}
+        if at_rate is not None and at_rate.is_body_motion(p.body):
+            return self._separated(motion, velocities, rr, kept_s, survival, spans, diagnostics)
+        shake_free = velocities - column_median(np.moveaxis(np.nan_to_num(velocities), 1, 0))[:, None, :]
+        common = self._common_ratio(velocities, shake_free[:, mask], j)
+        diagnostics["common_motion_ratio"] = round(common, 3)
+        terms.update(self._separation_terms(common, None if motion is None else float(motion.sway_share()[j])))
+        verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
+        count = count_breaths(shake_free[:, mask], self._store.bin_s, p.count, rr)
+        return self._finish(rr, terms, verdict, count, spans, diagnostics)
+
+    def _sway_term(self, sway_share: float) -> float:
+        """1 while rigid sway (sideways translation, rotation) is at most ``sway_free`` of the body layer's energy
+        at the rate, falling linearly to 0 at ``sway_max``: a rate the body sways at is not separable breathing."""
+        p = self.params
+        return float(np.clip((p.sway_max - sway_share) / (p.sway_max - p.sway_free), 0.0, 1.0))
+
+    def _common_ratio(self, velocities: np.ndarray, voters: np.ndarray, j: int) -> float:
+        """In-band energy of the motion every cell shares (camera shake, a swaying scene, a body filling the
+        frame) over the mean voter's energy at the rate: flow is not linear, so a large common motion leaves
+        artefacts behind that vote. ``velocities`` (T, cells, 2) as stored, ``voters`` (T, voters, 2) the
+        voters' signals the rate was voted on; NaN marks removed bins."""
+        kept = ~np.isnan(velocities).any(axis=(1, 2)) & ~np.isnan(voters).any(axis=(1, 2))
+        if kept.sum() < 10 or voters.shape[1] == 0:
+            return 0.0
+        common = column_median(np.moveaxis(velocities[kept], 1, 0))  # (T, 2)
+        signals = np.column_stack([common, voters[kept].reshape(int(kept.sum()), -1)]).astype(np.float64)
+        sums = SpectralSums(self._omega, signals.shape[1])
+        sums.add(self._store.signals([])[0][kept], signals)
+        explained, _ = sums.power()
+        band_common = float((explained[0] + explained[1]).max())
+        at_rate = float(explained[2:, j].sum()) / voters.shape[1]
+        return band_common / max(at_rate, 1e-12)
+
+    def _separation_terms(self, common: float, sway_share: float | None) -> dict[str, float]:
+        """The confidence terms that say how well the breathing separates from the nuisance motion."""
+        terms = {"the motion every cell shares dwarfs the breathing": 1.0 / (1.0 + common / self.params.common_ratio_scale)}
+        if sway_share is not None:
+            terms["the body's rigid sway explains the motion at the rate"] = self._sway_term(sway_share)
+        return terms
+
+    def _vote_mask(self, explained: np.ndarray, variance: np.ndarray,
+                   kept_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(voting cells, each cell's dominant rate index, each cell's share of in-band energy per rate)."""
+        p = self.params
         step_hz = float(self._freqs[1] - self._freqs[0]) / 60.0
         band_energy = explained.sum(axis=1) * step_hz * kept_s  # Parseval: each cell's in-band variance
         share = np.minimum(explained / np.maximum(band_energy[:, None], 1e-12), 1.0)
@@ -245,11 +341,18 @@ class RespirationEstimator:
         peak = share[np.arange(len(idx)), idx]
         gate = max(float(np.percentile(peak, p.percentile)), p.min_peak_share)
         mask = (idx > 0) & (idx < len(self._freqs) - 1) & (peak >= gate) & (variance > 1e-9)
-        if mask.sum() < 3:
-            return self._null(f"only {int(mask.sum())} image cells show periodic motion in the breathing band",
-                              spans, diagnostics)
+        return mask, idx, share
 
-        # The vote: the voters' normalised spectra are averaged and the peak is placed between grid rates.
+    def _vote(self, explained: np.ndarray, variance: np.ndarray, kept_s: float,
+              survival: float) -> tuple[float, np.ndarray, int, dict[str, float]] | None:
+        """The vote: the voters' normalised spectra are averaged and the peak placed between grid rates.
+
+        Returns (rate, voting cells, rate index, confidence terms), or None when fewer than 3 cells vote.
+        """
+        p = self.params
+        mask, idx, share = self._vote_mask(explained, variance, kept_s)
+        if mask.sum() < 3:
+            return None
         voters = share[mask]
         spectrum = voters.mean(axis=0)
         j = int(np.argmax(spectrum))
@@ -260,20 +363,86 @@ class RespirationEstimator:
             "few cells voted": min(1.0, float(mask.sum()) / max(3.0, (1.0 - p.percentile / 100.0) * len(idx))),
             "much of the window was removed": min(1.0, survival / 0.8),
         }
+        return rr, mask, j, terms
+
+    def _separated(self, motion: BodyMotion, velocities: np.ndarray, body_rr: float, kept_s: float, survival: float,
+                   spans: tuple[tuple[float, float], ...], diagnostics: dict[str, Any]) -> RespirationResult:
+        """The winning rate is the body's rigid motion: vote again on the body cells' residual.
+
+        A rate is reported only when the residual's own winner is not the body's motion too and the rigid fit
+        explains little of the body's motion at it (on rendered rocking the flow's artefacts at the moving
+        body's edges leave rocking-like residuals that vote confidently for wrong rates: withholding is
+        then the calibrated answer). The rhythm is judged from the residual waveform's breath intervals (the
+        short-time spectra still hold the rocking).
+        """
+        p = self.params
+        explained = motion.residual_explained.copy()
+        body_j = int(np.argmin(np.abs(self._freqs - body_rr)))
+        near = motion.body_rates(p.body)  # every rate where the body's rigid sideways motion dominates
+        for k in (0.5, 2.0, 3.0):  # and the harmonics its flow leaves in the residual
+            near |= np.abs(self._freqs - k * body_rr) <= p.agree_bpm * max(1.0, k)
+        explained[:, near] = 0.0  # what the rigid fit left of the body's own motion is not breathing
+        vote = self._vote(explained, motion.residual_variance, kept_s, survival)
+        why = (f"body motion: the winning rate {body_rr:.1f} BPM is the body's rigid sideways motion, and no "
+               f"breathing separates from it")
+        diagnostics["body_motion"]["separated_from_bpm"] = round(body_rr, 2)
+        if vote is None:
+            return self._null(why, spans, diagnostics)
+        rr, mask, j, terms = vote
+        at_rate = motion.at(j)
+        diagnostics.update({"voting_cells": int(mask.sum()), "raw_rr_bpm": round(rr, 2)})
+        diagnostics["body_motion"].update({"residual_rr_bpm": round(rr, 2),
+                                           "residual_rigid_share": round(at_rate.rigid_share, 3),
+                                           "residual_sway_share": round(float(motion.sway_share()[j]), 3)})
+        if near[j] or body_j == j or at_rate.rigid_share > p.body.max_residual_rigid_share:
+            return self._null(why, spans, diagnostics)
+        common = self._common_ratio(velocities, motion.residual[:, mask], j)
+        diagnostics["common_motion_ratio"] = round(common, 3)
+        terms.update(self._separation_terms(common, float(motion.sway_share()[j])))
+        count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
+        return self._finish(rr, terms, None, count, spans, diagnostics)
+
+    def _finish(self, rr: float, terms: dict[str, float], verdict: RhythmVerdict | None, count: BreathCount | None,
+                spans: tuple[tuple[float, float], ...], diagnostics: dict[str, Any]) -> RespirationResult:
+        """Rate, rhythm and confidence from the vote, the spectral rhythm verdict and the breath count.
+
+        One confidence gates the rate and the flags: below ``flag_confidence`` neither is reported (a clip with
+        no separable breathing is not "arrhythmic"), below ``min_confidence`` no rate. Arrhythmia is the
+        short-time spectra's verdict or a pause between counted breaths; the breath count's interval spread
+        alone is evidence in the diagnostics, not a flag (on a faint waveform it also spreads for a steady
+        breath). When the rhythm is irregular or pauses, the rate is the breaths counted over the window.
+        """
+        p = self.params
         confidence = float(np.prod(list(terms.values())))
-        diagnostics.update({"voting_cells": int(mask.sum()), "cells": int(len(idx)), "raw_rr_bpm": round(rr, 2),
-                            "confidence_terms": {k: round(v, 3) for k, v in terms.items()}})
-        verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
-        diagnostics["rhythm"] = verdict.evidence
+        diagnostics["confidence_terms"] = {k: round(v, 3) for k, v in terms.items()}
+        diagnostics["rhythm"] = dict(verdict.evidence) if verdict is not None else {}
+        if count is not None:
+            diagnostics["rhythm"]["breath_count"] = count.evidence()
+        weakest = min(terms, key=terms.__getitem__)
+        if confidence < p.flag_confidence:
+            reason = f"confidence {confidence:.2f} below {p.flag_confidence:.2f}: {weakest}"
+            why = f"no separable breathing waveform to judge the rhythm on ({weakest})"
+            return RespirationResult(None, confidence, reason, None, why, None, spans, self.method, diagnostics)
+        arrhythmic = verdict.arrhythmic if verdict is not None else None
+        apnoea = verdict.apnoea if verdict is not None else None
+        rhythm_reason = verdict.reason if verdict is not None else None
+        if count is not None:
+            arrhythmic = bool(arrhythmic) or count.pause
+            apnoea = bool(apnoea) or count.longest_pause_s >= p.count.apnoea_s
+            rhythm_reason = None
+        elif verdict is None:
+            rhythm_reason = "too few breaths on the separated waveform to judge the rhythm"
         reason = None
-        if verdict.apnoea or verdict.arrhythmic:
-            what = "apnoea pauses" if verdict.apnoea else "arrhythmic breathing"
-            reason = f"{what}: the dominant rhythm ({rr:.1f} BPM) is not the window's mean rate"
-        elif confidence < p.min_confidence:
-            weakest = min(terms, key=terms.__getitem__)
+        if arrhythmic or apnoea:
+            if count is None:
+                what = "apnoea pauses" if apnoea else "arrhythmic breathing"
+                reason = f"{what}: the dominant rhythm ({rr:.1f} BPM) is not the window's mean rate"
+            else:
+                rr = count.rate_bpm
+        if reason is None and confidence < p.min_confidence:
             reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: {weakest}"
-        return RespirationResult(rr if reason is None else None, confidence, reason, verdict.arrhythmic,
-                                 verdict.reason, verdict.apnoea, spans, self.method, diagnostics)
+        return RespirationResult(rr if reason is None else None, confidence, reason, arrhythmic,
+                                 rhythm_reason, apnoea, spans, self.method, diagnostics)
 
     def _snapshot(self) -> tuple[SpectralSums, list[float]]:
         """The whole-window sums including frames not yet committed, and the removed sample times."""
@@ -296,14 +465,26 @@ class RespirationEstimator:
         return RespirationResult(None, 0.0, reason, None, reason, None, spans, self.method, diagnostics)
 
     def state_nbytes(self) -> int:
-        """Bytes held by the spectral state (sums, rhythm blocks, pending frames): fixed for a resolution."""
+        """Bytes held by the state: the spectral sums, rhythm blocks and pending frames (fixed for a resolution)
+        and the decimated cell store (a few hundred bytes per 0.2 s)."""
         sums = [self._total, self._block, *self._ring, *self._segment_sums.values()]
         pending = sum(values.nbytes for _, values, _ in self._pending) + sum(y.nbytes for y in self._batch_y)
-        return sum(s.nbytes for s in sums if s is not None) + pending
+        store = self._store.nbytes if self._store is not None else 0
+        return sum(s.nbytes for s in sums if s is not None) + pending + store
 
     @property
     def _mean_dt(self) -> float:
         return self._dt_sum / max(self._pairs, 1)
+
+
+def column_median(values: np.ndarray) -> np.ndarray:
+    """``np.median(values, axis=0)`` through one partition: np.median's overhead was a tenth of the per-frame cost."""
+    n = len(values)
+    k = n // 2
+    if n % 2:
+        return np.partition(values, k, axis=0)[k]
+    part = np.partition(values, (k - 1, k), axis=0)
+    return 0.5 * (part[k - 1] + part[k])
 
 
 def make_estimator(method: str = "robust", *, roi: Roi | None = None,
