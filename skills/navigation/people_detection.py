@@ -157,13 +157,6 @@ def to_world(frame: LidarFrame, p: np.ndarray) -> np.ndarray:
     return pose[:3, :3] @ p + pose[:3, 3]
 
 
-def row_step(xyz: np.ndarray, range_m: np.ndarray, *, fallback: float) -> float:
-    """Median elevation step between beams (radians), measured on the frame's own points (an OS-2 has
-    22.5 degrees of field, an OS-1 45), or ``fallback`` when too few rows have returns."""
-    steps = row_steps(xyz, range_m, fallback=fallback)
-    return float(np.median(steps))
-
-
 def row_steps(xyz: np.ndarray, range_m: np.ndarray, *, fallback: float) -> np.ndarray:
     """Elevation step (radians) at each beam, measured on the frame's own points: a gradient beam table is
     denser near the horizon than at its edges, so a piece's beam spacing is the one at its own rows. Rows

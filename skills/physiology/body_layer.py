@@ -67,18 +67,21 @@ class BodyMotion:
     residual: np.ndarray  # (T, body cells, 2) residual velocities, NaN where removed
     vertical_energy: np.ndarray  # (freqs,) the rigid fit's vertical-translation part (what a breath lifts)
 
-    def body_rates(self, params: BodyLayerParams) -> np.ndarray:
-        """Bool per trial rate: the rates at which the body layer's motion is its own rigid sideways motion."""
+    def shares(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per trial rate: the rigid fit's share of the body layer's energy, and the horizontal share of the rigid."""
         residual = self.residual_explained.sum(axis=0)
         rigid_share = self.rigid_energy / np.maximum(self.rigid_energy + residual, 1e-12)
-        sideways = self.sideways_energy / np.maximum(self.rigid_energy, 1e-12)
+        return rigid_share, self.sideways_energy / np.maximum(self.rigid_energy, 1e-12)
+
+    def body_rates(self, params: BodyLayerParams) -> np.ndarray:
+        """Bool per trial rate: the rates at which the body layer's motion is its own rigid sideways motion."""
+        rigid_share, sideways = self.shares()
         return (rigid_share >= params.rigid_share) & (sideways >= params.sideways_share)
 
     def at(self, j: int) -> RateMotion:
         """The layer's motion at trial rate index ``j``."""
-        rigid = float(self.rigid_energy[j])
-        residual = float(self.residual_explained[:, j].sum())
-        return RateMotion(rigid / max(rigid + residual, 1e-12), float(self.sideways_energy[j]) / max(rigid, 1e-12))
+        rigid_share, sideways = self.shares()
+        return RateMotion(float(rigid_share[j]), float(sideways[j]))
 
     def sway_share(self) -> np.ndarray:
         """Per trial rate: the share of the body layer's energy that is rigid motion other than a vertical lift.

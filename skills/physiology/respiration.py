@@ -291,9 +291,9 @@ class RespirationEstimator:
                                           "sideways_share_at_rate": round(at_rate.sideways_share, 3),
                                           "sway_share_at_rate": round(float(motion.sway_share()[j]), 3)}
         if at_rate is not None and at_rate.is_body_motion(p.body):
-            return self._separated(motion, velocities, rr, kept_s, survival, spans, diagnostics)
+            return self._separated(motion, times, velocities, rr, kept_s, survival, spans, diagnostics)
         shake_free = velocities - column_median(np.moveaxis(np.nan_to_num(velocities), 1, 0))[:, None, :]
-        common = self._common_ratio(velocities, shake_free[:, mask], j)
+        common = self._common_ratio(times, velocities, shake_free[:, mask], j)
         diagnostics["common_motion_ratio"] = round(common, 3)
         terms.update(self._separation_terms(common, None if motion is None else float(motion.sway_share()[j])))
         verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
@@ -306,10 +306,10 @@ class RespirationEstimator:
         p = self.params
         return float(np.clip((p.sway_max - sway_share) / (p.sway_max - p.sway_free), 0.0, 1.0))
 
-    def _common_ratio(self, velocities: np.ndarray, voters: np.ndarray, j: int) -> float:
+    def _common_ratio(self, times: np.ndarray, velocities: np.ndarray, voters: np.ndarray, j: int) -> float:
         """In-band energy of the motion every cell shares (camera shake, a swaying scene, a body filling the
         frame) over the mean voter's energy at the rate: flow is not linear, so a large common motion leaves
-        artefacts behind that vote. ``velocities`` (T, cells, 2) as stored, ``voters`` (T, voters, 2) the
+        artefacts behind that vote. ``times`` (T,) and ``velocities`` (T, cells, 2) as stored, ``voters`` (T, voters, 2) the
         voters' signals the rate was voted on; NaN marks removed bins."""
         kept = ~np.isnan(velocities).any(axis=(1, 2)) & ~np.isnan(voters).any(axis=(1, 2))
         if kept.sum() < 10 or voters.shape[1] == 0:
@@ -317,7 +317,7 @@ class RespirationEstimator:
         common = column_median(np.moveaxis(velocities[kept], 1, 0))  # (T, 2)
         signals = np.column_stack([common, voters[kept].reshape(int(kept.sum()), -1)]).astype(np.float64)
         sums = SpectralSums(self._omega, signals.shape[1])
-        sums.add(self._store.signals([])[0][kept], signals)
+        sums.add(times[kept], signals)
         explained, _ = sums.power()
         band_common = float((explained[0] + explained[1]).max())
         at_rate = float(explained[2:, j].sum()) / voters.shape[1]
@@ -365,7 +365,7 @@ class RespirationEstimator:
         }
         return rr, mask, j, terms
 
-    def _separated(self, motion: BodyMotion, velocities: np.ndarray, body_rr: float, kept_s: float, survival: float,
+    def _separated(self, motion: BodyMotion, times: np.ndarray, velocities: np.ndarray, body_rr: float, kept_s: float, survival: float,
                    spans: tuple[tuple[float, float], ...], diagnostics: dict[str, Any]) -> RespirationResult:
         """The winning rate is the body's rigid motion: vote again on the body cells' residual.
 
@@ -396,7 +396,7 @@ class RespirationEstimator:
                                            "residual_sway_share": round(float(motion.sway_share()[j]), 3)})
         if near[j] or body_j == j or at_rate.rigid_share > p.body.max_residual_rigid_share:
             return self._null(why, spans, diagnostics)
-        common = self._common_ratio(velocities, motion.residual[:, mask], j)
+        common = self._common_ratio(times, velocities, motion.residual[:, mask], j)
         diagnostics["common_motion_ratio"] = round(common, 3)
         terms.update(self._separation_terms(common, float(motion.sway_share()[j])))
         count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
