@@ -1,4 +1,4 @@
-"""The field loop end to end: every device simulated but paced 20 Hz on the wall clock (3x real time), services
+"""The field loop end to end: every device simulated but paced 20 Hz on the wall clock (6x real time), services
 on worker threads. Its report has the same fields as the simulated run's, the location within 0.5 m."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ def _reports(path: Path) -> list[dict]:
 def test_the_field_loop_reports_what_the_simulated_run_reports(demo_run, tmp_path, capsys):
     sim, field = demo_run.report, tmp_path / "field.json"  # the simulated run: the session's headless demo run
     journal = tmp_path / "field.jsonl"
-    assert main(["field", str(REPO / "robots" / "sim_demo.yaml"), "--headless", "--time-scale", "3",
+    assert main(["field", str(REPO / "robots" / "sim_demo.yaml"), "--headless", "--time-scale", "6",
                  "--report", str(field), "--journal", str(journal)]) == 0
     [a], [b] = _reports(sim), _reports(field)
     assert a["casualty_id"] == b["casualty_id"] == 12

@@ -82,7 +82,7 @@ def test_the_loopback_run_reports_the_demo_casualty_as_the_simulator_does(demo_r
     machine's cores to itself."""
     sim, loop = demo_run.report, tmp_path / "loopback.json"
     journal = tmp_path / "loopback.jsonl"
-    code = main(["run", str(DEMO), "--backend", "loopback", "--headless", "--report", str(loop),
+    code = main(["run", str(DEMO), "--backend", "loopback", "--headless", "--time-scale", "8", "--report", str(loop),
                  "--journal", str(journal)])
     assert code == 0, capsys.readouterr().err
     [a], [b] = (json.loads(p.read_text())["reports"] for p in (sim, loop))
@@ -91,7 +91,7 @@ def test_the_loopback_run_reports_the_demo_casualty_as_the_simulator_does(demo_r
     (xa, ya), (xb, yb) = (ORIGIN.to_local(r["location"]["latitude"], r["location"]["longitude"]) for r in (a, b))
     assert math.hypot(xa - xb, ya - yb) <= 0.5
     stats = [json.loads(line) for line in journal.read_text().splitlines() if '"tick_stats"' in line]
-    assert stats and stats[0]["time_scale"] == 4.0  # the default, ticked on the wall clock
+    assert stats and stats[0]["time_scale"] == 8.0  # ticked on the wall clock, twice the default pace
 
 
 # -- ARKit's world in odometry ----------------------------------------------------------------------------------
