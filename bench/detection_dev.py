@@ -8,7 +8,8 @@ checksums in ``bench/data/detection_dev_set.json``) was measured with main's det
 in-family to this work (the detector is refitted on a training draw of the same generator, seeds 920000+, which
 ``bench/detection_fit.py`` refuses to overlap with it). Matching and rows are ``detection_eval``'s; misses and
 false alarms are also split by sensor (beams <= 48, mount >= 1.4 m, slope >= 5 degrees).
-Run: ``python bench/detection_dev.py [--freeze]``.
+``--list`` prints every miss and false alarm with its scene's sensor (beams, field, mount), range and family.
+Run: ``python bench/detection_dev.py [--freeze] [--list]``.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from detection_eval import _ood_table, finish_rates, score_ood_scene, tally_scene  # noqa: E402
+from detection_eval import _ood_table, finish_rates, match_people, score_ood_scene, tally_scene  # noqa: E402
 from hardware.sim.ood_lidar.frozen import range_checksum  # noqa: E402
 from hardware.sim.ood_lidar.variety import VariedSpec, render_varied, varied_layout  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector, PeopleDetector  # noqa: E402
@@ -59,8 +60,26 @@ def _tags(spec: VariedSpec) -> list[str]:
     return tags
 
 
-def evaluate_dev(detector: PeopleDetector, entries: list[tuple[VariedSpec, str]]) -> tuple[dict[str, dict], dict[str, list[int]]]:
-    """Rows per light (as ``detection_eval.evaluate_ood``) and, per sensor tag, [tp, fn, fp]."""
+def _sensor(spec: VariedSpec) -> str:
+    layout, model = varied_layout(spec)
+    return f"{model.rows}x{model.columns} {2.0 * model.el_half_deg:.0f}deg mount {layout.sensor_to_world[2, 3]:.2f}m"
+
+
+def failure_lines(spec: VariedSpec, scene, scored: dict, found: list) -> list[str]:
+    """One line per miss and false alarm of a scored scene: what, how far, and the scene's sensor."""
+    where = f"seed {spec.seed} {'night' if spec.night else 'day'} [{_sensor(spec)}]"
+    out = [f"  miss  {p.posture:<9} {p.range_m:5.1f} m {'near ' + p.neighbour if p.neighbour else '':<16} {where}"
+           for p in scored["missed"]]
+    _, false = match_people([p for p in scene.people if not p.hidden], [p for p in scene.people if p.hidden], found)
+    for label, d in zip(scored["false"], false):
+        out.append(f"  false {label:<24} {d.range_m:5.1f} m score {d.score:.2f} {d.posture:<8} {where}")
+    return out
+
+
+def evaluate_dev(detector: PeopleDetector, entries: list[tuple[VariedSpec, str]],
+                 listing: list[str] | None = None) -> tuple[dict[str, dict], dict[str, list[int]]]:
+    """Rows per light (as ``detection_eval.evaluate_ood``) and, per sensor tag, [tp, fn, fp]; with ``listing``,
+    every miss and false alarm appended to it (``failure_lines``)."""
     rows: dict[str, dict] = {}
     by_tag: dict[str, list[int]] = {}
     for spec, expected in entries:
@@ -71,6 +90,8 @@ def evaluate_dev(detector: PeopleDetector, entries: list[tuple[VariedSpec, str]]
         found = list(detector.detect(scene.frame))
         ms = 1000.0 * (time.perf_counter() - t0)
         r = score_ood_scene(scene, found)
+        if listing is not None:
+            listing += failure_lines(spec, scene, r, found)
         for tag in _tags(spec) + ["all"]:
             t = by_tag.setdefault(tag, [0, 0, 0])
             t[0] += r["tp"]
@@ -85,6 +106,7 @@ def evaluate_dev(detector: PeopleDetector, entries: list[tuple[VariedSpec, str]]
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--freeze", action="store_true", help="write the dev-set manifest (refused if one exists)")
+    parser.add_argument("--list", action="store_true", help="print every miss and false alarm")
     args = parser.parse_args(argv)
     if args.freeze:
         if DEV_MANIFEST.exists():
@@ -96,11 +118,15 @@ def main(argv: list[str] | None = None) -> int:
                                                      "was changed for it", "scenes": scenes}, indent=1) + "\n")
         print(f"wrote {DEV_MANIFEST}")
         return 0
-    rows, by_tag = evaluate_dev(ClassicalPeopleDetector(), read_dev())
+    listing: list[str] | None = [] if args.list else None
+    rows, by_tag = evaluate_dev(ClassicalPeopleDetector(), read_dev(), listing)
     print("dev set (hardware.sim.ood_lidar.variety): a sensor of its own per scene, slopes, mounds, extra look-alike families")
     print("\n".join(_ood_table({"dev": rows})))
     for tag, (tp, fn, fp) in sorted(by_tag.items()):
         print(f"  {tag:<12} recall {tp / max(tp + fn, 1):.3f}  precision {tp / max(tp + fp, 1):.3f}  TP/FN/FP {tp}/{fn}/{fp}")
+    if listing is not None:
+        print("misses and false alarms:")
+        print("\n".join(listing))
     return 0
 
 
