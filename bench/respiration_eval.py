@@ -8,10 +8,13 @@ A null rate counts as a miss in "within ±3"; "answered" and "acc. when answered
     python bench/respiration_eval.py --n 0.3    # a smaller share of every group
     python bench/respiration_eval.py --offfamily A,B   # also the frozen out-of-family sets, side by side
     python bench/respiration_eval.py --n 0 --offfamily A,B --jobs 2   # only the out-of-family sets
+    python bench/respiration_eval.py --n 0 --offfamily A,B,C,D --jobs 2   # with sets C, D (bench/respiration_c)
     python bench/respiration_eval.py --n 0 --dev 8 --jobs 2   # the dev generator (bench/respiration_dev)
 
 The out-of-family sets (``bench/offfamily``) are drawn by a generator written apart from the renderer the
 skill was tuned on; set A printed the figures before the skill changed, set B was never looked at while tuning.
+Sets C and D (``bench/respiration_c``) come from a third generator, written without reading the skill or the
+other generators: C printed main's figures before the next skill change, D is kept for the figures after.
 The dev set (``bench/respiration_dev``) is a third generator the rigid-motion separation and the breath count
 were developed against: in-family to the skill now, printed so a change can be checked without sets A and B.
 """
@@ -160,7 +163,7 @@ def main() -> None:
     parser.add_argument("--n", type=float, default=1.0, help="share of each group to run (default 1.0)")
     parser.add_argument("--methods", default="robust,thesis")
     parser.add_argument("--misses", action="store_true", help="also list every clip a method got wrong")
-    parser.add_argument("--offfamily", default="", help="frozen out-of-family sets to evaluate, e.g. A,B")
+    parser.add_argument("--offfamily", default="", help="frozen out-of-family sets to evaluate, e.g. A,B,C,D")
     parser.add_argument("--jobs", type=int, default=1, help="processes for the out-of-family sets (default 1)")
     parser.add_argument("--dev", type=int, default=0, help="clips per family of the dev generator (default 0)")
     args = parser.parse_args()
@@ -175,12 +178,21 @@ def main() -> None:
         print()
         main_dev(args.dev, args.jobs, args.misses)
     if args.offfamily:
-        from offfamily.evaluate import evaluate_set, print_misses as offfamily_misses, report as offfamily_report
+        from offfamily.evaluate import evaluate_set, print_misses as offfamily_misses
         from offfamily.manifest import DriftError
+        from respiration_c.evaluate import SETS as C_SETS, evaluate_set as evaluate_c, report as offfamily_report
+        from respiration_c.manifest import DriftError as DriftErrorC
 
+        from offfamily.manifest import SET_SEEDS as AB_SETS
+
+        unknown = [n for n in args.offfamily.split(",") if n not in AB_SETS and n not in C_SETS]
+        if unknown:
+            raise SystemExit(f"respiration_eval: no out-of-family set {', '.join(unknown)}; the sets are "
+                             f"{', '.join([*AB_SETS, *C_SETS])}")
         try:
-            results = {name: evaluate_set(name, jobs=args.jobs) for name in args.offfamily.split(",")}
-        except DriftError as exc:
+            results = {name: (evaluate_c if name in C_SETS else evaluate_set)(name, jobs=args.jobs)
+                       for name in args.offfamily.split(",")}
+        except (DriftError, DriftErrorC) as exc:
             raise SystemExit(f"respiration_eval: {exc}") from None
         print()
         offfamily_report(results)
