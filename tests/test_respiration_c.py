@@ -75,7 +75,8 @@ def test_frozen_clip_renders_to_its_digest_and_specs_match() -> None:
 
 
 def test_changed_generator_is_refused_with_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    clip = manifest.load("D")[0]
+    clips = manifest.load("D")
+    clip = min(clips, key=lambda c: c["spec"]["width"] * c["spec"]["height"])
     changed = copy.deepcopy(clip)
     changed["spec"]["light"]["sun"] += 0.1  # what a changed generator would render
     with pytest.raises(manifest.DriftError, match="first 8 frames differ"):

@@ -334,14 +334,14 @@ def frames_of(spec: dict[str, Any], renderer: Renderer | None = None) -> Iterato
     sensor = spec["sensor"]
     rng = np.random.default_rng([spec["seed"], 9])
     gain = None
-    last = None
+    last = 0.0
     h = spec["height"]
     for stamp in stamps_of(spec):
         t = float(stamp)
         if sensor["rolling_shutter_s"] > 0:
-            first, last = r.radiance(t), r.radiance(t + sensor["rolling_shutter_s"])
-            row = np.linspace(0, 1, first.shape[0], dtype=np.float32)[:, None, None]  # read out top to bottom
-            img = first * (1 - row) + last * row
+            top, bottom = r.radiance(t), r.radiance(t + sensor["rolling_shutter_s"])
+            row = np.linspace(0, 1, top.shape[0], dtype=np.float32)[:, None, None]  # read out top to bottom
+            img = top * (1 - row) + bottom * row
         elif sensor["motion_blur_s"] > 0:
             e = sensor["motion_blur_s"]
             img = 0.5 * (r.radiance(t - e / 2) + r.radiance(t + e / 2))

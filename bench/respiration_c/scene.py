@@ -101,8 +101,8 @@ def build_body(body: dict[str, Any], clothing: dict[str, Any], seed: int) -> Bod
     x, y = grid()
     shape = x.shape
     if body["kind"] == "blanket":
-        h = 0.012 + 0.018 * (0.5 + 0.5 * _smooth_noise(rng, shape, 0.06 / RES))
-        h += 0.008 * _smooth_noise(rng, shape, 0.02 / RES)
+        h = 0.012 + 0.018 * np.clip(0.5 + 0.5 * _smooth_noise(rng, shape, 0.06 / RES), 0, None)
+        h = np.maximum(h + 0.006 * _smooth_noise(rng, shape, 0.02 / RES), 0.006)  # no holes to the ground
         inside = (np.abs(x + 0.1) < body["half_length"]) & (np.abs(y) < body["half_width"])
         soft = cv2.GaussianBlur(inside.astype(np.float32), (0, 0), 0.01 / RES)
         h = (h * soft).astype(np.float32)
