@@ -54,7 +54,8 @@ def test_forehead_close_up_is_not_flagged_and_gives_no_rate() -> None:
     assert truth["rate"] is None
     assert result.rr_bpm is None and result.arrhythmic is None and result.apnoea is None
     assert result.confidence < RobustParams().flag_confidence
-    assert "every cell shares" in result.reason  # the separation term, not chance, rejects it
+    # a separation term, not chance, rejects it: the shake moves every cell, the whole frame moves at the rate
+    assert "every cell shares" in result.reason or "whole body or scene moves" in result.reason
 
 
 # ----------------------------------------------------------------------------- synthetic cell signals

@@ -15,6 +15,17 @@ frame, so little still floor is left to tell the rocking from camera shake, and 
 sways, floor included), ``shift``
 (one move of up to 25 px in about a second), ``irregular`` (slow/fast/paused phases every few seconds),
 ``apnoea`` (long pauses) and ``nosignal`` (a forehead close-up, no breathing).
+
+Four more motion families (resp7), each a way rocking is NOT a rigid motion of the image, with the rocking's
+frequencies (near the breath in a third of them), waxing amplitude, wandering frequency and harmonics:
+``roll`` (the torso, an elliptic cylinder, rolls about its long axis before a perspective camera: its image is
+foreshortened, its width and the chest's apparent area change with the roll, and its Lambert shading changes
+with the angle to the light), ``hips`` (the upper body pivots at the hips inside the frame, the legs stay),
+``camsway`` (the camera sways: the whole frame moves, the near body more than the far floor, with a bob along
+the optical axis that expands and shrinks the image) and ``pulse`` (a mild rocking whose brightness pulses
+with it: auto-exposure on the whole frame and a shading gradient across the body). And the camera turned
+about its axis (the body lies any way in the image, so the breath lifts the chest in any image direction):
+``tstill`` (still) and ``turned`` (rocking in any direction across the body, vertical in the image too).
 """
 
 from __future__ import annotations
@@ -24,7 +35,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-FAMILIES = ("still", "rocking", "shift", "irregular", "apnoea", "nosignal")
+FAMILIES = ("still", "rocking", "shift", "irregular", "apnoea", "nosignal", "roll", "hips", "camsway", "pulse",
+            "turned", "tstill")
+MOTION_FAMILIES = ("rocking", "shift", "roll", "hips", "camsway", "pulse", "turned")  # right or withheld
+RATE_FAMILIES = ("still", "tstill", *MOTION_FAMILIES)  # a regular breath at 7-38 BPM
 SEED_BASE = 5_550_000  # disjoint from the tests (< 1000), respiration_eval (900_000+) and the frozen sets
 
 
@@ -132,7 +146,7 @@ class DevScene:
         rng = np.random.default_rng([clip.seed, 31337])
         h, w, s = clip.height, clip.width, clip.width / 160.0
         self.scale = s
-        self.rate_bpm = float(rng.uniform(7.0, 38.0) if clip.family in ("still", "rocking", "shift")
+        self.rate_bpm = float(rng.uniform(7.0, 38.0) if clip.family in RATE_FAMILIES
                               else rng.uniform(12.0, 24.0))
         self.breaths = BreathSchedule(clip.family, self.rate_bpm, clip.duration_s + 1.0, rng)
         self.close_up = clip.family == "nosignal"
@@ -145,6 +159,11 @@ class DevScene:
         self.body = _texture(rng, h + 2 * pad, w + 2 * pad, skin if self.close_up else cloth,
                              float(rng.uniform(1.5, 5.0)) * s)
         yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        if clip.family in ("turned", "tstill"):  # the camera turned about its axis: image -> scene grid
+            psi = float(np.random.default_rng([clip.seed, 779]).uniform(0.0, 2 * np.pi))
+            c, sn = np.float32(np.cos(psi)), np.float32(np.sin(psi))
+            ux, uy = xx - np.float32(w / 2), yy - np.float32(h / 2)
+            xx, yy = c * ux - sn * uy + np.float32(w / 2), sn * ux + c * uy + np.float32(h / 2)
         self.xx, self.yy = xx, yy
         if self.close_up:  # the forehead fills the frame: no background, no breath
             self.mask = np.ones((h + 2 * pad, w + 2 * pad), np.float32)
@@ -173,10 +192,59 @@ class DevScene:
         # floor too, so it is the motion every cell shares; the body keeps its rotation over the floor
         self.frame_sway = (clip.family == "rocking" and not close_rocking
                            and np.random.default_rng([clip.seed, 4243]).uniform() < 0.45)
+        self.nonrigid = self._nonrigid(np.random.default_rng([clip.seed, 777]), (cx - pad, cy - pad, ax, ay)) \
+            if clip.family in ("roll", "hips", "camsway", "pulse") else {}
+        if self.nonrigid:
+            self.motion = self.nonrigid["sway"]
+        if clip.family == "turned":  # rocking in any direction across the body
+            self.motion["dir"] = float(np.random.default_rng([clip.seed, 778]).uniform(-0.5 * np.pi, 0.5 * np.pi))
+
+    def _sway(self, rng: np.random.Generator, amp: float) -> dict:
+        """A rocking-like periodic motion (unit amplitude x ``amp``) for the non-rigid families."""
+        near = rng.uniform() < 0.35
+        f = self.rate_bpm / 60.0 * float(rng.uniform(0.75, 1.3)) if near else float(rng.uniform(0.1, 1.2))
+        return {"kind": "rocking", "f": f, "amp": amp, "dir": float(rng.uniform(-0.6, 0.6)),
+                "rot": float(rng.uniform(0.0, 0.03)), "rot_lag": float(rng.uniform(-1.0, 1.0)), "start": 0.0,
+                "end": self.clip.duration_s + 1.0, "phase": float(rng.uniform(0, 2 * np.pi)),
+                "am": float(rng.uniform(0.0, 0.5)), "am_f": float(rng.uniform(0.03, 0.2)),
+                "am_phase": float(rng.uniform(0, 2 * np.pi)), "fm": float(rng.uniform(0.0, 0.1)),
+                "fm_f": float(rng.uniform(0.02, 0.1)), "h2": float(rng.uniform(0.0, 0.4)),
+                "h3": float(rng.uniform(0.0, 0.3)), "h_phase": rng.uniform(0, 2 * np.pi, 2).tolist()}
+
+    def _nonrigid(self, rng: np.random.Generator, body: tuple[float, float, float, float]) -> dict:
+        """The parameters of a non-rigid family; ``body`` is the body ellipse (centre x, y and half-axes, px)."""
+        family, s = self.clip.family, self.scale
+        h, w = self.clip.height, self.clip.width
+        cx, cy, ax, ay = body
+        if family == "roll":
+            return {"sway": self._sway(rng, float(rng.uniform(0.12, 0.4))), "axis": (cx, cy), "half": ax,
+                    "depth": float(rng.uniform(0.45, 0.8)), "distance": float(rng.uniform(2.5, 7.0)),
+                    "light": float(rng.uniform(-0.9, 0.9)), "ambient": float(rng.uniform(0.3, 0.6))}
+        if family == "hips":
+            return {"sway": self._sway(rng, float(rng.uniform(0.04, 0.12))),
+                    "hip": (cx + float(rng.uniform(-0.2, 0.2)) * ax, h * float(rng.uniform(0.72, 0.92))),
+                    "band": h * float(rng.uniform(0.05, 0.15))}
+        if family == "camsway":
+            sway = self._sway(rng, float(rng.uniform(3.0, 8.0)) * s)
+            return {"sway": sway, "far": float(rng.uniform(0.55, 0.9)), "bob": float(rng.uniform(0.01, 0.04)),
+                    "bob_lag": float(rng.uniform(-1.5, 1.5)), "centre": (w * rng.uniform(0.3, 0.7), h * rng.uniform(0.3, 0.7)),
+                    "turn": float(rng.uniform(0.0, 0.02))}
+        sway = self._sway(rng, float(rng.uniform(1.5, 5.0)) * s)
+        return {"sway": sway, "exposure": float(rng.uniform(0.03, 0.1)), "shade": float(rng.uniform(0.05, 0.2)),
+                "shade_lag": float(rng.uniform(-1.0, 1.0)), "axis": (cx, cy), "half": ax}
+
+    def _wave(self, t: float, lag: float = 0.0) -> float:
+        """The non-rigid family's sway in about [-1, 1] at ``t`` (the rocking waveform, shifted by ``lag`` rad)."""
+        m = self.motion
+        ramp = 1.0 + m["am"] * np.sin(2 * np.pi * m["am_f"] * t + m["am_phase"])
+        theta = 2 * np.pi * m["f"] * t + m["phase"] + lag
+        theta += m["fm"] * m["f"] / m["fm_f"] * np.sin(2 * np.pi * m["fm_f"] * t)
+        h2, h3, (p2, p3) = m["h2"], m["h3"], m["h_phase"]
+        return float(ramp * (np.sin(theta) + h2 * np.sin(2 * theta + p2) + h3 * np.sin(3 * theta + p3)) / (1 + h2 + h3))
 
     def _motion(self, rng: np.random.Generator, clip: DevClip) -> dict:
         s = self.scale
-        if clip.family == "rocking":
+        if clip.family in ("rocking", "turned"):
             whole = rng.uniform() < 0.7
             start = 0.0 if whole else float(rng.uniform(1.0, 0.5 * clip.duration_s))
             length = clip.duration_s + 1.0 if whole else float(rng.uniform(4.0, 10.0))
@@ -200,6 +268,8 @@ class DevScene:
     def rigid(self, t: float) -> tuple[float, float, float]:
         """The body's rigid motion at ``t``: (dx, dy) output pixels and a rotation (rad) about the pivot."""
         m = self.motion
+        if self.nonrigid and self.clip.family != "pulse":
+            return 0.0, 0.0, 0.0
         if m["kind"] == "rocking" and m["start"] <= t <= m["end"]:
             ramp = min(1.0, (t - m["start"]) / 0.8, (m["end"] - t) / 0.8) if m["start"] > 0 else 1.0
             ramp *= 1.0 + m["am"] * np.sin(2 * np.pi * m["am_f"] * t + m["am_phase"])
@@ -226,11 +296,21 @@ class DevScene:
         if self.frame_sway:
             sx, sy, dx, dy = sx + dx, sy + dy, np.float32(0.0), np.float32(0.0)
         x, y = self.xx - sx, self.yy - sy
-        floor = cv2.remap(self.floor, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
-        px, py = np.float32(self.pivot[0]), np.float32(self.pivot[1])
-        c, s = np.float32(np.cos(-rot)), np.float32(np.sin(-rot))
-        ux, uy = x - dx - px, y - dy - py
-        bx, by = c * ux - s * uy + px, s * ux + c * uy + py
+        shade = None
+        if self.clip.family == "camsway":
+            fx, fy, x, y = self._camera_sway(t, x, y)
+            floor = cv2.remap(self.floor, fx, fy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        else:
+            floor = cv2.remap(self.floor, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        if self.clip.family == "roll":
+            bx, by, shade = self._roll(t, x, y)
+        elif self.clip.family == "hips":
+            bx, by = self._hips(t, x, y)
+        else:
+            px, py = np.float32(self.pivot[0]), np.float32(self.pivot[1])
+            c, s = np.float32(np.cos(-rot)), np.float32(np.sin(-rot))
+            ux, uy = x - dx - px, y - dy - py
+            bx, by = c * ux - s * uy + px, s * ux + c * uy + py
         wave = np.float32(self.breaths.wave(t))
         if self.breath_px > 0.0:  # the chest rises (up in the image) and swells around its centre
             cx, cy = np.float32(self.chest[0]), np.float32(self.chest[1])
@@ -240,14 +320,90 @@ class DevScene:
         bx, by = (bx + self.pad).astype(np.float32), (by + self.pad).astype(np.float32)
         body = cv2.remap(self.body, bx, by, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
         alpha = cv2.remap(self.mask, bx, by, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)[..., None]
+        if shade is not None:
+            body = body * shade[None, :, None]
+        if self.clip.family == "pulse":  # the light across the body brightens and darkens with the sway
+            m = self.nonrigid
+            gradient = (self.xx[0] - np.float32(m["axis"][0])) / np.float32(m["half"])
+            body = body * (1.0 + np.float32(m["shade"] * self._wave(t, m["shade_lag"])) * gradient)[None, :, None]
         out = floor + alpha * (body - floor)
         amp, drift, ph = self.light
         gain = np.float32(1.0 + amp * np.sin(2 * np.pi * drift * t + ph))
+        if self.clip.family == "pulse":  # auto-exposure hunting with the motion
+            gain *= np.float32(1.0 + self.nonrigid["exposure"] * self._wave(t))
         noise = np.random.default_rng([self.clip.seed, int(round(t * 1000))]).standard_normal(out.shape, np.float32)
         out = out * gain + noise * np.float32(self.noise)
         img = np.clip(out, 0, 255).astype(np.uint8)
         ok, buf = cv2.imencode(".jpg", img, [int(cv2.IMWRITE_JPEG_QUALITY), self.jpeg])
         return cv2.imdecode(buf, cv2.IMREAD_COLOR) if ok else img
+
+    def _roll(self, t: float, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Output pixels -> body texture for a torso rolling about its long (vertical) axis, and the shading.
+
+        The torso is an elliptic cylinder (half-width ``half``, half-depth ``depth`` x that) seen by a pinhole
+        camera ``distance`` half-widths away: each image column sees the surface point nearest the camera, at
+        a surface angle whose arc maps to the body texture; nearer surface is magnified (rows too).
+        """
+        m = self.nonrigid
+        phi = m["sway"]["amp"] * self._wave(t)
+        a = m["half"]
+        b = m["depth"] * a
+        d = m["distance"] * a
+        axis_x, axis_y = m["axis"]
+        s = np.linspace(-np.pi, np.pi, 1441)
+        xw = a * np.sin(s) * np.cos(phi) + b * np.cos(s) * np.sin(phi)
+        zw = -a * np.sin(s) * np.sin(phi) + b * np.cos(s) * np.cos(phi)
+        nx = b * np.sin(s) * np.cos(phi) + a * np.cos(s) * np.sin(phi)
+        nz = -b * np.sin(s) * np.sin(phi) + a * np.cos(s) * np.cos(phi)
+        mag = (d - b) / (d - zw)  # 1 at the front of the unrolled torso
+        ximg = xw * mag
+        visible = nz > 0
+        order = np.argsort(ximg[visible])
+        cols = x[0] - axis_x
+        sv, xv, mv = s[visible][order], ximg[visible][order], mag[visible][order]
+        s_col = np.interp(cols, xv, sv)
+        inside = (cols >= xv[0]) & (cols <= xv[-1])
+        mag_col = np.interp(cols, xv, mv)
+        norm = np.hypot(nx, nz)
+        light = np.interp(cols, xv, ((nx * np.sin(m["light"]) + nz * np.cos(m["light"])) / norm)[visible][order])
+        shade = m["ambient"] + (1.0 - m["ambient"]) * np.maximum(light, 0.0)
+        shade = np.where(inside, shade / (m["ambient"] + (1.0 - m["ambient"]) * np.cos(m["light"])), 1.0)
+        bx_col = np.where(inside, axis_x + a * s_col / (0.5 * np.pi), -1e4).astype(np.float32)
+        bx = np.broadcast_to(bx_col[None, :], x.shape) + (x - x[0][None, :])  # the camera's shake moves it too
+        by = axis_y + (y - axis_y) / mag_col[None, :].astype(np.float32)
+        return bx.astype(np.float32), by.astype(np.float32), shade.astype(np.float32)
+
+    def _hips(self, t: float, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Output pixels -> body texture when the upper body turns about the hips and the legs stay."""
+        m = self.nonrigid
+        hx, hy = m["hip"]
+        weight = np.clip((hy - y) / m["band"] + 0.5, 0.0, 1.0)  # 1 above the hips, 0 below
+        angle = -m["sway"]["amp"] * self._wave(t) * weight
+        c, s = np.cos(angle), np.sin(angle)
+        ux, uy = x - hx, y - hy
+        return (c * ux - s * uy + hx).astype(np.float32), (s * ux + c * uy + hy).astype(np.float32)
+
+    def _camera_sway(self, t: float, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(floor x, floor y, scene x, scene y) when the camera sways: the near body moves and scales more than
+        the far floor (parallax: image motion goes as one over depth); a turn moves both alike."""
+        m = self.nonrigid
+        wave = self._wave(t)
+        amp, direction = m["sway"]["amp"] * wave, m["sway"]["dir"]
+        tx, ty = amp * np.cos(direction), amp * np.sin(direction)
+        bob = m["bob"] * self._wave(t, m["bob_lag"])
+        turn = m["turn"] * wave
+        ccx, ccy = m["centre"]
+        c, s = np.cos(-turn), np.sin(-turn)
+        ux, uy = x - ccx, y - ccy
+        ux, uy = c * ux - s * uy, s * ux + c * uy
+
+        def view(k: float) -> tuple[np.ndarray, np.ndarray]:
+            scale = 1.0 + k * bob
+            return ((ux / scale - k * tx + ccx).astype(np.float32), (uy / scale - k * ty + ccy).astype(np.float32))
+
+        fx, fy = view(m["far"])
+        bx, by = view(1.0)
+        return fx, fy, bx, by
 
     def stamps(self) -> np.ndarray:
         """Frame stamps with a little jitter, as a real camera's."""

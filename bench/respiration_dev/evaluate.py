@@ -10,7 +10,7 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from respiration_dev.clips import FAMILIES, DevClip, DevScene, dev_set
+from respiration_dev.clips import FAMILIES, RATE_FAMILIES, DevClip, DevScene, dev_set
 from skills.physiology.respiration import estimate_respiration, respiratory_distress
 
 
@@ -69,7 +69,7 @@ def print_misses(rows: list[dict]) -> None:
         wrong_rate = r["rr"] is not None and not _right(r)
         wrong_flag = r["arrhythmic"] is not None and truth["arrhythmic"] is not None and \
             r["arrhythmic"] != truth["arrhythmic"] or (truth["arrhythmic"] is None and r["arrhythmic"])
-        missed = r["rr"] is None and c.family in ("still", "rocking", "shift")
+        missed = r["rr"] is None and c.family in RATE_FAMILIES
         if wrong_rate or wrong_flag or missed:
             rate = truth["rate"]
             print(f"  {c.family:9s} seed={c.seed} {c.width}x{c.height} {c.fps:.0f}fps {c.duration_s:.0f}s "
