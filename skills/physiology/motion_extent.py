@@ -13,10 +13,14 @@ So, at the voted rate, every cell's complex amplitude (u and v) is fitted to the
 sinusoid per signal, clipped so a shift's few fast bins do not leak into it), and the moving share is the
 share of cells whose energy at the rate is at least ``level`` of the strongest few cells' (the 98th
 percentile): about a tenth of the cells for a breathing chest, a third or more for a rocking body or scene.
-No direction, segmentation or motion model is assumed.
+A breath that fills a close-up moves half the cells too, but it swells: the share of the moving cells' energy
+that one isotropic expansion explains discounts the extent (the simulator's chest close-ups: about 0.05;
+rocking, vertical in the image or not: under 0.015). No direction or segmentation is assumed.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,12 +47,39 @@ def rate_pattern(times: np.ndarray, velocities: np.ndarray, freq_hz: float) -> n
     return (coef[0] - 1j * coef[1]).reshape(velocities.shape[1], 2)
 
 
-def moving_share(pattern: np.ndarray, *, level: float = 0.5, reference: float = 98.0) -> float:
-    """Share of cells whose energy in ``pattern`` (cells, 2) is at least ``level`` x its ``reference`` percentile."""
+@dataclass(frozen=True)
+class RateExtent:
+    """How the scene moves at one rate: the share of cells that move, and how much of their motion is a swelling.
+
+    ``share``: cells whose energy at the rate is at least ``level`` x the strongest few cells' (98th
+    percentile). ``expansion``: the share of those cells' energy that one isotropic expansion about their
+    centroid explains (complex: any phase). A breath that fills a close-up swells; a body, a roll of it or a
+    camera that sways carries a large area along together.
+    """
+
+    share: float
+    expansion: float
+
+    def sway_share(self, expansion_scale: float) -> float:
+        """The moving share discounted by the swelling: ``share`` x (1 - expansion / ``expansion_scale``), >= 0."""
+        return self.share * float(np.clip(1.0 - self.expansion / expansion_scale, 0.0, 1.0))
+
+
+def rate_extent(pattern: np.ndarray, cell_xy: np.ndarray, *, level: float = 0.5,
+                reference: float = 98.0) -> RateExtent:
+    """The extent of ``pattern`` (cells, 2 complex amplitudes at a rate) over cells at ``cell_xy`` (cells, 2)."""
     if not 0.0 < level <= 1.0:
         raise ValueError(f"level must be in (0, 1], got {level}")
     energy = (np.abs(pattern) ** 2).sum(axis=1)
     top = float(np.percentile(energy, reference))
     if top <= 0.0:
-        return 0.0
-    return float(np.mean(energy >= level * top))
+        return RateExtent(0.0, 0.0)
+    moving = energy >= level * top
+    z = pattern[moving]
+    r = cell_xy[moving] - cell_xy[moving].mean(axis=0)
+    spread = float((r ** 2).sum())
+    total = float(energy[moving].sum())
+    if spread <= 0.0 or total <= 0.0:
+        return RateExtent(float(moving.mean()), 0.0)
+    gain = complex(((z - z.mean(axis=0)) * r).sum()) / spread  # z ~ mean + gain * r: the swelling's amplitude
+    return RateExtent(float(moving.mean()), float(abs(gain) ** 2 * spread / total))

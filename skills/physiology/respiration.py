@@ -47,7 +47,7 @@ from skills.physiology.body_layer import BodyLayerParams, BodyMotion, separate_b
 from skills.physiology.breath_count import BreathCount, BreathCountParams, count_breaths
 from skills.physiology.breathing_spectrum import SpectralSums, parabolic_peak
 from skills.physiology.cell_store import CellStore
-from skills.physiology.motion_extent import moving_share, rate_pattern
+from skills.physiology.motion_extent import RateExtent, rate_extent, rate_pattern
 from skills.physiology.motion_separation import LargeMotionDetector, MotionSeparationParams, merge_spans
 from skills.physiology.respiration_common import FarnebackParams, FrameChecks, RespirationResult, Roi, prepare_gray
 from skills.physiology.respiration_thesis import ThesisEstimator, ThesisParams
@@ -75,7 +75,10 @@ class RobustParams:
     the cells that move at the rate (at least ``extent_level`` of the strongest cells' energy there,
     ``motion_extent``) at which the confidence starts to fall and reaches 0: a breath moves the chest, about a
     tenth of the cells; rocking, rolling or a swaying camera move the body or the frame, whatever the
-    direction. ``min_survival`` the share of the window that must survive motion removal.
+    direction. The share is discounted by how much of the moving cells' energy one isotropic expansion
+    explains, reaching none at ``expansion_scale``: the simulator's chest filling the frame moves 0.25-0.65 of
+    the cells but swells (0.024-0.065 of their energy), rocking does not (under 0.015 on the dev generator).
+    ``min_survival`` the share of the window that must survive motion removal.
     """
 
     analysis_width: int = 160
@@ -103,6 +106,7 @@ class RobustParams:
     extent_level: float = 0.5
     extent_free: float = 0.2
     extent_max: float = 0.4
+    expansion_scale: float = 0.04
     store_bin_s: float = 0.2
 
     def __post_init__(self) -> None:
@@ -302,16 +306,18 @@ class RespirationEstimator:
         shake_free = velocities - column_median(np.moveaxis(np.nan_to_num(velocities), 1, 0))[:, None, :]
         common = self._common_ratio(times, velocities, shake_free[:, mask], j)
         diagnostics["common_motion_ratio"] = round(common, 3)
-        extent = self._moving_share(times, velocities, rr)
-        diagnostics["moving_share"] = round(extent, 3)
+        extent = self._extent(times, velocities, rr, diagnostics)
         terms.update(self._separation_terms(common, None if motion is None else float(motion.sway_share()[j]), extent))
         verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
         count = count_breaths(shake_free[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, verdict, count, spans, diagnostics)
 
-    def _moving_share(self, times: np.ndarray, velocities: np.ndarray, rr: float) -> float:
-        """The share of the scene's cells that move at ``rr`` (``motion_extent``): the chest's, or the body's."""
-        return moving_share(rate_pattern(times, velocities, rr / 60.0), level=self.params.extent_level)
+    def _extent(self, times: np.ndarray, velocities: np.ndarray, rr: float,
+                diagnostics: dict[str, Any]) -> RateExtent:
+        """How much of the scene moves at ``rr`` and how much of that swells (``motion_extent``)."""
+        extent = rate_extent(rate_pattern(times, velocities, rr / 60.0), self._cell_xy, level=self.params.extent_level)
+        diagnostics["rate_extent"] = {"moving_share": round(extent.share, 3), "expansion": round(extent.expansion, 3)}
+        return extent
 
     def _sway_term(self, sway_share: float) -> float:
         """1 while rigid sway (sideways translation, rotation) is at most ``sway_free`` of the body layer's energy
@@ -336,14 +342,15 @@ class RespirationEstimator:
         at_rate = float(explained[2:, j].sum()) / voters.shape[1]
         return band_common / max(at_rate, 1e-12)
 
-    def _separation_terms(self, common: float, sway_share: float | None, extent: float) -> dict[str, float]:
+    def _separation_terms(self, common: float, sway_share: float | None, extent: RateExtent) -> dict[str, float]:
         """The confidence terms that say how well the breathing separates from the nuisance motion."""
         p = self.params
         terms = {"the motion every cell shares dwarfs the breathing": 1.0 / (1.0 + common / p.common_ratio_scale)}
         if sway_share is not None:
             terms["the body's rigid sway explains the motion at the rate"] = self._sway_term(sway_share)
+        carried = extent.sway_share(p.expansion_scale)
         terms["the whole body or scene moves at the rate, not only the chest"] = float(
-            np.clip((p.extent_max - extent) / (p.extent_max - p.extent_free), 0.0, 1.0))
+            np.clip((p.extent_max - carried) / (p.extent_max - p.extent_free), 0.0, 1.0))
         return terms
 
     def _vote_mask(self, explained: np.ndarray, variance: np.ndarray,
@@ -414,8 +421,7 @@ class RespirationEstimator:
             return self._null(why, spans, diagnostics)
         common = self._common_ratio(times, velocities, motion.residual[:, mask], j)
         diagnostics["common_motion_ratio"] = round(common, 3)
-        extent = self._moving_share(times, velocities, rr)
-        diagnostics["moving_share"] = round(extent, 3)
+        extent = self._extent(times, velocities, rr, diagnostics)
         terms.update(self._separation_terms(common, float(motion.sway_share()[j]), extent))
         count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, None, count, spans, diagnostics)
