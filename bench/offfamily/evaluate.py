@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -26,10 +26,10 @@ RATE_FAMILIES = ("still", "rocking", "shift")
 REGULAR = ("still", "rocking", "shift", "nosignal")
 
 
-def run_clip(clip: dict[str, Any], method: str = "robust") -> dict[str, Any]:
-    """Stream one frozen clip through the estimator (checking its digest); one result row."""
+def row_of(clip: dict[str, Any], frames: Iterable[tuple[float, np.ndarray]], method: str = "robust") -> dict[str, Any]:
+    """Stream a clip's (stamp, frame) pairs through the estimator; one result row, whichever generator drew it."""
     estimator = make_estimator(method)
-    for stamp, frame in verified_frames(clip):
+    for stamp, frame in frames:
         estimator.push(stamp, frame)
     result = estimator.result()
     distress, _ = respiratory_distress(result)
@@ -41,13 +41,23 @@ def run_clip(clip: dict[str, Any], method: str = "robust") -> dict[str, Any]:
             "truth_arrhythmic": truth["arrhythmic"], "truth_apnoea": bool(truth["apnoea_spans_s"])}
 
 
+def run_clip(clip: dict[str, Any], method: str = "robust") -> dict[str, Any]:
+    """One frozen clip of sets A/B, its digest checked as it streams."""
+    return row_of(clip, verified_frames(clip), method)
+
+
+def rows_of(run: Callable[[dict[str, Any], str], dict[str, Any]], clips: list[dict[str, Any]], *,
+            method: str = "robust", jobs: int = 1) -> list[dict[str, Any]]:
+    """``run`` over every clip, in ``jobs`` processes (one clip at a time each: clips differ a lot in cost)."""
+    if jobs <= 1:
+        return [run(c, method) for c in clips]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        return list(pool.map(run, clips, [method] * len(clips), chunksize=1))
+
+
 def evaluate_set(name: str, *, method: str = "robust", jobs: int = 1) -> list[dict[str, Any]]:
     """Rows for every clip of frozen set ``name``."""
-    clips = load(name)
-    if jobs <= 1:
-        return [run_clip(c, method) for c in clips]
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(run_clip, clips, [method] * len(clips)))
+    return rows_of(run_clip, load(name), method=method, jobs=jobs)
 
 
 def _within(rows: list[dict[str, Any]]) -> list[bool]:
