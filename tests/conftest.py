@@ -7,10 +7,22 @@ import contextlib
 import dataclasses
 import io
 import os
+import sys
 from pathlib import Path
 
-import pytest
-from hypothesis import settings
+# OpenBLAS picks its kernels by CPU: on AVX-512 machines (SkylakeX kernels) matrix products round differently
+# from the Haswell/Zen kernels the frozen sets were checksummed with, so a frozen LiDAR scene no longer
+# reproduces its checksum (and the amputation CLI's six identical views, which should triangulate to no body,
+# happen to find one: a fragility of that check, left for its own fix). The tests pin the kernel family (read when numpy loads OpenBLAS, so before any import
+# of numpy); a user's own run may set OPENBLAS_CORETYPE otherwise.
+os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
+if "numpy" in sys.modules:  # a plugin loaded it first: the pin may not hold, and frozen checksums may drift
+    import warnings
+
+    warnings.warn("numpy was imported before tests/conftest.py could pin OpenBLAS's kernels (OPENBLAS_CORETYPE)")
+
+import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
 
 # Property tests explore new examples on every local run; CI (HYPOTHESIS_PROFILE=ci, set by .ci/run) replays
 # one fixed set, so a submission's CI result does not depend on which examples the draw happened to find.
