@@ -75,8 +75,8 @@ def rate_extent(pattern: np.ndarray, cell_xy: np.ndarray, *, level: float = 0.5,
     if top <= 0.0:
         return RateExtent(0.0, 0.0)
     moving = energy >= level * top
-    z = pattern[moving]
-    r = cell_xy[moving] - cell_xy[moving].mean(axis=0)
+    z, xy = pattern[moving], cell_xy[moving]
+    r = xy - xy.mean(axis=0)
     spread = float((r ** 2).sum())
     total = float(energy[moving].sum())
     if spread <= 0.0 or total <= 0.0:

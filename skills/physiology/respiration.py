@@ -47,7 +47,7 @@ from skills.physiology.body_layer import BodyLayerParams, BodyMotion, separate_b
 from skills.physiology.breath_count import BreathCount, BreathCountParams, count_breaths
 from skills.physiology.breathing_spectrum import SpectralSums, parabolic_peak
 from skills.physiology.cell_store import CellStore
-from skills.physiology.motion_extent import RateExtent, rate_extent, rate_pattern
+from skills.physiology.motion_extent import rate_extent, rate_pattern
 from skills.physiology.motion_separation import LargeMotionDetector, MotionSeparationParams, merge_spans
 from skills.physiology.respiration_common import FarnebackParams, FrameChecks, RespirationResult, Roi, prepare_gray
 from skills.physiology.respiration_thesis import ThesisEstimator, ThesisParams
@@ -304,20 +304,11 @@ class RespirationEstimator:
         if at_rate is not None and at_rate.is_body_motion(p.body):
             return self._separated(motion, times, velocities, rr, kept_s, survival, spans, diagnostics)
         shake_free = velocities - column_median(np.moveaxis(np.nan_to_num(velocities), 1, 0))[:, None, :]
-        common = self._common_ratio(times, velocities, shake_free[:, mask], j)
-        diagnostics["common_motion_ratio"] = round(common, 3)
-        extent = self._extent(times, velocities, rr, diagnostics)
-        terms.update(self._separation_terms(common, None if motion is None else float(motion.sway_share()[j]), extent))
+        sway = None if motion is None else float(motion.sway_share()[j])
+        terms.update(self._separation_terms(times, velocities, shake_free[:, mask], j, rr, sway, diagnostics))
         verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
         count = count_breaths(shake_free[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, verdict, count, spans, diagnostics)
-
-    def _extent(self, times: np.ndarray, velocities: np.ndarray, rr: float,
-                diagnostics: dict[str, Any]) -> RateExtent:
-        """How much of the scene moves at ``rr`` and how much of that swells (``motion_extent``)."""
-        extent = rate_extent(rate_pattern(times, velocities, rr / 60.0), self._cell_xy, level=self.params.extent_level)
-        diagnostics["rate_extent"] = {"moving_share": round(extent.share, 3), "expansion": round(extent.expansion, 3)}
-        return extent
 
     def _sway_term(self, sway_share: float) -> float:
         """1 while rigid sway (sideways translation, rotation) is at most ``sway_free`` of the body layer's energy
@@ -342,9 +333,16 @@ class RespirationEstimator:
         at_rate = float(explained[2:, j].sum()) / voters.shape[1]
         return band_common / max(at_rate, 1e-12)
 
-    def _separation_terms(self, common: float, sway_share: float | None, extent: RateExtent) -> dict[str, float]:
-        """The confidence terms that say how well the breathing separates from the nuisance motion."""
+    def _separation_terms(self, times: np.ndarray, velocities: np.ndarray, voters: np.ndarray, j: int, rr: float,
+                          sway_share: float | None, diagnostics: dict[str, Any]) -> dict[str, float]:
+        """The confidence terms that say how well the breathing at ``rr`` (trial rate ``j``, voted on ``voters``)
+        separates from the nuisance motion: the motion every cell shares, the body's rigid sway (when a body
+        layer was fitted) and how much of the scene moves at the rate (``motion_extent``)."""
         p = self.params
+        common = self._common_ratio(times, velocities, voters, j)
+        extent = rate_extent(rate_pattern(times, velocities, rr / 60.0), self._cell_xy, level=p.extent_level)
+        diagnostics["common_motion_ratio"] = round(common, 3)
+        diagnostics["rate_extent"] = {"moving_share": round(extent.share, 3), "expansion": round(extent.expansion, 3)}
         terms = {"the motion every cell shares dwarfs the breathing": 1.0 / (1.0 + common / p.common_ratio_scale)}
         if sway_share is not None:
             terms["the body's rigid sway explains the motion at the rate"] = self._sway_term(sway_share)
@@ -419,10 +417,8 @@ class RespirationEstimator:
                                            "residual_sway_share": round(float(motion.sway_share()[j]), 3)})
         if near[j] or body_j == j or at_rate.rigid_share > p.body.max_residual_rigid_share:
             return self._null(why, spans, diagnostics)
-        common = self._common_ratio(times, velocities, motion.residual[:, mask], j)
-        diagnostics["common_motion_ratio"] = round(common, 3)
-        extent = self._extent(times, velocities, rr, diagnostics)
-        terms.update(self._separation_terms(common, float(motion.sway_share()[j]), extent))
+        terms.update(self._separation_terms(times, velocities, motion.residual[:, mask], j, rr,
+                                            float(motion.sway_share()[j]), diagnostics))
         count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, None, count, spans, diagnostics)
 
