@@ -10,6 +10,12 @@ read off this curve would be tuned on them.
 
 from __future__ import annotations
 
+import os
+
+# The OpenBLAS kernels sets C and D were checksummed with (read when numpy loads, so before any import of it):
+# AVX-512 kernels round the renderer's matrix products differently, and a ray grazing an edge then flips.
+os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
+
 import sys
 from pathlib import Path
 

@@ -21,6 +21,12 @@ it is scored only when asked (``--sets C,D``: one table, both sets' columns side
 
 from __future__ import annotations
 
+import os
+
+# The OpenBLAS kernels sets C and D were checksummed with (read when numpy loads, so before any import of it):
+# AVX-512 kernels round the renderer's matrix products differently, and a ray grazing an edge then flips.
+os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
+
 import argparse
 import math
 import sys

@@ -49,7 +49,9 @@ class FrozenScene:
         if got != self.checksum:
             raise FrozenSetDrift(f"set {self.set_name} scene seed {self.spec.seed} ({'night' if self.spec.night else 'day'}) renders to "
                                  f"{got[:12]}..., the manifest froze {self.checksum[:12]}...: the generator changed; "
-                                 "a frozen set is never re-frozen to fit a detector")
+                                 "a frozen set is never re-frozen to fit a detector (if this machine's OpenBLAS picks other "
+                                 "kernels than the Haswell ones the sets were frozen with, e.g. AVX-512's, set "
+                                 "OPENBLAS_CORETYPE=Haswell before numpy loads: the bench scripts do)")
         return scene
 
 
