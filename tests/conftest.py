@@ -12,9 +12,8 @@ from pathlib import Path
 
 # OpenBLAS picks its kernels by CPU: on AVX-512 machines (SkylakeX kernels) matrix products round differently
 # from the Haswell/Zen kernels the frozen sets were checksummed with, so a frozen LiDAR scene no longer
-# reproduces its checksum (and the amputation CLI's six identical views, which should triangulate to no body,
-# happen to find one: a fragility of that check, left for its own fix). The tests pin the kernel family (read when numpy loads OpenBLAS, so before any import
-# of numpy); a user's own run may set OPENBLAS_CORETYPE otherwise.
+# reproduces its checksum (one grazing ray flips). The tests pin the kernel family (read when numpy loads
+# OpenBLAS, so before any import of numpy); a user's own run may set OPENBLAS_CORETYPE otherwise.
 os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
 if "numpy" in sys.modules:  # a plugin loaded it first: the pin may not hold, and frozen checksums may drift
     import warnings

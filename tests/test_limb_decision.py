@@ -17,7 +17,7 @@ from skills.physiology.amputation_config import AmputationConfig
 from skills.physiology.body_proportions import KP, LIMBS, SEGMENT_OF_STATURE
 from skills.physiology.joint_uncertainty import JointUncertainty
 from skills.physiology.keypoints import COCO_KEYPOINTS, COCO_MIRROR
-from skills.physiology.limb_decision import body_scale, decide_pair
+from skills.physiology.limb_decision import body_scale, decide_limbs, decide_pair
 from skills.physiology.triangulation import Camera
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
@@ -44,6 +44,21 @@ def measured(sigmas: dict[str, float]) -> list[JointUncertainty]:
     """Joints seen in eight views with an isotropic covariance (metres, one SD) per joint."""
     return [JointUncertainty(name, 8, 0, 0, 120.0, 1.0, sigmas.get(name, 0.01) ** 2 * np.eye(3), "")
             for name in COCO_KEYPOINTS]
+
+
+@pytest.mark.parametrize("stature", [0.9, 1.1, 2.5])
+def test_a_torso_no_adult_has_makes_every_limb_untestable(stature: float) -> None:
+    """Both torso sides measured in eight views, implying a stature outside 1.30-2.20 m: the points are not one
+    adult body (six views of identical pixels triangulate to such a crumpled skeleton), so a stub-length
+    shank must not be called an amputation on the population's stature; an adult torso still decides."""
+    joints = measured({})
+    stub = standing(stature, {"left": 0.1, "right": 1.0})
+    decisions, scale = decide_limbs(stub, joints, CONFIG)
+    assert scale.doubt is not None and "not one adult body" in scale.doubt
+    assert {d.status for d in decisions.values()} == {"not_testable"}
+    assert all(d.reason == scale.doubt for d in decisions.values())
+    adult, adult_scale = decide_limbs(standing(1.7, {"left": 0.1, "right": 1.0}), joints, CONFIG)
+    assert adult_scale.doubt is None and adult["left_leg"].status == "amputation" and adult["right_leg"].status == "normal"
 
 
 def leg_llrs(points: np.ndarray, joints: list[JointUncertainty]) -> tuple[float, float]:

@@ -55,6 +55,7 @@ class Scale:
     mean: float
     var: float
     source: str
+    doubt: str | None = None
 
 
 @dataclass(frozen=True)
@@ -96,10 +97,15 @@ def measure(limb: str, points: np.ndarray, joints: Sequence[JointUncertainty]) -
 
 
 def body_scale(points: np.ndarray, joints: Sequence[JointUncertainty], config: AmputationConfig) -> Scale:
-    """Stature from the population prior, narrowed by each torso side whose joints have ``min_views`` views."""
+    """Stature from the population prior, narrowed by each torso side whose joints have ``min_views`` views.
+
+    A torso side measured well enough but implying a stature no adult has is evidence too: when every
+    measured side does, the points are not one adult body (joints triangulated from views that agree by
+    chance, not on one person), and ``doubt`` says so instead of letting the population prior scale them.
+    """
     mean, sd = STATURE_M
     precision, weighted = 1.0 / sd**2, mean / sd**2
-    used = []
+    used, implausible = [], []
     for side in ("left", "right"):
         a, b = KP[f"{side}_shoulder"], KP[f"{side}_hip"]
         if min(joints[a].inliers, joints[b].inliers) < config.min_views or not np.all(np.isfinite(points[[a, b]])):
@@ -107,12 +113,17 @@ def body_scale(points: np.ndarray, joints: Sequence[JointUncertainty], config: A
         length, _, var = _length(points, joints, a, b)
         stature = length / TORSO_OF_STATURE
         if not STATURE_RANGE_M[0] <= stature <= STATURE_RANGE_M[1]:
+            implausible.append(f"the {side} torso side ({length:.2f} m) implies a stature of {stature:.2f} m")
             continue
         s_var = (stature * config.segment_cv) ** 2 + var / TORSO_OF_STATURE**2
         precision, weighted = precision + 1.0 / s_var, weighted + stature / s_var
         used.append(side)
     source = f"torso ({', '.join(used)})" if used else "adult population (no torso measured)"
-    return Scale(weighted / precision, 1.0 / precision, source)
+    doubt = None
+    if implausible and not used:
+        doubt = (f"not one adult body: {' and '.join(implausible)}, outside "
+                 f"{STATURE_RANGE_M[0]:.2f}-{STATURE_RANGE_M[1]:.2f} m")
+    return Scale(weighted / precision, 1.0 / precision, source, doubt)
 
 
 def _logsumexp(values: np.ndarray) -> float:
@@ -285,6 +296,9 @@ def decide_limbs(points: np.ndarray, joints: Sequence[JointUncertainty], config:
     scale = body_scale(points, joints, config)
     if config.method == "thesis":
         return {limb: decide_thesis(limb, points, joints) for limb in LIMBS}, scale
+    if scale.doubt is not None:
+        return {limb: LimbDecision(limb, "not_testable", scale.doubt, math.nan, *measure(limb, points, joints).lengths)
+                for limb in LIMBS}, scale
     decisions: dict[str, LimbDecision] = {}
     for pair in PAIRS:
         found = decide_pair(pair, points, joints, scale, config)
