@@ -10,15 +10,17 @@ import os
 import sys
 from pathlib import Path
 
-# OpenBLAS picks its kernels by CPU: on AVX-512 machines (SkylakeX kernels) matrix products round differently
-# from the Haswell/Zen kernels the frozen sets were checksummed with, so a frozen LiDAR scene no longer
-# reproduces its checksum (one grazing ray flips). The tests pin the kernel family (read when numpy loads
-# OpenBLAS, so before any import of numpy); a user's own run may set OPENBLAS_CORETYPE otherwise.
+# OpenBLAS and numpy pick their code paths by CPU: on AVX-512 machines matrix products (OpenBLAS's SkylakeX
+# kernels) and sines and cosines (numpy's AVX-512 loops) round differently from the Haswell/Zen paths the frozen
+# sets were checksummed with, so a frozen LiDAR scene no longer reproduces its checksum (one grazing ray flips).
+# The tests pin both (read when numpy loads, so before any import of it); a user's own run may set them otherwise.
 os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
+os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", "X86_V4 AVX512_SKX AVX512_ICL")
 if "numpy" in sys.modules:  # a plugin loaded it first: the pin may not hold, and frozen checksums may drift
     import warnings
 
-    warnings.warn("numpy was imported before tests/conftest.py could pin OpenBLAS's kernels (OPENBLAS_CORETYPE)")
+    warnings.warn("numpy was imported before tests/conftest.py could pin its CPU code paths (OPENBLAS_CORETYPE, "
+                  "NPY_DISABLE_CPU_FEATURES)")
 
 import pytest  # noqa: E402
 from hypothesis import settings  # noqa: E402

@@ -49,9 +49,9 @@ class FrozenScene:
         if got != self.checksum:
             raise FrozenSetDrift(f"set {self.set_name} scene seed {self.spec.seed} ({'night' if self.spec.night else 'day'}) renders to "
                                  f"{got[:12]}..., the manifest froze {self.checksum[:12]}...: the generator changed; "
-                                 "a frozen set is never re-frozen to fit a detector (if this machine's OpenBLAS picks other "
-                                 "kernels than the Haswell ones the sets were frozen with, e.g. AVX-512's, set "
-                                 "OPENBLAS_CORETYPE=Haswell before numpy loads: the bench scripts do)")
+                                 "a frozen set is never re-frozen to fit a detector (on an AVX-512 machine, pin the code paths the sets "
+                                 "were frozen with before numpy loads: OPENBLAS_CORETYPE=Haswell and NPY_DISABLE_CPU_FEATURES="
+                                 "'X86_V4 AVX512_SKX AVX512_ICL', as the bench scripts do)")
         return scene
 
 
