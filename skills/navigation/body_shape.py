@@ -47,6 +47,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from skills.navigation.small_stats import mean, mean_rows, median
+
 COARSE_ROWS = 4  # below this many beams on a piece, its silhouette and surface are not measurable
 SILHOUETTE: frozenset = frozenset({"fill", "outline", "plane_share", "kinks", "profile", "head"})
 TOP: frozenset = frozenset({"flat_top", "top_relief", "top"})
@@ -117,34 +119,33 @@ def _circle_rms(d: np.ndarray) -> float:
     cx, cy = -sol[0] / 2.0, -sol[1] / 2.0
     radius = float(np.sqrt(max(cx * cx + cy * cy - sol[2], 0.0)))
     resid = np.hypot(d[:, 0] - cx, d[:, 1] - cy) - radius
-    return float(np.sqrt(np.mean(resid ** 2))) if 0.03 < radius < 0.8 else np.inf
+    return float(np.sqrt(mean(resid ** 2))) if 0.03 < radius < 0.8 else np.inf
 
 
 def _surface_rms(xy: np.ndarray, noise_m: float, section: np.ndarray | None = None) -> float:
     """RMS distance of the points to the best vertical plane or vertical cylinder, in noise units; with
     ``section`` (across, height) of a lying object, also to the best horizontal cylinder (a log, a roll)."""
-    centre = xy.mean(axis=0)
-    d = xy - centre
+    d = xy - mean_rows(xy)
     cov = d.T @ d / max(len(d), 1)
     evals = np.linalg.eigvalsh(cov)
     plane = float(np.sqrt(max(evals[0], 0.0)))
     circle = _circle_rms(d)
     if section is not None:
-        circle = min(circle, _circle_rms(section - section.mean(axis=0)))
+        circle = min(circle, _circle_rms(section - mean_rows(section)))
     return min(plane, circle) / noise_m
 
 
 def _profile(along: np.ndarray, top: np.ndarray, step_m: float) -> float:
     """Relief of the top edge along the long axis: the spread of the bin tops about a smooth (quadratic) fit."""
-    span = float(np.ptp(along))
-    n_bins = int(np.clip(span / max(step_m, 0.05), 3, 12))
+    span = float(along.max() - along.min())
+    n_bins = int(min(max(span / max(step_m, 0.05), 3), 12))
     if along.size < 2 * n_bins:
         return 0.0
     b = np.minimum(((along - along.min()) / max(span, 1e-6) * n_bins).astype(np.int64), n_bins - 1)
     tops = np.full(n_bins, -np.inf, dtype=top.dtype)  # the values' dtype: ufunc.at's fast path
     np.maximum.at(tops, b, top)
     ok = np.isfinite(tops)
-    if ok.sum() < 3:
+    if np.count_nonzero(ok) < 3:
         return 0.0
     x = (np.arange(n_bins)[ok] + 0.5) / n_bins
     basis = np.column_stack([np.ones_like(x), x, x * x])
@@ -152,7 +153,7 @@ def _profile(along: np.ndarray, top: np.ndarray, step_m: float) -> float:
         fit = basis @ np.linalg.solve(basis.T @ basis + 1e-9 * np.eye(3), basis.T @ tops[ok])
     except np.linalg.LinAlgError:
         return 0.0
-    return float(np.sqrt(np.mean((tops[ok] - fit) ** 2)) / max(step_m, 0.02))
+    return float(np.sqrt(mean((tops[ok] - fit) ** 2)) / max(step_m, 0.02))
 
 
 def _parts(along: np.ndarray, refl: np.ndarray) -> float:
@@ -162,13 +163,13 @@ def _parts(along: np.ndarray, refl: np.ndarray) -> float:
     part = np.empty(along.size, dtype=np.int64)
     part[order] = np.arange(along.size) * 4 // max(along.size, 1)
     n = np.bincount(part, minlength=4).astype(float)
-    if np.sum(n > 2) < 2:
+    if np.count_nonzero(n > 2) < 2:
         return 0.0
     means = np.bincount(part, lr, minlength=4) / np.maximum(n, 1.0)
     within = np.bincount(part, np.abs(lr - means[part]), minlength=4) / np.maximum(n, 1.0)
     ok = n > 2
     between = float(means[ok].max() - means[ok].min())
-    return float(np.log1p(between / max(float(np.median(within[ok])), 0.02)))
+    return float(np.log1p(between / max(median(within[ok]), 0.02)))
 
 
 def _kinks(rows: np.ndarray, cols: np.ndarray, rng: np.ndarray, noise_m: float, spacing_m: tuple[float, float] = (0.0, 0.0)) -> float:
@@ -213,7 +214,7 @@ def _plane_share(points: np.ndarray, tol_m: float, trials: int = 24) -> float:
     u, v = b - a, c - a
     normal = np.column_stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
                               u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]])
-    norm = np.linalg.norm(normal, axis=1)
+    norm = np.sqrt((normal * normal).sum(axis=1))  # np.linalg.norm's sum, without its dispatch
     ok = norm > 1e-6
     if not np.any(ok):
         return 1.0
@@ -221,7 +222,7 @@ def _plane_share(points: np.ndarray, tol_m: float, trials: int = 24) -> float:
     offset = np.einsum("ij,ij->i", normal, a[ok])
     sub = points[:: max(1, n // 400)]
     inliers = np.abs(sub @ normal.T - offset) < tol_m
-    return float(inliers.mean(axis=0).max())
+    return float(inliers.sum(axis=0).max() / inliers.shape[0])
 
 
 def _head(height: np.ndarray, lateral: np.ndarray, top: float, step_m: float) -> float:
@@ -239,17 +240,18 @@ def _head(height: np.ndarray, lateral: np.ndarray, top: float, step_m: float) ->
 
 def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl: np.ndarray, range_m: float,
                    upright: bool, beam_step_rad: float, ranges: np.ndarray | None = None,
-                   row_step_rad: float | None = None) -> ShapeFeatures:
+                   row_step_rad: float | None = None, flat_top: float = 0.0, top_relief: float = 0.0) -> ShapeFeatures:
     """Features of one cluster: ``ground`` is N x 3 (x, y in the ground plane, height), ``rows``/``cols`` its
     pixels, ``refl`` their reflectivity; ``upright`` says whether the body axis is vertical (standing or
     seated) or horizontal (lying), ``beam_step_rad`` the angular spacing of columns and ``row_step_rad``
-    that of the beams at the piece's rows (the column spacing when not given), ``ranges`` the pixels' ranges."""
+    that of the beams at the piece's rows (the column spacing when not given), ``ranges`` the pixels' ranges;
+    ``flat_top`` and ``top_relief`` are the detector's (passed through)."""
     fill, outline = _silhouette(rows, cols)
     row_step = beam_step_rad if row_step_rad is None else row_step_rad
     r_pix = ranges if ranges is not None else np.full(rows.size, range_m)
     log_area = float(np.log(max(float(np.sum(r_pix.astype(np.float64) ** 2)) * beam_step_rad * row_step, 1e-4)))
     unmeasured = frozenset()
-    if int(np.ptp(rows)) + 1 < COARSE_ROWS:  # two or three beams: no silhouette, nor a top shape, to speak of
+    if int(rows.max()) - int(rows.min()) + 1 < COARSE_ROWS:  # two or three beams: no silhouette, nor a top shape, to speak of
         unmeasured |= SILHOUETTE | TOP_SHAPE
     if int(rows.min()) <= 1:  # cut by the top of the field of view: neither its head nor its top is seen
         unmeasured |= SILHOUETTE | TOP
@@ -260,18 +262,19 @@ def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl:
     stride = max(1, ground.shape[0] // MAX_POINTS)  # statistics of the surface: a subsample keeps them
     ground, refl = ground[::stride], refl[::stride]
     xy = ground[:, :2]
-    d = xy - xy.mean(axis=0)
+    d = xy - mean_rows(xy)
     _, vecs = np.linalg.eigh(d.T @ d)
-    long_m, short_m = float(np.ptp(d @ vecs[:, 1])), float(np.ptp(d @ vecs[:, 0]))
-    section = None if upright else np.column_stack([d @ vecs[:, 0], ground[:, 2]])
+    a, b = d @ vecs[:, 1], d @ vecs[:, 0]
+    long_m, short_m = float(a.max() - a.min()), float(b.max() - b.min())
+    section = None if upright else np.column_stack([b, ground[:, 2]])
     surface = _surface_rms(xy, noise, section)
     step = max(range_m * beam_step_rad, 0.03)
     lateral = _lateral(xy) if upright else None
     if upright:
         along = ground[:, 2]
-        profile = _profile(along, np.abs(lateral - np.median(lateral)), step)
+        profile = _profile(along, np.abs(lateral - median(lateral)), step)
     else:
-        along = d @ vecs[:, 1]
+        along = a
         profile = _profile(along, ground[:, 2], step)
     parts = _parts(along, refl)
     top_m = float(ground[:, 2].max())
@@ -282,12 +285,13 @@ def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl:
     return ShapeFeatures(fill=fill, outline=outline, surface_rms=float(np.log1p(min(surface, 1e3))), profile=profile, parts=parts,
                          refl=float(q50), kinks=kinks, head=head, long=long_m, top=top_bounded,
                          short=short_m, plane_share=plane_share, log_area=log_area, refl_spread=float(q75 - q25),
-                         range=float(range_m), beam_gap=gap_m, upright=float(upright), unmeasured=unmeasured)
+                         range=float(range_m), beam_gap=gap_m, upright=float(upright), flat_top=flat_top,
+                         top_relief=top_relief, unmeasured=unmeasured)
 
 
 def _lateral(xy: np.ndarray) -> np.ndarray:
     """Coordinate across the line of sight (perpendicular to the direction from the sensor to the centre)."""
-    c = xy.mean(axis=0)
+    c = mean_rows(xy)
     n = np.linalg.norm(c)
     u = np.array([-c[1], c[0]]) / max(float(n), 1e-6)
     return xy @ u

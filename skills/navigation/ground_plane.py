@@ -71,9 +71,14 @@ def fit_ground_plane(xyz: np.ndarray, valid: np.ndarray, *, max_tilt_deg: float 
         return None
     normals, offsets = normals[upright], offsets[upright]
     # Products written out, not matrix calls: a threaded BLAS on a busy machine takes milliseconds for these.
+    # (in place, the same sums in the same order: one candidate-by-plane buffer instead of six)
     cx, cy, cz = cand[:, 0:1], cand[:, 1:2], cand[:, 2:3]
-    residual = np.abs(cx * normals[:, 0] + cy * normals[:, 1] + cz * normals[:, 2] + offsets)
-    counts = (residual < inlier_m).sum(axis=0)
+    residual = cx * normals[:, 0]
+    term = np.empty_like(residual)
+    residual += np.multiply(cy, normals[:, 1], out=term)
+    residual += np.multiply(cz, normals[:, 2], out=term)
+    residual += offsets
+    counts = (np.abs(residual, out=residual) < inlier_m).sum(axis=0)
     best = int(np.argmax(counts))
     normal, offset = normals[best], offsets[best]
     bx, by, bz = (below[:, k].astype(np.float64) for k in range(3))
@@ -82,9 +87,12 @@ def fit_ground_plane(xyz: np.ndarray, valid: np.ndarray, *, max_tilt_deg: float 
         if int(near.sum()) < min_inliers // stride**2:
             return None
         inl = below[near][:: max(1, int(near.sum()) // sample)].astype(np.float64)  # thousands fix a plane
-        centre = inl.mean(axis=0)
+        centre = inl.sum(axis=0) / inl.shape[0]  # inl.mean(axis=0), without its dispatch
         d = inl - centre
-        cov = np.array([[np.mean(d[:, i] * d[:, j]) for j in range(3)] for i in range(3)])
+        cov = np.empty((3, 3))
+        for i in range(3):
+            for j in range(i, 3):
+                cov[i, j] = cov[j, i] = (d[:, i] * d[:, j]).sum() / d.shape[0]  # np.mean of the products
         _, vecs = np.linalg.eigh(cov)
         normal = vecs[:, 0] * np.sign(vecs[2, 0] + 1e-12)
         offset = -float(normal @ centre)

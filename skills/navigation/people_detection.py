@@ -41,6 +41,7 @@ from skills.navigation.ground_plane import GroundPlane, fit_ground_plane
 from skills.navigation.body_classifier import DEFAULT_TREES, BoostedTrees
 from skills.navigation.body_shape import FEATURES, ShapeFeatures, shape_features
 from skills.navigation.range_clusters import cluster_range_image_levels
+from skills.navigation.small_stats import mean_rows, median, median_rows, percentile
 
 PostureHint = Literal["lying", "seated", "standing", "unknown"]
 
@@ -141,7 +142,7 @@ def bbox_of(mask: np.ndarray) -> tuple[int, int, int, int]:
 
 def localise(points: np.ndarray, plane: GroundPlane | None, *, surface_depth_m: float = 0.1) -> np.ndarray:
     """Body centre from a person's visible points (sensor frame): median, pushed away by the hidden depth."""
-    centre = np.median(points, axis=0)
+    centre = median_rows(points)
     if plane is None:
         flat = np.array([centre[0], centre[1], 0.0])
         return centre + surface_depth_m * flat / max(float(np.linalg.norm(flat)), 1e-6)
@@ -177,17 +178,8 @@ def row_steps(xyz: np.ndarray, range_m: np.ndarray, *, fallback: float) -> np.nd
     steps = np.abs(np.diff(med)) / np.diff(rows)
     mid = 0.5 * (rows[1:] + rows[:-1])
     # a median over five neighbouring steps: one beam's angle error does not make its row special
-    smooth = np.median(np.lib.stride_tricks.sliding_window_view(np.pad(steps, 2, mode="edge"), 5), axis=1)
+    smooth = np.sort(np.lib.stride_tricks.sliding_window_view(np.pad(steps, 2, mode="edge"), 5), axis=1)[:, 2]
     return np.interp(np.arange(h), mid, smooth)
-
-
-def percentile(x: np.ndarray, q: float) -> float:
-    """``np.percentile(x, q)`` (linear interpolation) of a small 1-D array, without its per-call overhead."""
-    v = np.sort(x)
-    pos = q / 100.0 * (v.size - 1)
-    i = int(pos)
-    j = min(i + 1, v.size - 1)
-    return float(v[i] + (pos - i) * (v[j] - v[i]))
 
 
 def posture_from_height(top_m: float) -> PostureHint:
@@ -197,6 +189,12 @@ def posture_from_height(top_m: float) -> PostureHint:
     if top_m < 1.3:
         return "seated"
     return "standing"
+
+
+def _distinct(keys: np.ndarray) -> int:
+    """How many distinct values a non-empty integer array holds."""
+    v = np.sort(keys)
+    return 1 + int(np.count_nonzero(v[1:] != v[:-1]))
 
 
 # ---- classical detector ------------------------------------------------------------------------------
@@ -368,7 +366,7 @@ class ClassicalPeopleDetector:
             return labels
         lab = flat[sel]
         n = np.bincount(lab).astype(float)
-        g = xyz.reshape(-1, 3)[sel] @ plane.to_ground_frame()[:2].T.astype(np.float32)
+        g = np.take(xyz.reshape(-1, 3), sel, axis=0) @ plane.to_ground_frame()[:2].T.astype(np.float32)
         cx, cy = np.bincount(lab, g[:, 0]) / np.maximum(n, 1), np.bincount(lab, g[:, 1]) / np.maximum(n, 1)
         hs = height.reshape(-1)[sel]
         bottom = np.full(n.size, np.inf, dtype=hs.dtype)  # same dtype as the values: ufunc.at's fast path
@@ -400,7 +398,7 @@ class ClassicalPeopleDetector:
             return []
         rot = plane.to_ground_frame().astype(np.float32)
         h = height.reshape(-1)[sel]
-        g = xyz.reshape(-1, 3)[sel] @ rot[:2].T
+        g = np.take(xyz.reshape(-1, 3), sel, axis=0) @ rot[:2].T
         slack = self._bottom_slack(r.reshape(-1)[sel] * np.maximum(steps - REFERENCE_STEP_RAD, 0.0).astype(np.float32)[sel // r.shape[1]])
         lo, hi = min(e.top_m[0] for e in self.envelopes), max(e.top_m[1] for e in self.envelopes)
         reach = max(float(np.hypot(e.long_m[1], e.short_max_m)) for e in self.envelopes)
@@ -466,23 +464,24 @@ class ClassicalPeopleDetector:
                        height: np.ndarray, rot: np.ndarray, steps: np.ndarray, plane: GroundPlane) -> Candidate:
         """One object or part: its shape, the body envelope it fits and its features; ``_score`` gives its
         log-odds of being a body and the verdict (a piece that fits no envelope has its verdict here)."""
-        pixel_step = float(np.median(steps[pix[:: max(1, pix.size // 64)] // r.shape[1]]))  # the beam spacing at its rows
-        g = xyz.reshape(-1, 3)[pix] @ rot.T
+        w = r.shape[1]
+        pixel_step = median(steps[pix[:: max(1, pix.size // 64)] // w])  # the beam spacing at its rows
+        g = np.take(xyz.reshape(-1, 3), pix, axis=0) @ rot.T  # np.take: an N x 3 gather without fancy indexing's cost
         h = height.reshape(-1)[pix]
+        rows, cols = np.divmod(pix, w)
         k = max(1, pix.size // 400)  # a close body has thousands of returns; its extents need far fewer
-        shape = replace(self._shape(g[::k, :2], h[::k], pix[::k], r, pixel_step), points=int(pix.size))
+        shape = self._shape(g[::k, :2], h[::k], rows[::k], cols[::k], r, pixel_step, int(pix.size))
         verdict, envelope = self._judge(shape, float(self._bottom_slack(np.float32(shape.range_m * max(pixel_step - REFERENCE_STEP_RAD, 0.0)))))
         if shape.range_m > self.max_range_m:
             verdict, envelope = "range", None
         if envelope is None:
             return Candidate(pix, object_id, whole, shape, None, verdict, None, -np.inf)
-        rows, cols = np.divmod(pix, r.shape[1])
-        if np.ptp(cols) > r.shape[1] // 2:  # across the seam: unwrap
-            cols = (cols + r.shape[1] // 2) % r.shape[1]
+        if int(cols.max()) - int(cols.min()) > w // 2:  # across the seam: unwrap
+            cols = (cols + w // 2) % w
         upright = envelope.posture != "lying"
         f = shape_features(np.column_stack([g[:, :2], h]), rows, cols, np.asarray(frame.reflectivity).reshape(-1)[pix],
-                           shape.range_m, upright, 2.0 * np.pi / r.shape[1], r.reshape(-1)[pix], row_step_rad=pixel_step)
-        f = replace(f, flat_top=shape.flat_top, top_relief=shape.top_relief_m)
+                           shape.range_m, upright, 2.0 * np.pi / w, r.reshape(-1)[pix], row_step_rad=pixel_step,
+                           flat_top=shape.flat_top, top_relief=shape.top_relief_m)
         return Candidate(pix, object_id, whole, shape, envelope, "sized", f, float("nan"))
 
     @staticmethod
@@ -494,9 +493,11 @@ class ClassicalPeopleDetector:
         which missed the object, bounds it from above. A flat-topped box fits one height between all these
         bounds (relief <= 0); a body does not (head above shoulders, torso above legs).
         """
-        order = np.lexsort((rows, cols))
+        order = np.argsort(cols * (int(rows.max()) + 1) + rows)  # by column, then row (pixels are distinct)
         c_sorted = cols[order]
-        first = np.concatenate([[True], c_sorted[1:] != c_sorted[:-1]])
+        first = np.empty(order.size, dtype=bool)
+        first[0] = True
+        np.not_equal(c_sorted[1:], c_sorted[:-1], out=first[1:])
         top = order[first]
         lo = h[top]
         v_top, u_top = rows[top], cols[top]
@@ -504,32 +505,30 @@ class ClassicalPeopleDetector:
         pt_range = range_img[v_top, u_top]
         open_above = (v_top > 0) & ((above == 0) | (above > pt_range - 0.3))
         hi = lo + rho[top] * pixel_step
-        if lo.size < 2 or not np.any(open_above):
+        if lo.size < 2 or not open_above.any():
             return 0.0
         return percentile(lo, 90.0) - percentile(hi[open_above], 10.0)
 
-    def _shape(self, ground_xy: np.ndarray, h: np.ndarray, pix: np.ndarray, range_img: np.ndarray,
-               pixel_step: float) -> ClusterShape:
-        """Extents on the principal horizontal axes, top and bottom heights and the flat-top share."""
-        rows, cols = np.divmod(pix, range_img.shape[1])
-        centre = ground_xy.mean(axis=0)
-        d = ground_xy - centre
+    def _shape(self, ground_xy: np.ndarray, h: np.ndarray, rows: np.ndarray, cols: np.ndarray, range_img: np.ndarray,
+               pixel_step: float, points: int) -> ClusterShape:
+        """Extents on the principal horizontal axes, top and bottom heights and the flat-top share, measured on
+        (a subsample of) the ``points`` returns of a piece at pixels ``rows``, ``cols``."""
+        d = ground_xy - mean_rows(ground_xy)
         cov = d.T @ d / max(len(d) - 1, 1)
         _, vecs = np.linalg.eigh(cov)
         a, b = d @ vecs[:, 1], d @ vecs[:, 0]
         rho = np.hypot(ground_xy[:, 0], ground_xy[:, 1])
-        rng_m = float(np.median(rho))
+        rng_m = median(rho)
         top = float(h.max())
         cell = max(0.1, 1.5 * rng_m * pixel_step)
         keys = np.floor(ground_xy / cell).astype(np.int64)
         key = (keys[:, 0] - keys[:, 0].min()) * 100_003 + (keys[:, 1] - keys[:, 1].min())
-        uniq, inv = np.unique(key, return_inverse=True)
-        cell_top = np.full(uniq.size, -np.inf, dtype=h.dtype)
-        np.maximum.at(cell_top, inv, h)
         tol = 0.04 + 0.7 * rng_m * pixel_step * min(1.0, max(0.0, top - 0.4) / 0.4)
-        flat = float(np.mean(cell_top >= top - tol))
-        return ClusterShape(points=int(h.size), range_m=rng_m, top_m=top, bottom_m=float(h.min()),
-                            long_m=float(np.ptp(a)), short_m=float(np.ptp(b)), flat_top=flat,
+        # the share of ground cells whose highest return is within tol of the top: distinct cells among the
+        # returns that high, over distinct cells
+        flat = _distinct(key[h >= top - tol]) / _distinct(key)
+        return ClusterShape(points=points, range_m=rng_m, top_m=top, bottom_m=float(h.min()),
+                            long_m=float(a.max() - a.min()), short_m=float(b.max() - b.min()), flat_top=flat,
                             top_relief_m=self._top_relief(h, rho, rows, cols, range_img, pixel_step))
 
     @staticmethod

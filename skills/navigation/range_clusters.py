@@ -14,9 +14,12 @@ columns are scaled apart (``row_scale``, ``column_scale``: the spacing over the 
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from typing import Sequence
+
+# right and lower neighbours, and the ones two steps away (bridging single dropouts)
+OFFSETS: tuple[tuple[int, int], ...] = ((0, 1), (0, 2), (1, 0), (2, 0), (1, 1), (1, -1))
 
 
 def cluster_range_image(xyz: np.ndarray, range_m: np.ndarray, candidate: np.ndarray, *, link_m: float = 0.3,
@@ -41,38 +44,39 @@ def cluster_range_image_levels(xyz: np.ndarray, range_m: np.ndarray, candidate: 
     idx = np.flatnonzero(candidate)
     if idx.size == 0:
         return [np.full((h, w), -1, dtype=np.int32) for _ in links]
-    node = np.full(h * w, -1, dtype=np.int64)
-    node[idx] = np.arange(idx.size)
+    n = idx.size
+    node = np.full(h * w, -1, dtype=np.int32)
+    node[idx] = np.arange(n, dtype=np.int32)
     rows, cols = np.divmod(idx, w)
-    pts = xyz.reshape(-1, 3)[idx]
+    flat = xyz.reshape(-1, 3)
+    x, y, z = (flat[:, k][idx] for k in range(3))  # one coordinate at a time: a 1-D gather is cheap, an N x 3 one is not
     rng = range_m.reshape(-1)[idx]
-    src, dst, gaps, across = [], [], [], []
-    for dv, du in ((0, 1), (0, 2), (1, 0), (2, 0), (1, 1), (1, -1)):
-        nv = rows + dv
-        inside = nv < h
-        nb = np.full(idx.size, -1, dtype=np.int64)
-        nb[inside] = node[nv[inside] * w + (cols[inside] + du) % w]
-        has = np.flatnonzero(nb >= 0)
-        other = nb[has]
-        src.append(has)
-        dst.append(other)
-        diff = pts[has] - pts[other]
-        gaps.append(np.einsum("ij,ij->i", diff, diff))  # squared: no square root per edge
-        across.append(np.full(has.size, dv > 0))
-    s = np.concatenate(src)
-    d = np.concatenate(dst)
-    gap2 = np.concatenate(gaps)
-    r_src = rng[s]
     per_row = np.broadcast_to(np.asarray(row_scale, dtype=np.float32), (h,))
-    if np.any(per_row != 1.0) or column_scale != 1.0:
-        r_src = r_src * np.where(np.concatenate(across), per_row[rows[s]], np.float32(column_scale))
+    scaled = bool(np.any(per_row != 1.0)) or column_scale != 1.0
+    # One row per candidate, one column per neighbour offset: each candidate's links come out in node order,
+    # which is the compressed sparse row layout the component labelling reads (no sort of the edge list).
+    nb = np.full((n, len(OFFSETS)), -1, dtype=np.int32)
+    gap2 = np.full((n, len(OFFSETS)), np.inf, dtype=x.dtype)
+    across_r, along_r = (rng * per_row[rows], rng * np.float32(column_scale)) if scaled else (rng, rng)
+    r_src = np.empty((n, len(OFFSETS)), dtype=across_r.dtype)
+    for k, (dv, du) in enumerate(OFFSETS):
+        inside = np.flatnonzero(rows < h - dv)
+        found = node[(rows[inside] + dv) * w + (cols[inside] + du) % w]
+        has = inside[found >= 0]
+        other = found[found >= 0]
+        nb[has, k] = other
+        dx, dy, dz = x[has] - x[other], y[has] - y[other], z[has] - z[other]
+        gap2[has, k] = dx * dx + dy * dy + dz * dz  # squared: no square root per edge
+        r_src[:, k] = across_r if dv > 0 else along_r
     out = []
     for link_m, link_per_m in links:
         limit = np.float32(link_m) + np.float32(link_per_m) * r_src
         linked = gap2 < limit * limit
-        graph = coo_matrix((np.ones(int(linked.sum()), dtype=np.int8), (s[linked], d[linked])), shape=(idx.size, idx.size))
+        indptr = np.zeros(n + 1, dtype=np.int32)
+        indptr[1:] = np.cumsum(linked.reshape(-1), dtype=np.int32)[len(OFFSETS) - 1::len(OFFSETS)]
+        graph = csr_matrix((np.ones(int(indptr[-1])), nb[linked], indptr), shape=(n, n))
         _, comp = connected_components(graph, directed=False)
         labels = np.full((h, w), -1, dtype=np.int32)
-        labels.reshape(-1)[idx] = comp.astype(np.int32)
+        labels.reshape(-1)[idx] = comp
         out.append(labels)
     return out
