@@ -126,3 +126,17 @@ def test_a_varied_training_draw_places_people_in_its_own_range() -> None:
     centre = layout.sensor_to_world[:2, 3]
     ranges = [float(np.hypot(*(p.pelvis[:2] - centre))) for p in layout.people]
     assert ranges and all(16.0 <= r <= 18.0 for r in ranges), ranges
+
+
+def test_a_body_whose_legs_are_below_a_narrow_field_of_view_is_still_found() -> None:
+    # 24 degrees of field from 1.4 m: the lowest beam passes 0.55 m above the ground at 4 m, so the body's lowest
+    # return is at its knees; the ground under it is not seen, and is not asked for
+    narrow = BeamModel(rows=64, columns=1024, el_centre_deg=0.0, el_half_deg=12.0, gradient=0.0)
+    scene, people = _sloped(0.0, [("standing", 4.0, 0.5), ("standing", -3.0, -2.5)], 1.4, narrow, seed=5)
+    lowest = scene.frame.range_m.shape[0] - 1
+    for k in range(len(people)):
+        assert np.any(scene.owner[lowest] == k)  # each body is cut by the bottom of the field of view
+    found = list(DETECTOR.detect(scene.frame))
+    for p in people:
+        assert _nearest(found, p.pelvis) <= FOUND_M, (p.posture, [d.position_world for d in found])
+    assert len(found) == len(people)

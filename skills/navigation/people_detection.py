@@ -18,7 +18,8 @@ the parts that are bodies.
 Nothing is tied to one sensor's density: the beam spacing is measured on the frame itself, row by row (a
 gradient beam table is denser near the horizon), and sets the link distances of the clustering (at least
 ``LINK_GAPS`` beam gaps), how far above the ground a body's lowest return may be (one beam gap more than on
-the reference OS1-128), and every spacing the shape features are measured against (``body_shape``: sizes in
+the reference OS1-128; any height when the return is on the lowest beam, whose field of view ends above the
+ground there), and every spacing the shape features are measured against (``body_shape``: sizes in
 metres, area rather than a count of returns).
 
 Position: the median of the person's points in the horizontal plane, pushed half a torso depth away
@@ -400,6 +401,7 @@ class ClassicalPeopleDetector:
         h = height.reshape(-1)[sel]
         g = np.take(xyz.reshape(-1, 3), sel, axis=0) @ rot[:2].T
         slack = self._bottom_slack(r.reshape(-1)[sel] * np.maximum(steps - REFERENCE_STEP_RAD, 0.0).astype(np.float32)[sel // r.shape[1]])
+        slack[sel // r.shape[1] == r.shape[0] - 1] = np.inf  # on the lowest beam: the ground below it is unseen
         lo, hi = min(e.top_m[0] for e in self.envelopes), max(e.top_m[1] for e in self.envelopes)
         reach = max(float(np.hypot(e.long_m[1], e.short_max_m)) for e in self.envelopes)
 
@@ -471,7 +473,11 @@ class ClassicalPeopleDetector:
         rows, cols = np.divmod(pix, w)
         k = max(1, pix.size // 400)  # a close body has thousands of returns; its extents need far fewer
         shape = self._shape(g[::k, :2], h[::k], rows[::k], cols[::k], r, pixel_step, int(pix.size))
-        verdict, envelope = self._judge(shape, float(self._bottom_slack(np.float32(shape.range_m * max(pixel_step - REFERENCE_STEP_RAD, 0.0)))))
+        # A piece on the lowest beam is cut by the bottom of the field of view (a narrow-field sensor passes over
+        # the legs of a body close to it): how far above the ground it ends is not seen, so it is not asked.
+        cut_below = int(rows.max()) == r.shape[0] - 1
+        slack_m = np.inf if cut_below else float(self._bottom_slack(np.float32(shape.range_m * max(pixel_step - REFERENCE_STEP_RAD, 0.0))))
+        verdict, envelope = self._judge(shape, slack_m)
         if shape.range_m > self.max_range_m:
             verdict, envelope = "range", None
         if envelope is None:
