@@ -103,14 +103,16 @@ def _silhouette(rows: np.ndarray, cols: np.ndarray) -> tuple[float, float]:
     np.minimum.at(lo, r, c)
     np.maximum.at(hi, r, c)
     occupied = hi >= 0
-    span = float(np.sum(hi[occupied] - lo[occupied] + 1))
+    span = float((hi[occupied] - lo[occupied] + 1).sum())
     box = float(n_rows * (int(c.max()) + 1))
     return rows.size / max(span, 1.0), rows.size / max(box, 1.0)
 
 
 def _circle_rms(d: np.ndarray) -> float:
     """RMS radial residual of the best (Kasa) circle through 2D points, inf if its radius is not 3-80 cm."""
-    a_mat = np.column_stack([d, np.ones(len(d))])
+    a_mat = np.empty((len(d), 3))  # [d, 1] in float64, as np.column_stack gives it
+    a_mat[:, :2] = d
+    a_mat[:, 2] = 1.0
     rhs = -(d ** 2).sum(axis=1)
     try:  # normal equations: a 3 x 3 solve, much cheaper than an SVD for a few hundred points
         sol = np.linalg.solve(a_mat.T @ a_mat, a_mat.T @ rhs)
@@ -148,7 +150,10 @@ def _profile(along: np.ndarray, top: np.ndarray, step_m: float) -> float:
     if np.count_nonzero(ok) < 3:
         return 0.0
     x = (np.arange(n_bins)[ok] + 0.5) / n_bins
-    basis = np.column_stack([np.ones_like(x), x, x * x])
+    basis = np.empty((x.size, 3))  # [1, x, x^2]
+    basis[:, 0] = 1.0
+    basis[:, 1] = x
+    basis[:, 2] = x * x
     try:
         fit = basis @ np.linalg.solve(basis.T @ basis + 1e-9 * np.eye(3), basis.T @ tops[ok])
     except np.linalg.LinAlgError:
@@ -216,7 +221,7 @@ def _plane_share(points: np.ndarray, tol_m: float, trials: int = 24) -> float:
                               u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]])
     norm = np.sqrt((normal * normal).sum(axis=1))  # np.linalg.norm's sum, without its dispatch
     ok = norm > 1e-6
-    if not np.any(ok):
+    if not ok.any():
         return 1.0
     normal = normal[ok] / norm[ok, None]
     offset = np.einsum("ij,ij->i", normal, a[ok])
