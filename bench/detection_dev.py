@@ -14,6 +14,8 @@ Run: ``python bench/detection_dev.py [--freeze] [--list]``.
 
 from __future__ import annotations
 
+import frozen_cpu  # noqa: F401  (first: the CPU code paths the frozen sets were checksummed with)
+
 import argparse
 import json
 import sys

@@ -21,13 +21,7 @@ it is scored only when asked (``--sets C,D``: one table, both sets' columns side
 
 from __future__ import annotations
 
-import os
-
-# The CPU code paths sets C and D were checksummed with (read when numpy loads, so before any import of it): on
-# AVX-512 machines OpenBLAS's kernels round the renderer's matrix products differently and numpy's AVX-512 loops
-# its sines and cosines, and a ray grazing an edge then flips.
-os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
-os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", "X86_V4 AVX512_SKX AVX512_ICL")
+import frozen_cpu  # noqa: F401  (first: the CPU code paths the frozen sets were checksummed with)
 
 import argparse
 import math

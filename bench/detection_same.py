@@ -13,9 +13,7 @@ Run: ``python bench/detection_same.py --write before.json`` then, after the chan
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")  # the kernels the frozen sets were checksummed with (tests/conftest.py)
+import frozen_cpu  # noqa: F401  (first: the CPU code paths the frozen sets were checksummed with)
 
 import argparse  # noqa: E402
 import json  # noqa: E402

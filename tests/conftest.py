@@ -7,15 +7,13 @@ import contextlib
 import dataclasses
 import io
 import os
+import runpy
 import sys
 from pathlib import Path
 
-# OpenBLAS and numpy pick their code paths by CPU: on AVX-512 machines matrix products (OpenBLAS's SkylakeX
-# kernels) and sines and cosines (numpy's AVX-512 loops) round differently from the Haswell/Zen paths the frozen
-# sets were checksummed with, so a frozen LiDAR scene no longer reproduces its checksum (one grazing ray flips).
-# The tests pin both (read when numpy loads, so before any import of it); a user's own run may set them otherwise.
-os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
-os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", "X86_V4 AVX512_SKX AVX512_ICL")
+# The CPU code paths the frozen sets were checksummed with (bench/frozen_cpu.py says why), pinned before anything
+# imports numpy; a user's own run may set them otherwise.
+runpy.run_path(str(Path(__file__).resolve().parents[1] / "bench" / "frozen_cpu.py"))
 if "numpy" in sys.modules:  # a plugin loaded it first: the pin may not hold, and frozen checksums may drift
     import warnings
 

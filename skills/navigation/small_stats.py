@@ -3,7 +3,7 @@
 People detection measures a dozen statistics on each of some fifteen pieces per frame, most of a few
 hundred points. ``np.median`` and ``np.percentile`` cost tens of microseconds each in argument handling
 alone, more than the sort they need; on a frame that is milliseconds. These give numpy's values exactly
-(``tests/test_small_stats.py`` checks it): the same sorted elements, the same midpoint (``percentile`` is the
+(``tests/test_detection_small_stats.py`` checks it): the same sorted elements, the same midpoint (``percentile`` is the
 detector's own linear interpolation, numpy's up to a rounding). Means go
 through ``ndarray.sum`` as ``np.mean`` does; its division by a count in float64 rounds to the same float32
 as a float32 division (a double rounding of a quotient is exact when the wide type has at least 2p + 2 bits).
