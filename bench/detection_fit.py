@@ -13,8 +13,11 @@ A piece is a body if most of its pixels are one person's and it holds at least h
 a look-alike if most of its pixels are not a person's; fragments of a person are left out. The model is
 gradient-boosted trees (scikit-learn's ``HistGradientBoostingClassifier``, needed only here: ``pip install
 ".[fit]"``) on the features of ``body_shape``, NaN where a piece could not show one. Prints 5-fold (by scene)
-cross-validated hit and false-alarm rates at a few log-odds thresholds, then writes the model.
-Run: ``python bench/detection_fit.py [--write] [--jobs 2] [--dump FILE | --load FILE]``.
+cross-validated hit and false-alarm rates at a few log-odds thresholds, then writes the model. With
+``--by-generator``, first the leave-one-generator-out table (``generator_cv``: fitted on two generators, scored
+on the third, main's settings beside ``SETTINGS``), the proxy for a renderer never seen by which ``SETTINGS``
+were chosen; ``--main-settings`` fits and writes with main's settings instead (a refit to compare against).
+Run: ``python bench/detection_fit.py [--write] [--by-generator] [--main-settings] [--jobs 2] [--dump FILE | --load FILE]``.
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from detection_eval import MANIFEST, random_scene, truth_points  # noqa: E402
+from generator_cv import (OPERATING_LOG_ODDS, FitSettings, generator_of, leave_one_generator_out,  # noqa: E402
+                          piece_weights, table)
 from hardware.sim.lidar import SimLidar  # noqa: E402
 from hardware.sim.ood_lidar.frozen import read_manifest  # noqa: E402
 from hardware.sim.ood_lidar.scenes import OodScene, SceneSpec, render_scene  # noqa: E402
@@ -40,16 +45,27 @@ from skills.navigation.body_shape import FEATURES  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector, localise  # noqa: E402
 
 OUT = DEFAULT_TREES
-# 240 own-renderer scenes at weight 1.5 (the same total weight as 120 at 3.0, the earlier draw): with 120, only
-# three lying bodies of the own renderer were measured at 14-15 m with two or three beams on them, against 13
-# look-alikes, and a lying body at 15 m scored below the threshold; 240 draw twice as many such bodies.
-OWN_SCENES, OWN_SEED, OWN_WEIGHT = 240, 4242, 1.5
+# 240 own-renderer scenes (main weighted them 1.5, the same total weight as 120 at 3.0, the earlier draw): with
+# 120, only three lying bodies of the own renderer were measured at 14-15 m with two or three beams on them,
+# against 13 look-alikes, and a lying body at 15 m scored below the threshold; 240 draw twice as many such bodies.
+OWN_SCENES, OWN_SEED = 240, 4242
 TRAIN_SCENES, TRAIN_SEED, TRAIN_HIGH = 320, 300_000, 80
 VARIED_SCENES, VARIED_SEED = 320, 920_000
 DEV_SEEDS = range(910_000, 920_000)  # bench/detection_dev.py's dev set lives here
-# The same trees as before: fewer, shallower, more regularised ones (150 x 6 leaves, 40 a leaf) did worse in
-# cross-validation (376 against 341 pieces missed or kept wrongly) and missed far bodies of the own renderer.
-TREES = {"max_iter": 200, "learning_rate": 0.08, "max_leaf_nodes": 8, "min_samples_leaf": 15, "l2_regularization": 1.0}
+# main's settings until detect8: chosen by 5-fold by-scene cross-validation (fewer, shallower, more regularised
+# trees, 150 x 6 leaves, 40 a leaf, did worse there: 376 against 341 pieces missed or kept wrongly).
+MAIN_SETTINGS = FitSettings(trees={"max_iter": 200, "learning_rate": 0.08, "max_leaf_nodes": 8, "min_samples_leaf": 15,
+                                   "l2_regularization": 1.0})
+# Chosen by leave-one-generator-out cross-validation (``--by-generator``: mean balanced error over the three
+# held-out generators 0.230 -> 0.208, worst 0.441 -> 0.436): beam_gap names the sensor more than it measures the
+# piece (the plain out-of-family draw has one 128-beam sensor, so trees that learnt it there misjudged the varied
+# draw's coarse sensors: that draw's held-out false alarms 0.355 -> 0.126), and the other features are already
+# measured against the sensor's own beam spacing; range stays (dropping it did not help). Tried and not kept, as
+# they moved the held-out error by under 0.006 or cost the dev set more than refit noise: dropping refl_spread
+# (held out 0.220, but dev precision 0.859 -> 0.820), monotonic directions on plane_share, flat_top, outline,
+# profile and top_relief, every generator weighted alike, and capacity (100-400 trees, 4-16 leaves, 15-150 a
+# leaf, l2 1-10).
+SETTINGS = FitSettings(trees=MAIN_SETTINGS.trees, dropped=frozenset({"beam_gap"}))
 HIGH_MOUNT_M = (1.1, 2.0)
 # People are placed out to 18 m in every training draw, beyond the 2-15 m the benches evaluate: drawn only to
 # 15 m, no body piece measured further than ~14.9 m while look-alikes went on to 18, so the trees learnt that
@@ -145,11 +161,19 @@ def collect(jobs: int = 1) -> list[tuple[int, np.ndarray, int]]:
     return [row for rows in per_scene for row in rows]
 
 
-def fit_trees(x: np.ndarray, y: np.ndarray, weight: np.ndarray | None = None) -> BoostedTrees:
+def fit_trees(x: np.ndarray, y: np.ndarray, weight: np.ndarray | None = None,
+              settings: FitSettings = SETTINGS) -> BoostedTrees:
     """Boosted trees on features ``x`` (n x d, NaN = unmeasured) labelled ``y`` (1 body, 0 look-alike), rows
-    weighted by ``weight``."""
+    weighted by ``weight``, fitted as ``settings`` say; the trees read the whole ``FEATURES`` vector (a dropped
+    feature is never split on)."""
     from sklearn.ensemble import HistGradientBoostingClassifier
-    model = HistGradientBoostingClassifier(random_state=0, early_stopping=False, **TREES).fit(x, y, sample_weight=weight)
+    unknown = (set(settings.dropped) | set(settings.monotonic)) - set(FEATURES)
+    if unknown:
+        raise ValueError(f"settings name features body_shape does not measure: {sorted(unknown)}")
+    kept = np.array([i for i, n in enumerate(FEATURES) if n not in settings.dropped])
+    mono = [settings.monotonic.get(FEATURES[i], 0) for i in kept]
+    model = HistGradientBoostingClassifier(random_state=0, early_stopping=False, monotonic_cst=mono if any(mono) else None,
+                                           **settings.trees).fit(x[:, kept], y, sample_weight=weight)
     trees = [p[0].nodes for p in model._predictors]
     n = max(t.shape[0] for t in trees)
 
@@ -159,12 +183,23 @@ def fit_trees(x: np.ndarray, y: np.ndarray, weight: np.ndarray | None = None) ->
             out[i, :t.shape[0]] = t[field]
         return out
     leaf = pad("is_leaf", 1, np.int64).astype(bool)
-    feature = np.where(leaf, -1, pad("feature_idx", 0, np.int64))
+    feature = np.where(leaf, -1, kept[pad("feature_idx", 0, np.int64)])
     return BoostedTrees(features=FEATURES, feature=feature, threshold=np.where(leaf, 0.0, pad("num_threshold", 0.0, float)),
                         missing_left=pad("missing_go_to_left", 0, np.int64).astype(bool) & ~leaf,
                         left=np.where(leaf, 0, pad("left", 0, np.int64)), right=np.where(leaf, 0, pad("right", 0, np.int64)),
                         value=np.where(leaf, pad("value", 0.0, float), 0.0), bias=float(np.ravel(model._baseline_prediction)[0]),
                         depth=int(max(t["depth"].max() for t in trees)) + 1)
+
+
+def _rows(args) -> list[tuple[int, np.ndarray, int]]:
+    if args.load:
+        import pickle
+        return pickle.loads(Path(args.load).read_bytes())
+    rows = collect(args.jobs)
+    if args.dump:
+        import pickle
+        Path(args.dump).write_bytes(pickle.dumps(rows))
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -173,26 +208,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--dump", help="also save the labelled features (pickle) to this file")
     parser.add_argument("--load", help="fit on labelled features saved by --dump instead of collecting them")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes for rendering and measuring the scenes")
+    parser.add_argument("--main-settings", action="store_true", help="fit (and write) with main's settings, not SETTINGS")
+    parser.add_argument("--by-generator", action="store_true",
+                        help="print leave-one-generator-out hit / false-alarm rates, main's settings beside SETTINGS")
     args = parser.parse_args(argv)
-    if args.load:
-        import pickle
-        rows = pickle.loads(Path(args.load).read_bytes())
-    else:
-        rows = collect(args.jobs)
-    if args.dump:
-        import pickle
-        Path(args.dump).write_bytes(pickle.dumps(rows))
+    rows = _rows(args)
     keys = np.array([r[0] for r in rows])
     x = np.array([r[1] for r in rows])
     y = np.array([r[2] for r in rows])
-    # The project's own renderer gives 240 of some 880 scenes and is the one the mission's simulation uses:
-    # its pieces count OWN_WEIGHT times, so the varied draw does not crowd its far bodies out.
-    weight = np.where(keys < 0, OWN_WEIGHT, 1.0)
+    settings = MAIN_SETTINGS if args.main_settings else SETTINGS
+    print(f"settings: {settings.describe()}")
+    if args.by_generator:
+        print(f"leave one generator out: fitted on the other two, at log-odds >= {OPERATING_LOG_ODDS:+.2f}; "
+              f"err = (miss rate + false-alarm rate) / 2")
+        columns = {"main": leave_one_generator_out(fit_trees, x, y, keys, MAIN_SETTINGS)}
+        if SETTINGS != MAIN_SETTINGS:
+            columns["detect8"] = leave_one_generator_out(fit_trees, x, y, keys, SETTINGS)
+        print("\n".join(table(columns)))
+    weight = piece_weights(generator_of(keys), settings.weighting)
     folds = np.array_split(np.random.default_rng(0).permutation(np.unique(keys)), 5)
     score = np.zeros(len(y))
     for f in folds:
         test = np.isin(keys, f)
-        score[test] = fit_trees(x[~test], y[~test], weight[~test]).log_odds(x[test])
+        score[test] = fit_trees(x[~test], y[~test], weight[~test], settings).log_odds(x[test])
     print(f"{int(y.sum())} bodies, {int((1 - y).sum())} look-alikes; cross-validated by scene")
     for t in (-1.0, 0.0, 1.0, 2.0):
         print(f"  log-odds >= {t:+.0f}: bodies kept {np.mean(score[y == 1] >= t):.3f}, look-alikes kept {np.mean(score[y == 0] >= t):.3f}")
@@ -204,10 +242,11 @@ def main(argv: list[str] | None = None) -> int:
     cost = [int(np.sum(score[blind & (y == 1)] < t) + np.sum(score[blind & (y == 0)] >= t)) for t in grid]
     print(f"  the same over the {int(blind.sum())} pieces whose silhouette was not measured: log-odds >= "
           f"{grid[int(np.argmin(cost))]:+.2f} ({min(cost)} pieces); min_log_odds_unmeasured is set from this")
-    model = fit_trees(x, y, weight)
+    print(f"  look-alike pieces at log-odds >= 2 (the detector's confident_log_odds): {np.mean(score[y == 0] >= 2.0):.4f}")
+    model = fit_trees(x, y, weight, settings)
     if args.write:
-        doc = {"about": f"written by python bench/detection_fit.py --write: boosted trees {TREES} on {TRAIN_SCENES} "
-                        f"out-of-family training scenes (seeds {TRAIN_SEED}+, {TRAIN_HIGH} with the sensor "
+        doc = {"about": f"written by python bench/detection_fit.py --write: boosted trees ({settings.describe()}) on "
+                        f"{TRAIN_SCENES} out-of-family training scenes (seeds {TRAIN_SEED}+, {TRAIN_HIGH} with the sensor "
                         f"{HIGH_MOUNT_M[0]}-{HIGH_MOUNT_M[1]} m up), {VARIED_SCENES} of its varied draw (seeds {VARIED_SEED}+) "
                         f"and {OWN_SCENES} scenes of the project's own renderer; "
                         f"never frozen set A or B nor the dev set", **model.to_json()}
