@@ -31,7 +31,9 @@ material, and a LiDAR panorama shows both:
   classifier is told all three. ``beam_gap`` is the gap between beams at the piece (range x row step,
   metres): a 32-beam sensor at 5 m samples a body as coarsely as a 128-beam one at 20 m. (Cross-validated in
   ``bench/detection_fit.py``: range and beam gap together miss or keep wrongly 335 pieces, range alone 336,
-  the beam gap alone 371.)
+  the beam gap alone 371.) That was by scene, within the training generators; left one generator out, the
+  trees do better without ``beam_gap``, which tells them which sensor drew a piece more than how coarsely
+  (``bench/detection_fit.py --by-generator``), so they no longer split on it; it stays measured.
 - ``top`` is the midpoint of what the beams bound: the highest return, plus half the beam gap to the next
   beam up, which missed the piece. The highest return alone is low by up to a beam gap, which is most of a
   lying body's height when two beams reach it at 15 m.
