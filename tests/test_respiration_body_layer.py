@@ -31,7 +31,9 @@ def test_rocking_scene_is_right_or_withheld_never_wrong() -> None:
     result, truth, scene = run("rocking", 5551005, 12.0)  # the whole scene sways, harmonics and all
     assert scene.motion["kind"] == "rocking" and scene.frame_sway
     assert result.rr_bpm is None or abs(result.rr_bpm - truth["rate"]) <= 3.0
-    assert result.rr_bpm is None and "body motion" in result.reason
+    # withheld by the separation, not by chance: the residual's peak is not separable from the body's motion,
+    # or the motion the whole swaying scene shares dwarfs what the projection leaves at it
+    assert result.rr_bpm is None and ("body motion" in result.reason or "every cell shares" in result.reason)
     assert result.arrhythmic is None and result.apnoea is None
 
 

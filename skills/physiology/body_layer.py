@@ -17,11 +17,12 @@ a motion inside it (breathing), and vote again on the residual.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from skills.physiology.breathing_spectrum import SpectralSums
+from skills.physiology.displacement_basis import project_off_displacement
 
 
 @dataclass(frozen=True)
@@ -31,8 +32,12 @@ class BodyLayerParams:
     ``rigid_share`` / ``sideways_share``: a rate is the body's own motion when the rigid fit explains at least
     ``rigid_share`` of the body layer's energy at it and at least ``sideways_share`` of the rigid translation
     there is horizontal (breathing lifts the chest; rocking and sway are side to side).
-    ``max_residual_rigid_share``: a rate voted on the residual is breathing only when the rigid fit explains
-    at most this share of the body layer's energy at it.
+    ``max_residual_rigid_share``: without the projection (``displacement_order`` < 0), a rate voted on the
+    residual is breathing only when the rigid fit explains at most this share of the body layer's energy at it.
+    ``displacement_order``: K of the displacement basis X' X^k, k = 0..K, the residual is projected off
+    (``displacement_basis``; 2-4 give the same dev figures); negative: no projection.
+    ``max_intermodulation_ratio``: a residual peak is withheld when the voters' spectrum at the rocking's rate
+    minus or plus it is at least this share of its own (either can be the breath).
     """
 
     reference_share: float = 0.3
@@ -41,6 +46,8 @@ class BodyLayerParams:
     rigid_share: float = 0.6
     sideways_share: float = 0.5
     max_residual_rigid_share: float = 0.3
+    displacement_order: int = 3
+    max_intermodulation_ratio: float = 0.7
 
 
 @dataclass(frozen=True)
@@ -66,6 +73,7 @@ class BodyMotion:
     residual_variance: np.ndarray  # (body cells,)
     residual: np.ndarray  # (T, body cells, 2) residual velocities, NaN where removed
     vertical_energy: np.ndarray  # (freqs,) the rigid fit's vertical-translation part (what a breath lifts)
+    rigid: np.ndarray  # (T, 3) the fitted translation (px/s) and rotation rate (rad/s), NaN where removed
 
     def shares(self) -> tuple[np.ndarray, np.ndarray]:
         """Per trial rate: the rigid fit's share of the body layer's energy, and the horizontal share of the rigid."""
@@ -92,6 +100,30 @@ class BodyMotion:
         residual = self.residual_explained.sum(axis=0)
         sway = np.maximum(self.rigid_energy - self.vertical_energy, 0.0)
         return sway / np.maximum(self.rigid_energy + residual, 1e-12)
+
+    def without_displacement(self, times: np.ndarray, omega: np.ndarray, bin_s: float,
+                             order: int) -> "BodyMotion":
+        """This separation with the residual projected off what the body's displacement explains
+        (``displacement_basis``, slow cosines below the lowest trial rate): the traces a rocking body's position
+        leaves in the flow, not the breath."""
+        residual = project_off_displacement(times, self.residual, self.rigid, bin_s, order, slow_hz(omega))
+        kept = ~np.isnan(residual).any(axis=(1, 2))
+        explained, variance = residual_spectra(times[kept], residual[kept], omega)
+        return replace(self, residual=residual, residual_explained=explained, residual_variance=variance)
+
+
+def slow_hz(omega: np.ndarray) -> float:
+    """The frequency below the trial rates ``omega`` (rad/s) under which the projection removes everything."""
+    return float(omega.min()) / (2 * np.pi)
+
+
+def residual_spectra(times: np.ndarray, residual: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per body cell (both components summed): explained variance per trial rate and total variance of the
+    residual (T kept bins, cells, 2) at ``times``."""
+    sums = SpectralSums(omega, 2 * residual.shape[1])
+    sums.add(times, np.asarray(residual, np.float64).reshape(len(times), -1))
+    explained, variance = sums.power()
+    return explained[0::2] + explained[1::2], variance[0::2] + variance[1::2]
 
 
 def separate_body_motion(times: np.ndarray, velocities: np.ndarray, cell_xy: np.ndarray, omega: np.ndarray,
@@ -124,11 +156,10 @@ def separate_body_motion(times: np.ndarray, velocities: np.ndarray, cell_xy: np.
     explained, _ = params_sums.power()
     n_body = int(body.sum())
     rigid_energy = n_body * (explained[0] + explained[1]) + float((perp ** 2).sum()) * explained[2]
-    res_sums = SpectralSums(omega, 2 * n_body)
-    res_sums.add(t, residual.reshape(len(t), -1))
-    res_explained, res_var = res_sums.power()
-    res_explained = res_explained[0::2] + res_explained[1::2]
-    res_var = res_var[0::2] + res_var[1::2]
     full = np.full((len(times), n_body, 2), np.nan, np.float32)
     full[kept] = residual
-    return BodyMotion(body, rigid_energy, n_body * explained[0], res_explained, res_var, full, n_body * explained[1])
+    res_explained, res_var = residual_spectra(t, residual, omega)
+    fitted = np.full((len(times), 3), np.nan)
+    fitted[kept] = np.column_stack([trans, rot])
+    return BodyMotion(body, rigid_energy, n_body * explained[0], res_explained, res_var, full, n_body * explained[1],
+                      fitted)

@@ -10,7 +10,8 @@ the locations that breathe and a vote — and fixes what the thesis names as its
 * whole-window body motion (rocking, sway): the cells' velocities are also kept decimated
   (``cell_store``); the body layer is segmented from the static floor and its rigid motion fitted on the
   body cells only (``body_layer``). When the winning rate is that rigid sideways motion, the body cells'
-  residual votes again, and the rate is withheld unless the residual's winner is clearly not rigid;
+  residual, projected off what the body's displacement explains (``displacement_basis``), votes again away
+  from the band the body's motion occupies (``rocking_band``);
 * confidence: one product of terms that say how separable and dominant the breathing is: the share of the
   voting cells' in-band spectral energy at the winning rate, how many voters agree on it, how many voted,
   how much of the window survived, how small the motion every cell shares is against the voters' (a large
@@ -43,13 +44,15 @@ from hardware.frames import CameraFrame
 from skills.outcome import SkillOutcome
 from skills.physiology.arrhythmia import (ArrhythmiaParams, RhythmVerdict, SegmentSpectrum, cell_power, judge_rhythm,
                                           segment_spectrum)
-from skills.physiology.body_layer import BodyLayerParams, BodyMotion, separate_body_motion
+from skills.physiology.body_layer import BodyLayerParams, BodyMotion, separate_body_motion, slow_hz
 from skills.physiology.breath_count import BreathCount, BreathCountParams, count_breaths
 from skills.physiology.breathing_spectrum import SpectralSums, parabolic_peak
 from skills.physiology.cell_store import CellStore
+from skills.physiology.displacement_basis import project_off_displacement
 from skills.physiology.motion_extent import rate_extent, rate_pattern
 from skills.physiology.motion_separation import LargeMotionDetector, MotionSeparationParams, merge_spans
 from skills.physiology.respiration_common import FarnebackParams, FrameChecks, RespirationResult, Roi, prepare_gray
+from skills.physiology.rocking_band import intermodulation_ratio, is_flank, rocking_band
 from skills.physiology.respiration_thesis import ThesisEstimator, ThesisParams
 
 METHODS = ("robust", "thesis")
@@ -386,27 +389,44 @@ class RespirationEstimator:
         }
         return rr, mask, j, terms
 
-    def _separated(self, motion: BodyMotion, times: np.ndarray, velocities: np.ndarray, body_rr: float, kept_s: float, survival: float,
-                   spans: tuple[tuple[float, float], ...], diagnostics: dict[str, Any]) -> RespirationResult:
-        """The winning rate is the body's rigid motion: vote again on the body cells' residual.
+    def _separated(self, motion: BodyMotion, times: np.ndarray, velocities: np.ndarray, body_rr: float, kept_s: float,
+                   survival: float, spans: tuple[tuple[float, float], ...],
+                   diagnostics: dict[str, Any]) -> RespirationResult:
+        """The winning rate is the body's rigid motion: vote again on the body cells' residual, projected off what
+        the body's displacement explains (``displacement_basis``).
 
-        A rate is reported only when the residual's own winner is not the body's motion too and the rigid fit
-        explains little of the body's motion at it (on rendered rocking the flow's artefacts at the moving
-        body's edges leave rocking-like residuals that vote confidently for wrong rates: withholding is
-        then the calibrated answer). The rhythm is judged from the residual waveform's breath intervals (the
+        On a rocking body the rigid fit leaves position-borne flow artefacts (the moving edges, the floor covered
+        and uncovered) that vote for the rocking's harmonics and sidebands; the projection removes them, whatever
+        the rocking's frequency, and keeps a breath at another rate. What it cannot separate is withheld: a
+        breath inside the band the body's rigid motion occupies or its harmonics (masked from the vote), a
+        residual peak that is only the flank of that band, and a peak whose intermodulation partner with the
+        rocking (at the rocking's rate minus or plus it) is nearly as strong, since either can be the breath.
+        Only here, not on every window: when the breath itself moves the body layer (a chest filling it), its
+        displacement is the breath and the projection would remove it. The confidence terms are computed on
+        the scene projected the same way; the rigid sway term is replaced by the band mask (at a breath apart
+        from a strong rocking, the periodogram's leakage of the rocking still reads as sway). With
+        ``displacement_order`` < 0 the residual is voted on as fitted, the rigid fit's rates masked and a
+        rigid-looking winner withheld. The rhythm is judged from the residual waveform's breath intervals (the
         short-time spectra still hold the rocking).
         """
         p = self.params
-        explained = motion.residual_explained.copy()
-        body_j = int(np.argmin(np.abs(self._freqs - body_rr)))
-        near = motion.body_rates(p.body)  # every rate where the body's rigid sideways motion dominates
-        for k in (0.5, 2.0, 3.0):  # and the harmonics its flow leaves in the residual
-            near |= np.abs(self._freqs - k * body_rr) <= p.agree_bpm * max(1.0, k)
-        explained[:, near] = 0.0  # what the rigid fit left of the body's own motion is not breathing
-        vote = self._vote(explained, motion.residual_variance, kept_s, survival)
         why = (f"body motion: the winning rate {body_rr:.1f} BPM is the body's rigid sideways motion, and no "
                f"breathing separates from it")
         diagnostics["body_motion"]["separated_from_bpm"] = round(body_rr, 2)
+        projected = p.body.displacement_order >= 0
+        scene = velocities
+        if projected:
+            bin_s, order = self._store.bin_s, p.body.displacement_order
+            scene = project_off_displacement(times, velocities, motion.rigid, bin_s, order, slow_hz(self._omega))
+            motion = motion.without_displacement(times, self._omega, bin_s, order)
+            near = rocking_band(self._freqs, motion.rigid_energy, kept_s)
+        else:
+            near = motion.body_rates(p.body)  # every rate where the body's rigid sideways motion dominates
+            for k in (0.5, 2.0, 3.0):  # and the harmonics its flow leaves in the residual
+                near |= np.abs(self._freqs - k * body_rr) <= p.agree_bpm * max(1.0, k)
+        explained = motion.residual_explained.copy()
+        explained[:, near] = 0.0  # what the rigid fit left of the body's own motion is not breathing
+        vote = self._vote(explained, motion.residual_variance, kept_s, survival)
         if vote is None:
             return self._null(why, spans, diagnostics)
         rr, mask, j, terms = vote
@@ -415,10 +435,24 @@ class RespirationEstimator:
         diagnostics["body_motion"].update({"residual_rr_bpm": round(rr, 2),
                                            "residual_rigid_share": round(at_rate.rigid_share, 3),
                                            "residual_sway_share": round(float(motion.sway_share()[j]), 3)})
-        if near[j] or body_j == j or at_rate.rigid_share > p.body.max_residual_rigid_share:
-            return self._null(why, spans, diagnostics)
-        terms.update(self._separation_terms(times, velocities, motion.residual[:, mask], j, rr,
-                                            float(motion.sway_share()[j]), diagnostics))
+        if projected:
+            unmasked = self._vote_mask(motion.residual_explained, motion.residual_variance, kept_s)[2][mask]
+            spectrum = unmasked.mean(axis=0)  # the voters' spectrum with the rocking's band left in
+            if is_flank(spectrum, j):
+                return self._null(why + " (the residual's peak is the flank of the body's band)", spans, diagnostics)
+            rock_bpm = float(self._freqs[int(np.argmax(motion.rigid_energy))])
+            partner = intermodulation_ratio(self._freqs, spectrum, j, rock_bpm, kept_s)
+            diagnostics["body_motion"]["intermodulation_ratio"] = round(partner, 3)
+            if partner >= p.body.max_intermodulation_ratio:
+                return self._null(why + " (the residual's peak and its intermodulation with the body's motion are "
+                                        "alike)", spans, diagnostics)
+            sway = None
+        else:
+            if near[j] or int(np.argmin(np.abs(self._freqs - body_rr))) == j or \
+                    at_rate.rigid_share > p.body.max_residual_rigid_share:
+                return self._null(why, spans, diagnostics)
+            sway = float(motion.sway_share()[j])
+        terms.update(self._separation_terms(times, scene, motion.residual[:, mask], j, rr, sway, diagnostics))
         count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, None, count, spans, diagnostics)
 
