@@ -1,10 +1,15 @@
-"""Breaths counted on the separated breathing waveform: the window's mean rate when the rhythm is irregular.
+"""Breaths counted on the breathing waveform: the window's mean rate, the rhythm's spread, pauses and apnoea.
 
 Why: when breathing alternates slow, fast and paused phases, the spectral peak is the dominant phase (or a
-harmonic of it), while the scorer compares against breaths per minute averaged over the window. The
-breathing cells' velocities are integrated to displacement, band-passed, and reduced to one waveform (their
-first principal component); breaths are its hysteresis zero crossings (two per breath), and the intervals
-between them are the rhythm's evidence: their spread and the longest pause.
+harmonic of it), while the scorer compares against breaths per minute averaged over the window. The voting
+cells' velocities are integrated to displacement, band-passed to the breathing band and reduced to one
+waveform on one spatial pattern (the cells' pattern at the voted rate, or their first principal component):
+the chest's cells move together in slow, fast and paused phases alike, so the pattern holds whatever the
+phase's rate, and how much of the cells' motion it explains (its coherence) says whether the waveform is
+breathing at all. A breath is a rise and a fall each larger than a share of the median breath's swing (a
+hysteresis set by the waveform's own amplitude), so slow, fast and paused phases each count their own
+breaths; the intervals between the turning points are the rhythm's evidence: their spread and the longest
+pause, and the pauses long enough to be apnoea are reported as spans.
 """
 
 from __future__ import annotations
@@ -17,20 +22,24 @@ from scipy.signal import butter, sosfiltfilt
 
 @dataclass(frozen=True)
 class BreathCountParams:
-    """``band_hz``: the waveform's pass band. ``hysteresis``: a crossing counts only after the waveform
-    passes this share of its robust amplitude on the other side. ``irregular_cv``: breath-period spread
-    (robust coefficient of variation) above which the rhythm is irregular; ``pause_ratio``: a gap between
-    crossings this many times the median half-breath (and at least ``min_pause_s``) is a pause; one of at
-    least ``apnoea_s`` is an apnoea.
+    """``band_hz``: the waveform's pass band (5-60 BPM). ``swing_share``: a turning point counts once the
+    waveform has moved back this share of the median breath's swing. ``irregular_cv``: breath-period spread
+    (robust coefficient of variation) above which the rhythm is irregular; ``pause_ratio``: a breath period
+    this many times the median one (and a pause of at least ``min_pause_s`` beyond it) is a pause; a pause of
+    at least ``apnoea_s`` is an apnoea. ``min_coherence``: the share of the cells' band-passed motion the
+    waveform must explain before its rhythm is evidence (noise moves the cells each its own way).
+    ``max_swing``: a swing this many times the median breath's is not a breath but a step (a shift).
     """
 
-    band_hz: tuple[float, float] = (0.06, 1.1)
-    hysteresis: float = 0.3
-    min_breaths: int = 3
+    band_hz: tuple[float, float] = (5.0 / 60.0, 1.0)
+    swing_share: float = 0.35
+    min_breaths: int = 2
     irregular_cv: float = 0.3
-    pause_ratio: float = 3.0
-    min_pause_s: float = 4.0
+    pause_ratio: float = 1.75
+    min_pause_s: float = 2.0
     apnoea_s: float = 8.0
+    min_coherence: float = 0.5
+    max_swing: float = 2.5
 
 
 @dataclass(frozen=True)
@@ -44,67 +53,100 @@ class BreathCount:
     longest_pause_s: float
     irregular: bool
     pause: bool
+    coherence: float
+    apnoea_spans_s: tuple[tuple[float, float], ...]
 
-    def evidence(self) -> dict[str, float | bool]:
+    def evidence(self) -> dict[str, object]:
         """JSON-ready diagnostics."""
-        return {"count_rate_bpm": round(self.rate_bpm, 2), "breaths": self.breaths, "kept_s": round(self.kept_s, 1),
-                "period_cv": round(self.period_cv, 3), "longest_pause_s": round(self.longest_pause_s, 1),
-                "irregular": self.irregular, "pause": self.pause}
+        return {"count_rate_bpm": round(self.rate_bpm, 2), "breaths": round(self.breaths, 2),
+                "kept_s": round(self.kept_s, 1), "period_cv": round(self.period_cv, 3),
+                "longest_pause_s": round(self.longest_pause_s, 1), "irregular": self.irregular,
+                "pause": self.pause, "coherence": round(self.coherence, 3),
+                "apnoea_spans_s": [[round(a, 1), round(b, 1)] for a, b in self.apnoea_spans_s]}
 
 
 def breathing_waveform(velocities: np.ndarray, bin_s: float, band_hz: tuple[float, float],
-                       rate_bpm: float | None = None) -> np.ndarray:
-    """One waveform (T,) from cells' velocities (T, cells, 2; NaN = removed): clip, integrate, band-pass, project.
+                       rate_bpm: float | None = None) -> tuple[np.ndarray, float]:
+    """(waveform (T,), coherence) from cells' velocities (T, cells, 2; NaN = removed).
 
-    With ``rate_bpm`` the projection is the cells' spatial pattern at that rate (a matched filter: a shift
-    or a drift that moves the cells in another pattern hardly enters) and the pass band starts at 0.3 x the
-    rate (slow drift under the breath would hide crossings); without, the first principal component.
+    Clip (a shift's few fast bins would otherwise be a step that rings for seconds), integrate, band-pass to
+    the breathing band and project on one spatial pattern: the first principal component, or with
+    ``rate_bpm`` the cells' pattern at that rate (the chest's: slow, fast and paused phases all lift the same
+    cells, while a rocking that the vote rejected moves others and hardly enters). The coherence is the share
+    of the cells' band-passed variance the waveform explains: noise moves each cell its own way.
     """
     v = np.nan_to_num(velocities.reshape(len(velocities), -1), nan=0.0)
     bound = 4.0 * 1.4826 * np.median(np.abs(v - np.median(v, axis=0)), axis=0)
-    v = np.clip(v, -bound, bound)  # a shift's few fast bins would otherwise be a step that rings for seconds
+    v = np.clip(v, -bound, bound)
     disp = np.cumsum(v, axis=0) * bin_s
     nyquist = 0.5 / bin_s
-    low = band_hz[0] if rate_bpm is None else max(band_hz[0], 0.3 * rate_bpm / 60.0)  # drift rides slower
-    sos = butter(2, [low / nyquist, min(band_hz[1] / nyquist, 0.95)], btype="band", output="sos")
+    sos = butter(2, [band_hz[0] / nyquist, min(band_hz[1] / nyquist, 0.95)], btype="band", output="sos")
     padlen = min(3 * 13, len(disp) - 1)
     filtered = sosfiltfilt(sos, disp - disp.mean(axis=0), axis=0, padlen=padlen)
     if rate_bpm is None:
-        u, s, _ = np.linalg.svd(filtered, full_matrices=False)
-        return u[:, 0] * s[0]
-    t = (np.arange(len(filtered)) + 0.5) * bin_s
-    z = filtered.T @ np.exp(-2j * np.pi * rate_bpm / 60.0 * t)  # each column's complex amplitude at the rate
-    pattern = np.real(z * np.exp(-0.5j * np.angle(np.sum(z * z))))  # the best real (standing) pattern
-    return filtered @ (pattern / max(float(np.linalg.norm(pattern)), 1e-12))
+        pattern = np.linalg.svd(filtered, full_matrices=False)[2][0]
+    else:
+        t = (np.arange(len(filtered)) + 0.5) * bin_s
+        z = filtered.T @ np.exp(-2j * np.pi * rate_bpm / 60.0 * t)  # each column's complex amplitude at the rate
+        pattern = np.real(z * np.exp(-0.5j * np.angle(np.sum(z * z))))  # the best real (standing) pattern
+    wave = filtered @ (pattern / max(float(np.linalg.norm(pattern)), 1e-12))
+    total = float(np.sum(filtered ** 2))
+    return wave, float(np.sum(wave ** 2) / total) if total > 0.0 else 0.0
+
+
+def turning_points(wave: np.ndarray, kept: np.ndarray, swing: float) -> np.ndarray:
+    """Indices of the alternating peaks and troughs whose rise and fall each exceed ``swing``."""
+    points: list[int] = []
+    idx = np.flatnonzero(kept)
+    if len(idx) == 0:
+        return np.asarray(points, int)
+    hi = lo = int(idx[0])
+    direction = 0  # +1 rising towards a peak, -1 falling towards a trough, 0 not yet known
+    for i in idx:
+        w = wave[i]
+        if w > wave[hi]:
+            hi = int(i)
+        if w < wave[lo]:
+            lo = int(i)
+        if direction >= 0 and wave[hi] - w > swing and (direction > 0 or hi > lo):
+            if direction == 0 and lo < hi:
+                points.append(lo)
+            points.append(hi)
+            direction, lo = -1, int(i)
+        elif direction <= 0 and w - wave[lo] > swing and (direction < 0 or lo > hi):
+            if direction == 0 and hi < lo:
+                points.append(hi)
+            points.append(lo)
+            direction, hi = 1, int(i)
+    return np.asarray(points, int)
 
 
 def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParams,
                   rate_bpm: float | None = None) -> BreathCount | None:
-    """Count breaths on the cells' waveform (matched to ``rate_bpm``'s spatial pattern when given); None when
-    it holds fewer than ``min_breaths``."""
+    """Count breaths on the cells' waveform; None when it holds fewer than ``min_breaths``."""
     if len(velocities) < 20:
         return None
     kept = ~np.isnan(velocities).any(axis=(1, 2))
-    wave = breathing_waveform(velocities, bin_s, params.band_hz, rate_bpm)
-    level = params.hysteresis * 1.4826 * float(np.median(np.abs(wave[kept])))
-    if level <= 0.0:
+    wave, coherence = breathing_waveform(velocities, bin_s, params.band_hz, rate_bpm)
+    spread = float(np.percentile(wave[kept], 95) - np.percentile(wave[kept], 5)) if kept.any() else 0.0
+    if spread <= 0.0:
         return None
-    state, crossings = 0, []
-    for i, w in enumerate(wave):
-        if not kept[i]:
-            continue
-        side = 1 if w > level else -1 if w < -level else 0
-        if side and side != state:
-            if state:
-                crossings.append(i * bin_s)
-            state = side
-    kept_s = float(kept.sum()) * bin_s
-    if 0.5 * len(crossings) < params.min_breaths:
+    swing = params.swing_share * spread
+    for _ in range(3):  # the hysteresis follows the median breath's swing, not the few deepest
+        points = turning_points(wave, kept, swing)
+        if len(points) < 3:
+            return None
+        swing = params.swing_share * float(np.median(np.abs(np.diff(wave[points]))))
+    points = turning_points(wave, kept, swing)
+    if 0.5 * (len(points) - 1) < params.min_breaths:
         return None
-    times = np.asarray(crossings)
-    removed_before = np.cumsum(~kept)  # removed bins up to each bin: an interval holding some is no evidence
-    index = np.minimum((times / bin_s).astype(int), len(kept) - 1)
-    whole = removed_before[index[1:]] == removed_before[index[:-1]]
+    times = (points + 0.5) * bin_s
+    removed_before = np.cumsum(~kept)  # removed bins up to each bin
+    swings = np.abs(np.diff(wave[points]))
+    # an interval holding removed bins, or a swing far beyond the median breath's (a shift's step the motion
+    # removal let through), is no evidence of the rhythm either way
+    whole = (removed_before[points[1:]] == removed_before[points[:-1]]) & \
+        (swings <= params.max_swing * float(np.median(swings)))
     halves = np.diff(times)
     half = float(np.median(halves[whole])) if whole.any() else float(np.median(halves))
     lead, tail = times[0], len(wave) * bin_s - times[-1]  # the part-breaths before the first, after the last
@@ -114,9 +156,37 @@ def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParam
         return None
     med = float(np.median(periods))
     cv = 1.4826 * float(np.median(np.abs(periods - med))) / max(med, 1e-9)
-    edges = [s for s, k in ((lead, removed_before[index[0]] == 0),
-                            (tail, removed_before[-1] == removed_before[index[-1]])) if k]
-    longest = float(max(np.max(halves[whole], initial=0.0), *edges, 0.0))
-    pause = longest >= max(params.min_pause_s, params.pause_ratio * half)
-    return BreathCount(float(60.0 * breaths / kept_s), float(breaths), kept_s, cv, longest, cv > params.irregular_cv,
-                       bool(pause))
+    # a pause: a breath period (peak to peak or trough to trough) that much longer than the median one, or
+    # an edge of the window that long without a turning point (half a median period is the breath's own)
+    edges = [s for s, k in ((lead, removed_before[points[0]] == 0),
+                            (tail, removed_before[-1] == removed_before[points[-1]])) if k]
+    excess = np.concatenate([periods - med, np.asarray(edges) - 0.5 * med])
+    longest = float(max(np.max(excess), 0.0))
+    pause = longest >= max(params.min_pause_s, (params.pause_ratio - 1.0) * med)
+    spans = _apnoea_spans(times, whole, med, lead, tail, len(wave) * bin_s, params.apnoea_s)
+    kept_s = float(kept.sum()) * bin_s
+    return BreathCount(float(60.0 * breaths / kept_s), float(breaths), kept_s, cv, longest,
+                       cv > params.irregular_cv, bool(pause) or bool(spans), coherence, spans)
+
+
+def _apnoea_spans(times: np.ndarray, whole: np.ndarray, med: float, lead: float, tail: float, end_s: float,
+                  apnoea_s: float) -> tuple[tuple[float, float], ...]:
+    """Spans with no breath for at least ``apnoea_s``: a period between two same-kind turning points longer
+    than the median by that much (the breaths on either side take half a median period each), or an edge.
+
+    Of the two kinds (peaks, troughs) the one whose periods hold the longest pauses is used: the other kind's
+    turning point falls somewhere inside the flat pause and splits it.
+    """
+    best: list[tuple[float, float]] = []
+    for kind in (0, 1):
+        spans: list[tuple[float, float]] = []
+        for k in range(kind, len(times) - 2, 2):
+            if whole[k] and whole[k + 1] and times[k + 2] - times[k] - med >= apnoea_s:
+                spans.append((float(times[k] + 0.5 * med), float(times[k + 2] - 0.5 * med)))
+        if sum(b - a for a, b in spans) > sum(b - a for a, b in best):
+            best = spans
+    if lead - 0.5 * med >= apnoea_s:
+        best.insert(0, (0.0, float(times[0] - 0.5 * med)))
+    if tail - 0.5 * med >= apnoea_s:
+        best.append((float(times[-1] + 0.5 * med), end_s))
+    return tuple(best)

@@ -17,10 +17,11 @@ the locations that breathe and a vote — and fixes what the thesis names as its
   common motion leaves flow artefacts that vote), and how little of the body layer's energy at the rate is
   rigid sway. Below ``flag_confidence`` neither a rate nor a rhythm flag is returned, below
   ``min_confidence`` no rate, with the reason;
-* irregular rhythm: breaths are counted on the voters' waveform (``breath_count``); a pause between them
-  flags the rhythm besides the short-time spectra (their interval spread is evidence, not a flag: on a faint
-  waveform it spreads for a steady breath too), and an arrhythmic or apnoeic window reports
-  the counted mean rate (what the scorer's average compares against), not the spectral peak;
+* irregular rhythm: breaths are counted on the voters' waveform (``breath_count``, a rise and a fall each
+  beyond a share of the median breath's swing). When that waveform is one coherent motion of the voters, the
+  breath periods' spread or a pause flags the rhythm and a long pause is an apnoea (its spans reported);
+  otherwise the short-time spectra's verdict stands. An arrhythmic or apnoeic window reports the counted
+  mean rate (what the scorer's average compares against), not the spectral peak;
 * memory: frames are consumed as they arrive. The flow of each frame is pooled into cells (and the camera's
   common translation removed), then folded into running spectral sums; only a ring of short time blocks is
   kept for the rhythm analysis, so memory does not grow with the window length.
@@ -427,17 +428,30 @@ class RespirationEstimator:
         """Rate, rhythm and confidence from the vote, the spectral rhythm verdict and the breath count.
 
         One confidence gates the rate and the flags: below ``flag_confidence`` neither is reported (a clip with
-        no separable breathing is not "arrhythmic"), below ``min_confidence`` no rate. Arrhythmia is the
-        short-time spectra's verdict or a pause between counted breaths; the breath count's interval spread
-        alone is evidence in the diagnostics, not a flag (on a faint waveform it also spreads for a steady
-        breath). When the rhythm is irregular or pauses, the rate is the breaths counted over the window.
+        no separable breathing is not "arrhythmic"), below ``min_confidence`` no rate. The rhythm is judged on
+        the breath count when its waveform is clearly breathing (one coherent motion of the voters,
+        ``BreathCountParams.min_coherence``): arrhythmic when the breath periods spread or pause or the
+        short-time spectra's dominant rate wanders (a slow drift of the rate hardly spreads the periods),
+        apnoea when a pause lasts ``apnoea_s`` (the spans are reported) or the short-time spectra's amplitude
+        collapses. A counted waveform that is no one motion leaves the rhythm unjudged (None); with too few
+        breaths to count, the short-time spectra's verdict stands. When the rhythm is irregular
+        or pauses, the rate is the breaths counted over the window (what the scorer's average compares
+        against); when the count itself says so, the spectral concentration terms of the confidence give way
+        to the waveform's coherence: an irregular breath spreads over many rates by nature, the count does not
+        rely on one.
         """
         p = self.params
-        confidence = float(np.prod(list(terms.values())))
-        diagnostics["confidence_terms"] = {k: round(v, 3) for k, v in terms.items()}
         diagnostics["rhythm"] = dict(verdict.evidence) if verdict is not None else {}
+        clear = count is not None and count.coherence >= p.count.min_coherence
         if count is not None:
             diagnostics["rhythm"]["breath_count"] = count.evidence()
+        irregular = clear and (count.irregular or count.pause)
+        if irregular:  # the vote's terms that say how concentrated the breathing is at one rate
+            concentration = ("voters disagree on the rate", "little of the band's motion energy is at the rate")
+            terms = {k: v for k, v in terms.items() if k not in concentration}
+            terms["the breathing waveform is not one coherent motion"] = count.coherence
+        confidence = float(np.prod(list(terms.values())))
+        diagnostics["confidence_terms"] = {k: round(v, 3) for k, v in terms.items()}
         weakest = min(terms, key=terms.__getitem__)
         if confidence < p.flag_confidence:
             reason = f"confidence {confidence:.2f} below {p.flag_confidence:.2f}: {weakest}"
@@ -446,19 +460,24 @@ class RespirationEstimator:
         arrhythmic = verdict.arrhythmic if verdict is not None else None
         apnoea = verdict.apnoea if verdict is not None else None
         rhythm_reason = verdict.reason if verdict is not None else None
-        if count is not None:
-            arrhythmic = bool(arrhythmic) or count.pause
-            apnoea = bool(apnoea) or count.longest_pause_s >= p.count.apnoea_s
+        if clear:
+            arrhythmic = bool(arrhythmic) or irregular
+            apnoea = bool(apnoea) or bool(count.apnoea_spans_s)
             rhythm_reason = None
+            diagnostics["apnoea_spans_s"] = [[round(a, 1), round(b, 1)] for a, b in count.apnoea_spans_s]
+        elif count is not None:  # the voters' waveform is counted but is no one motion: not clearly breathing
+            arrhythmic = apnoea = None
+            rhythm_reason = (f"the voters' waveform is not one coherent motion (it explains {count.coherence:.2f} "
+                             f"of their motion, below {p.count.min_coherence:.2f}) to judge the rhythm on")
         elif verdict is None:
             rhythm_reason = "too few breaths on the separated waveform to judge the rhythm"
         reason = None
         if arrhythmic or apnoea:
-            if count is None:
+            if clear:
+                rr = count.rate_bpm
+            else:
                 what = "apnoea pauses" if apnoea else "arrhythmic breathing"
                 reason = f"{what}: the dominant rhythm ({rr:.1f} BPM) is not the window's mean rate"
-            else:
-                rr = count.rate_bpm
         if reason is None and confidence < p.min_confidence:
             reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: {weakest}"
         return RespirationResult(rr if reason is None else None, confidence, reason, arrhythmic,
