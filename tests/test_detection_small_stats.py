@@ -15,7 +15,7 @@ def test_statistics_equal_numpys_to_the_bit(dtype):
             assert median(x) == float(np.median(x))
             assert mean(x) == np.mean(x) and mean(x).dtype == np.mean(x).dtype
             for q in (10.0, 25.0, 50.0, 90.0):
-                assert percentile(x, q) == pytest.approx(float(np.percentile(x, q)), rel=0, abs=4 * np.finfo(dtype).eps * np.abs(x).max())
+                assert percentile(x, q) == pytest.approx(float(np.percentile(x, q)), rel=0, abs=float(4 * np.finfo(dtype).eps * np.abs(x).max()))
             m = (rng.standard_normal((n, 3)) * 7.0).astype(dtype)
             assert np.array_equal(median_rows(m), np.median(m, axis=0))
             assert median_rows(m).dtype == np.median(m, axis=0).dtype
