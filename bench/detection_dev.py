@@ -9,7 +9,10 @@ in-family to this work (the detector is refitted on a training draw of the same 
 ``bench/detection_fit.py`` refuses to overlap with it). Matching and rows are ``detection_eval``'s; misses and
 false alarms are also split by sensor (beams <= 48, mount >= 1.4 m, slope >= 5 degrees).
 ``--list`` prints every miss and false alarm with its scene's sensor (beams, field, mount), range and family.
-Run: ``python bench/detection_dev.py [--freeze] [--list]``.
+``--ceiling`` adds the segmentation ceiling (``segmentation_ceiling``): per group of people, how many were cut
+out as a clean piece, and each miss's cause (segmentation, gating or the classifier).
+``--peel`` runs the detector with obstacles' faces peeled off (``surface_peel``).
+Run: ``python bench/detection_dev.py [--freeze] [--list] [--ceiling] [--peel]``.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from detection_eval import _ood_table, finish_rates, match_people, score_ood_scene, tally_scene  # noqa: E402
 from hardware.sim.ood_lidar.frozen import range_checksum  # noqa: E402
 from hardware.sim.ood_lidar.variety import VariedSpec, render_varied, varied_layout  # noqa: E402
+from segmentation_ceiling import CLEAN_SHARE, CeilingTally, person_causes  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector, PeopleDetector  # noqa: E402
 
 DEV_MANIFEST = Path(__file__).resolve().parent / "data" / "detection_dev_set.json"
@@ -79,9 +83,10 @@ def failure_lines(spec: VariedSpec, scene, scored: dict, found: list) -> list[st
 
 
 def evaluate_dev(detector: PeopleDetector, entries: list[tuple[VariedSpec, str]],
-                 listing: list[str] | None = None) -> tuple[dict[str, dict], dict[str, list[int]]]:
+                 listing: list[str] | None = None, ceiling: CeilingTally | None = None) -> tuple[dict[str, dict], dict[str, list[int]]]:
     """Rows per light (as ``detection_eval.evaluate_ood``) and, per sensor tag, [tp, fn, fp]; with ``listing``,
-    every miss and false alarm appended to it (``failure_lines``)."""
+    every miss and false alarm appended to it (``failure_lines``); with ``ceiling``, each scored person's
+    segmentation cause tallied into it (the detector must then be the classical one)."""
     rows: dict[str, dict] = {}
     by_tag: dict[str, list[int]] = {}
     for spec, expected in entries:
@@ -94,6 +99,12 @@ def evaluate_dev(detector: PeopleDetector, entries: list[tuple[VariedSpec, str]]
         r = score_ood_scene(scene, found)
         if listing is not None:
             listing += failure_lines(spec, scene, r, found)
+        if ceiling is not None:
+            causes = person_causes(detector, scene, r)
+            ceiling.add(causes)
+            if listing is not None:
+                listing += [f"  cause {p.posture:<9} {p.range_m:5.1f} m {'near ' + p.neighbour if p.neighbour else '':<16} "
+                            f"seed {spec.seed}: {cause} ({detail})" for p, _, cause, detail in causes if cause != "found"]
         for tag in _tags(spec) + ["all"]:
             t = by_tag.setdefault(tag, [0, 0, 0])
             t[0] += r["tp"]
@@ -109,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--freeze", action="store_true", help="write the dev-set manifest (refused if one exists)")
     parser.add_argument("--list", action="store_true", help="print every miss and false alarm")
+    parser.add_argument("--ceiling", action="store_true", help="tally the segmentation ceiling and each miss's cause")
+    parser.add_argument("--peel", action="store_true", help="peel obstacles' faces off before judging (surface_peel)")
     args = parser.parse_args(argv)
     if args.freeze:
         if DEV_MANIFEST.exists():
@@ -121,11 +134,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {DEV_MANIFEST}")
         return 0
     listing: list[str] | None = [] if args.list else None
-    rows, by_tag = evaluate_dev(ClassicalPeopleDetector(), read_dev(), listing)
+    ceiling = CeilingTally() if args.ceiling else None
+    rows, by_tag = evaluate_dev(ClassicalPeopleDetector(peel=args.peel), read_dev(), listing, ceiling)
     print("dev set (hardware.sim.ood_lidar.variety): a sensor of its own per scene, slopes, mounds, extra look-alike families")
     print("\n".join(_ood_table({"dev": rows})))
     for tag, (tp, fn, fp) in sorted(by_tag.items()):
         print(f"  {tag:<12} recall {tp / max(tp + fn, 1):.3f}  precision {tp / max(tp + fp, 1):.3f}  TP/FN/FP {tp}/{fn}/{fp}")
+    if ceiling is not None:
+        print(f"segmentation ceiling: a clean piece holds >= {CLEAN_SHARE:.0%} of the person's returns, <= {CLEAN_SHARE:.0%} of its own foreign")
+        print("\n".join(ceiling.table()))
     if listing is not None:
         print("misses and false alarms:")
         print("\n".join(listing))

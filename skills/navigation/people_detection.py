@@ -6,7 +6,9 @@ segmentation mask on the image is already a set of 3D points.
 
 The classical detector needs no trained network. It fits the ground plane, keeps the points above it and
 clusters them on the range image twice: loosely into objects and tightly into parts, so a person within
-half a metre of a barrel is one object of two parts. Each object, and each sizeable part of an object
+half a metre of a barrel is one object of two parts. A body touching a wall is one piece at any link distance
+a sparse sensor needs; with ``peel`` the wall's face is peeled off (``surface_peel``: a steep plane larger
+than any body's face) and what stands in front of it becomes a part of its own. Each object, and each sizeable part of an object
 made of several, is sized against three body envelopes (lying, seated, standing); what fits is judged by
 its shape and material (``body_shape``: silhouette gaps and outline, departure from planes and cylinders,
 self-occlusion, head over shoulders, top relief, reflectivity of the parts and its spread), scored by boosted
@@ -42,6 +44,7 @@ from skills.navigation.ground_plane import GroundPlane, fit_ground_plane
 from skills.navigation.body_classifier import DEFAULT_TREES, BoostedTrees
 from skills.navigation.body_shape import FEATURES, ShapeFeatures, shape_features
 from skills.navigation.range_clusters import cluster_range_image_levels
+from skills.navigation.surface_peel import peel_planes
 from skills.navigation.small_stats import mean_rows, median, median_rows, percentile
 
 PostureHint = Literal["lying", "seated", "standing", "unknown"]
@@ -254,6 +257,22 @@ class Candidate:
     log_odds: float
 
 
+@dataclass(frozen=True)
+class Segmentation:
+    """A frame cut into pieces: objects (loose links) and their parts (tight links, or what stands in front of
+    an obstacle's face) as H x W labels (-1 off any piece), with the ground plane, each pixel's height above
+    it and each beam's elevation step."""
+
+    xyz: np.ndarray
+    range_m: np.ndarray
+    height: np.ndarray
+    plane: GroundPlane
+    steps: np.ndarray
+    objects: np.ndarray
+    parts: np.ndarray
+    peeled_from: int  # part labels from this one on are pieces peeled off an obstacle's face (surface_peel)
+
+
 class ClassicalPeopleDetector:
     """Ground plane, range-image clusters and a body-shape test: needs no model, runs in milliseconds."""
 
@@ -262,7 +281,8 @@ class ClassicalPeopleDetector:
                  max_bottom_m: float = 0.3, envelopes: Sequence[BodyEnvelope] = DEFAULT_ENVELOPES,
                  vertical_fov_deg: float = 45.0, surface_depth_m: float = 0.1, part_link_m: float = 0.1,
                  part_link_per_m: float = 0.012, classifier: BoostedTrees | None = None,
-                 min_log_odds: float = 0.25, min_log_odds_unmeasured: float = 0.25, confident_log_odds: float = 2.0) -> None:
+                 min_log_odds: float = 0.25, min_log_odds_unmeasured: float = 0.25, confident_log_odds: float = 2.0,
+                 peel: bool = False) -> None:
         self.min_range_m, self.max_range_m = min_range_m, max_range_m
         self.ground_clearance_m, self.max_object_height_m = ground_clearance_m, max_object_height_m
         self.min_points, self.link_m, self.link_per_m = min_points, link_m, link_per_m
@@ -284,6 +304,10 @@ class ClassicalPeopleDetector:
         # above this the whole object is kept without judging its parts: in cross-validation 0.5 % of look-alike
         # pieces score as high (bench/detection_fit.py prints it)
         self.confident_log_odds = confident_log_odds
+        # Peel obstacles' faces off before judging (surface_peel). Off by default: on the dev set it changes one
+        # false alarm (precision 0.862 -> 0.867, recall and near-obstacle found the same, the trees as fitted on
+        # unpeeled pieces); people with their back to a wall (bench/detection_against_wall.py) 27/77 -> 64/77.
+        self.peel = peel
 
     def detect(self, frame: LidarFrame) -> Detections:
         """People in one panorama (see the module docstring for the method)."""
@@ -320,6 +344,16 @@ class ClassicalPeopleDetector:
     def candidates(self, frame: LidarFrame) -> tuple[list[Candidate], GroundPlane, int] | str:
         """Every object and object part judged in ``frame`` (with its verdict), the ground plane and the
         object count; or the reason the frame cannot be searched."""
+        seg = self.segment(frame)
+        if isinstance(seg, str):
+            return seg
+        judged = self._judge_clusters(frame, seg.xyz, seg.range_m, seg.height, seg.objects, seg.parts, seg.plane, seg.steps,
+                                      seg.peeled_from)
+        return judged, seg.plane, int(seg.objects.max() + 1)
+
+    def segment(self, frame: LidarFrame) -> Segmentation | str:
+        """The ground plane and the pieces (objects and their parts) of ``frame``, before any is judged; or the
+        reason the frame cannot be searched. Benches read it to tell a segmentation miss from a scoring one."""
         problem = frame_problem(frame)
         if problem is not None:
             return problem
@@ -333,12 +367,30 @@ class ClassicalPeopleDetector:
         candidate = valid & (r < self.max_range_m + 2.0) & (height > self.ground_clearance_m) & (height < self.max_object_height_m)
         steps = row_steps(xyz, r, fallback=self.vertical_fov_rad / max(r.shape[0] - 1, 1))
         column_step = 2.0 * np.pi / r.shape[1]
-        objects, parts = cluster_range_image_levels(
-            xyz, r, candidate, ((self.link_m, self.link_per_m), (self.part_link_m, self.part_link_per_m)),
-            row_scale=np.maximum(1.0, LINK_GAPS * steps / self.link_per_m),
-            column_scale=max(1.0, LINK_GAPS * column_step / self.link_per_m))
+        links = ((self.link_m, self.link_per_m), (self.part_link_m, self.part_link_per_m))
+        scales = {"row_scale": np.maximum(1.0, LINK_GAPS * steps / self.link_per_m),
+                  "column_scale": max(1.0, LINK_GAPS * column_step / self.link_per_m)}
+        objects, parts = cluster_range_image_levels(xyz, r, candidate, links, **scales)
         objects = self._attach_floating(objects, xyz, height, plane)
-        return self._judge_clusters(frame, xyz, r, height, objects, parts, plane, steps), plane, int(objects.max() + 1)
+        parts, peeled_from = self._peel(xyz, r, objects, parts, plane, links, scales) if self.peel else (parts, int(parts.max()) + 1)
+        return Segmentation(xyz, r, height, plane, steps, objects, parts, peeled_from)
+
+    def _peel(self, xyz: np.ndarray, r: np.ndarray, objects: np.ndarray, parts: np.ndarray, plane: GroundPlane,
+              links: tuple[tuple[float, float], ...], scales: dict) -> tuple[np.ndarray, int]:
+        """Parts with each obstacle's face peeled off (``surface_peel``), and the first label of a peeled piece.
+
+        The face and what is behind it keep their parts; what stands in front of the face is clustered again at
+        the loose link, so a body against a wall becomes one part of its object. Objects stay whole: a body
+        alone that happens to show a flat flank is still judged as a whole too."""
+        first = int(parts.max()) + 1
+        on_face = peel_planes(xyz, objects, plane.normal.astype(np.float32), min_object=MIN_PART_POINTS, min_rest=self.min_points)
+        if not on_face.any():
+            return parts, first
+        touched = np.zeros(int(objects.max()) + 2, dtype=bool)
+        touched[objects[on_face]] = True
+        rest = touched[objects] & ~on_face & (objects >= 0)
+        pieces = cluster_range_image_levels(xyz, r, rest, links[:1], **scales)[0]
+        return np.where(rest, pieces + first, parts), first
 
     @staticmethod
     def select(candidates: Sequence[Candidate]) -> list[Candidate]:
@@ -389,7 +441,7 @@ class ClassicalPeopleDetector:
         return out
 
     def _judge_clusters(self, frame: LidarFrame, xyz: np.ndarray, r: np.ndarray, height: np.ndarray, objects: np.ndarray,
-                        parts: np.ndarray, plane: GroundPlane, steps: np.ndarray) -> list[Candidate]:
+                        parts: np.ndarray, plane: GroundPlane, steps: np.ndarray, peeled_from: int | None = None) -> list[Candidate]:
         """Every plausible object, and each sizeable part of an object made of several, with its verdict.
 
         Height, footprint and point count are gated for all objects and parts at once (one pass of
@@ -439,7 +491,9 @@ class ClassicalPeopleDetector:
             pix = sel[members[k]]
             part_of = part_lab[members[k]]
             ids, n = np.unique(part_of, return_counts=True)
-            big = ids[(n >= self.min_points) & ((n >= 0.1 * pix.size) | (n >= MIN_PART_POINTS))]
+            # a piece peeled off an obstacle's face is judged at any size a body is (it stood clear of the face)
+            peeled = ids >= (peeled_from if peeled_from is not None else ids.max(initial=0) + 1)
+            big = ids[(n >= self.min_points) & ((n >= 0.1 * pix.size) | (n >= MIN_PART_POINTS) | peeled)]
             if big.size >= 2 or not obj_ok[k]:
                 pending += [self._measure_piece(frame, k, False, pix[part_of == b], xyz, r, height, rot, steps, plane)
                             for b in big if part_ok[b]]
