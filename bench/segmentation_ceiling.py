@@ -29,19 +29,8 @@ CLEAN_SHARE = 0.5
 CAUSES = ("no clean piece", "clean, not judged", "clean, size gate", "clean, scored low", "clean, kept but unmatched")
 
 
-def _clean_labels(labels: np.ndarray, person: np.ndarray) -> np.ndarray:
-    """Labels of ``labels`` (H x W, -1 off any piece) that are a clean piece of the person mask ``person``."""
-    on = labels.reshape(-1)
-    n_person = int(person.sum())
-    if n_person == 0 or on.max(initial=-1) < 0:
-        return np.zeros(0, dtype=np.int64)
-    size = np.bincount(on[on >= 0])
-    mine = np.bincount(on[person.reshape(-1) & (on >= 0)], minlength=size.size)
-    ok = (mine >= CLEAN_SHARE * n_person) & (size - mine <= CLEAN_SHARE * np.maximum(size, 1)) & (size > 0)
-    return np.flatnonzero(ok)
-
-
 def _is_clean(pixels: np.ndarray, person_flat: np.ndarray, n_person: int) -> bool:
+    """Whether the piece at flat ``pixels`` is a clean piece of the person (``CLEAN_SHARE`` both ways)."""
     mine = int(person_flat[pixels].sum())
     return mine >= CLEAN_SHARE * n_person and pixels.size - mine <= CLEAN_SHARE * pixels.size
 
