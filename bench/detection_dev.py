@@ -11,8 +11,8 @@ false alarms are also split by sensor (beams <= 48, mount >= 1.4 m, slope >= 5 d
 ``--list`` prints every miss and false alarm with its scene's sensor (beams, field, mount), range and family.
 ``--ceiling`` adds the segmentation ceiling (``segmentation_ceiling``): per group of people, how many were cut
 out as a clean piece, and each miss's cause (segmentation, gating or the classifier).
-``--peel`` runs the detector with obstacles' faces peeled off (``surface_peel``).
-Run: ``python bench/detection_dev.py [--freeze] [--list] [--ceiling] [--peel]``.
+``--no-peel`` runs the detector without peeling obstacles' faces off (``surface_peel``), as before it.
+Run: ``python bench/detection_dev.py [--freeze] [--list] [--ceiling] [--no-peel]``.
 """
 
 from __future__ import annotations
@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--freeze", action="store_true", help="write the dev-set manifest (refused if one exists)")
     parser.add_argument("--list", action="store_true", help="print every miss and false alarm")
     parser.add_argument("--ceiling", action="store_true", help="tally the segmentation ceiling and each miss's cause")
-    parser.add_argument("--peel", action="store_true", help="peel obstacles' faces off before judging (surface_peel)")
+    parser.add_argument("--no-peel", action="store_true", help="judge without peeling obstacles' faces off (surface_peel)")
     args = parser.parse_args(argv)
     if args.freeze:
         if DEV_MANIFEST.exists():
@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     listing: list[str] | None = [] if args.list else None
     ceiling = CeilingTally() if args.ceiling else None
-    rows, by_tag = evaluate_dev(ClassicalPeopleDetector(peel=args.peel), read_dev(), listing, ceiling)
+    rows, by_tag = evaluate_dev(ClassicalPeopleDetector(peel=not args.no_peel), read_dev(), listing, ceiling)
     print("dev set (hardware.sim.ood_lidar.variety): a sensor of its own per scene, slopes, mounds, extra look-alike families")
     print("\n".join(_ood_table({"dev": rows})))
     for tag, (tp, fn, fp) in sorted(by_tag.items()):

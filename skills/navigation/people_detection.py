@@ -282,7 +282,7 @@ class ClassicalPeopleDetector:
                  vertical_fov_deg: float = 45.0, surface_depth_m: float = 0.1, part_link_m: float = 0.1,
                  part_link_per_m: float = 0.012, classifier: BoostedTrees | None = None,
                  min_log_odds: float = 0.25, min_log_odds_unmeasured: float = 0.25, confident_log_odds: float = 2.0,
-                 peel: bool = False) -> None:
+                 peel: bool = True) -> None:
         self.min_range_m, self.max_range_m = min_range_m, max_range_m
         self.ground_clearance_m, self.max_object_height_m = ground_clearance_m, max_object_height_m
         self.min_points, self.link_m, self.link_per_m = min_points, link_m, link_per_m
@@ -304,9 +304,10 @@ class ClassicalPeopleDetector:
         # above this the whole object is kept without judging its parts: in cross-validation 0.5 % of look-alike
         # pieces score as high (bench/detection_fit.py prints it)
         self.confident_log_odds = confident_log_odds
-        # Peel obstacles' faces off before judging (surface_peel). Off by default: on the dev set it changes one
+        # Peel obstacles' faces off before judging (surface_peel): people with their back to a wall
+        # (bench/detection_against_wall.py) 27/77 -> 64/77 found, no false alarm; on the dev set it changes one
         # false alarm (precision 0.862 -> 0.867, recall and near-obstacle found the same, the trees as fitted on
-        # unpeeled pieces); people with their back to a wall (bench/detection_against_wall.py) 27/77 -> 64/77.
+        # unpeeled pieces). It costs ~10 % of the detector's CPU (bench/detection_speed.py).
         self.peel = peel
 
     def detect(self, frame: LidarFrame) -> Detections:
