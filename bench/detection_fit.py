@@ -65,7 +65,15 @@ MAIN_SETTINGS = FitSettings(trees={"max_iter": 200, "learning_rate": 0.08, "max_
 # (held out 0.220, but dev precision 0.859 -> 0.820), monotonic directions on plane_share, flat_top, outline,
 # profile and top_relief, every generator weighted alike, and capacity (100-400 trees, 4-16 leaves, 15-150 a
 # leaf, l2 1-10).
-SETTINGS = FitSettings(trees=MAIN_SETTINGS.trees, dropped=frozenset({"beam_gap"}))
+# detect9: refl_spread, surface_rms, kinks and plane_share replaced by scan-relative versions (``scan_reference``:
+# the spread in units of the ground's own texture, the surface statistics in units of the scan's own range noise)
+# and refl dropped; on the same pieces, left one generator out, mean / worst balanced error 0.208 / 0.436 ->
+# 0.195 / 0.397. Tried on those pieces: refl against the ground's (0.195 / 0.398 with it; dev recall 0.841, precision
+# 0.864 against 0.847 / 0.889 without), the absolute features kept beside the relative ones or only some replaced
+# (0.185-0.208 mean, 0.397-0.435 worst: where two training generators share a texture the trees cannot tell the
+# absolute from the relative one, so keeping both tests nothing), a noise-corrected residual in metres for
+# surface_rms (0.197 / 0.398). With the relative features, 400 trees rather than 200: 0.195 / 0.397 -> 0.191 / 0.393.
+SETTINGS = FitSettings(trees={**MAIN_SETTINGS.trees, "max_iter": 400}, dropped=frozenset({"beam_gap"}))
 HIGH_MOUNT_M = (1.1, 2.0)
 # People are placed out to 18 m in every training draw, beyond the 2-15 m the benches evaluate: drawn only to
 # 15 m, no body piece measured further than ~14.9 m while look-alikes went on to 18, so the trees learnt that
@@ -223,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
               f"err = (miss rate + false-alarm rate) / 2")
         columns = {"main": leave_one_generator_out(fit_trees, x, y, keys, MAIN_SETTINGS)}
         if SETTINGS != MAIN_SETTINGS:
-            columns["detect8"] = leave_one_generator_out(fit_trees, x, y, keys, SETTINGS)
+            columns["chosen"] = leave_one_generator_out(fit_trees, x, y, keys, SETTINGS)
         print("\n".join(table(columns)))
     weight = piece_weights(generator_of(keys), settings.weighting)
     folds = np.array_split(np.random.default_rng(0).permutation(np.unique(keys)), 5)

@@ -7,16 +7,15 @@ material, and a LiDAR panorama shows both:
   (a barrel, a box face, a bag), a body has gaps (between the legs, between an arm and the torso, around
   the neck).
 - ``outline``: the silhouette's share of its pixel box; a body is far from rectangular.
-- ``surface_rms``: how far the visible surface departs from the best vertical plane or vertical cylinder
-  fitted to it (in units of the beam's range noise). Walls, boxes, barrels and posts are planes and
-  cylinders; a body is neither.
+- ``surface_rms_rel``: how far the visible surface departs from the best vertical plane or vertical cylinder
+  fitted to it, in units of this scan's own range noise at the piece (``scan_reference``: measured on the
+  ground, not assumed). Walls, boxes, barrels and posts are planes and cylinders; a body is neither.
 - ``profile``: relief of the silhouette's top edge along its long axis, against the beam spacing
   (head above shoulders, torso above legs; a log, a mattress or a crate has a flat or one-humped top).
 - ``parts``: how much the reflectivity of the parts along the body differs, against the texture within
   each part (skin, shirt, trousers, shoes against one plastic, metal or canvas).
-- ``refl``: the median reflectivity (logarithm): metal is dark, plastic bright, people in between.
-- ``plane_share``: the largest share of the points on one plane (any orientation): a box, a mattress or
-  a wall is mostly planes, a body has none.
+- ``plane_share_rel``: the largest share of the points on one plane (any orientation), within 2.5 times the
+  scan's own range noise: a box, a mattress or a wall is mostly planes, a body has none.
 - ``log_area``: the visible area the piece's returns cover (log m^2: each return stands for the patch of
   range x row step by range x column step it samples). The bare count of returns would say how dense the
   sensor is as much as how big the piece is: a 32-beam sensor gives a standing body a quarter of the
@@ -24,8 +23,17 @@ material, and a LiDAR panorama shows both:
 - ``flat_top`` and ``top_relief`` (measured by the detector): the share of the top at the top height, and
   how far column tops provably differ beyond the beam spacing (a box has one top height, a body does not).
 
-- ``refl_spread``: the spread (interquartile range) of log reflectivity over the piece: skin, hair, cloth
-  and shoes on one body against one plastic, metal or canvas surface.
+- ``refl_spread_rel``: the spread (interquartile range) of log reflectivity over the piece, in units of the
+  interquartile range the scan's own ground texture gives one surface: skin, hair, cloth and shoes on one
+  body against one plastic, metal or canvas surface.
+- ``kinks_rel`` (``_kinks``): the share of the piece's pixels where the range bends sharply, beyond five times
+  the scan's own range noise (self-occlusion inside a body).
+
+Why scan-relative (detect9): each renderer, like each real sensor, has its own reflectivity scale and texture
+and its own range noise; in absolute units these features told the trees which renderer drew a piece, and
+left one generator out, the held-out renderer's bodies scored as look-alikes. The median reflectivity itself
+(``refl``, metal dark, plastic bright) is no longer a feature: against the ground's it says as much about the
+ground's material as about the piece, and the trees did as well without it (``bench/detection_fit.py``).
 - ``range``, ``beam_gap`` and ``upright``: not evidence themselves, but every feature above is coarser far
   away and where the beams are further apart, and reads differently for a standing and a lying body, so the
   classifier is told all three. ``beam_gap`` is the gap between beams at the piece (range x row step,
@@ -49,6 +57,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from skills.navigation.scan_reference import NOMINAL, ScanReference
 from skills.navigation.small_stats import mean, mean_rows, median
 
 COARSE_ROWS = 4  # below this many beams on a piece, its silhouette and surface are not measurable
@@ -58,11 +67,11 @@ TOP: frozenset = frozenset({"flat_top", "top_relief", "top"})
 # one beam's heights along a lying body as along a log or a box, so the top's shape says nothing there (a
 # lying body at 15 m with two beams on it had flat_top 0.46, a look-alike's value, from that alone).
 TOP_SHAPE: frozenset = frozenset({"flat_top", "top_relief"})
+IQR_PER_SD = 1.349  # interquartile range of a normal distribution, in standard deviations
 MAX_POINTS = 250  # surface statistics are measured on at most this many points of a cluster
-FEATURES: tuple[str, ...] = ("fill", "outline", "surface_rms", "profile", "parts", "refl", "kinks", "head", "flat_top",
-                             "top_relief", "long", "top", "short", "plane_share", "log_area", "refl_spread", "range",
-                             "beam_gap",
-                             "upright")
+FEATURES: tuple[str, ...] = ("fill", "outline", "profile", "parts", "head", "flat_top", "top_relief", "long", "top",
+                             "short", "log_area", "range", "beam_gap", "upright", "refl_spread_rel",
+                             "surface_rms_rel", "kinks_rel", "plane_share_rel")
 
 
 @dataclass(frozen=True)
@@ -71,20 +80,19 @@ class ShapeFeatures:
 
     fill: float
     outline: float
-    surface_rms: float
+    surface_rms_rel: float
     profile: float
     parts: float
-    refl: float
-    kinks: float
+    kinks_rel: float
     head: float
     flat_top: float = 0.0
     top_relief: float = 0.0
     long: float = 0.0
     top: float = 0.0
     short: float = 0.0
-    plane_share: float = 0.0
+    plane_share_rel: float = 0.0
     log_area: float = 0.0
-    refl_spread: float = 0.0
+    refl_spread_rel: float = 0.0
     range: float = 0.0
     beam_gap: float = 0.0
     upright: float = 0.0
@@ -247,12 +255,14 @@ def _head(height: np.ndarray, lateral: np.ndarray, top: float, step_m: float) ->
 
 def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl: np.ndarray, range_m: float,
                    upright: bool, beam_step_rad: float, ranges: np.ndarray | None = None,
-                   row_step_rad: float | None = None, flat_top: float = 0.0, top_relief: float = 0.0) -> ShapeFeatures:
+                   row_step_rad: float | None = None, flat_top: float = 0.0, top_relief: float = 0.0,
+                   reference: ScanReference = NOMINAL) -> ShapeFeatures:
     """Features of one cluster: ``ground`` is N x 3 (x, y in the ground plane, height), ``rows``/``cols`` its
     pixels, ``refl`` their reflectivity; ``upright`` says whether the body axis is vertical (standing or
     seated) or horizontal (lying), ``beam_step_rad`` the angular spacing of columns and ``row_step_rad``
     that of the beams at the piece's rows (the column spacing when not given), ``ranges`` the pixels' ranges;
-    ``flat_top`` and ``top_relief`` are the detector's (passed through)."""
+    ``flat_top`` and ``top_relief`` are the detector's (passed through); ``reference`` is the scan's own texture
+    and range noise (``scan_reference``), the nominal scales without it."""
     fill, outline = _silhouette(rows, cols)
     row_step = beam_step_rad if row_step_rad is None else row_step_rad
     r_pix = ranges if ranges is not None else np.full(rows.size, range_m)
@@ -262,7 +272,7 @@ def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl:
         unmeasured |= SILHOUETTE | TOP_SHAPE
     if int(rows.min()) <= 1:  # cut by the top of the field of view: neither its head nor its top is seen
         unmeasured |= SILHOUETTE | TOP
-    noise = 0.01 + 0.0015 * range_m
+    noise = reference.noise_m(range_m)  # this scan's own range noise at the piece
     kinks = _kinks(rows, cols, ranges, noise, (range_m * beam_step_rad, range_m * row_step)) if ranges is not None else 0.0
     gap_m = float(range_m * row_step)
     top_bounded = float(ground[:, 2].max()) + 0.5 * gap_m
@@ -288,12 +298,13 @@ def shape_features(ground: np.ndarray, rows: np.ndarray, cols: np.ndarray, refl:
     head = _head(ground[:, 2], lateral, top_m, step) if upright else 1.0
     plane_share = _plane_share(ground, max(0.025, 2.5 * noise))
     lr = np.sort(np.log(np.maximum(refl, 1.0)))
-    q25, q50, q75 = (float(lr[min(int(q * lr.size), lr.size - 1)]) for q in (0.25, 0.5, 0.75))
-    return ShapeFeatures(fill=fill, outline=outline, surface_rms=float(np.log1p(min(surface, 1e3))), profile=profile, parts=parts,
-                         refl=float(q50), kinks=kinks, head=head, long=long_m, top=top_bounded,
-                         short=short_m, plane_share=plane_share, log_area=log_area, refl_spread=float(q75 - q25),
-                         range=float(range_m), beam_gap=gap_m, upright=float(upright), flat_top=flat_top,
-                         top_relief=top_relief, unmeasured=unmeasured)
+    q25, q75 = (float(lr[min(int(q * lr.size), lr.size - 1)]) for q in (0.25, 0.75))
+    return ShapeFeatures(fill=fill, outline=outline, surface_rms_rel=float(np.log1p(min(surface, 1e3))), profile=profile,
+                         parts=parts, kinks_rel=kinks, head=head, long=long_m,
+                         top=top_bounded, short=short_m, plane_share_rel=plane_share, log_area=log_area,
+                         refl_spread_rel=float(q75 - q25) / (IQR_PER_SD * reference.texture), range=float(range_m),
+                         beam_gap=gap_m, upright=float(upright), flat_top=flat_top, top_relief=top_relief,
+                         unmeasured=unmeasured)
 
 
 def _lateral(xy: np.ndarray) -> np.ndarray:

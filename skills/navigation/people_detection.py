@@ -42,6 +42,7 @@ from skills.navigation.ground_plane import GroundPlane, fit_ground_plane
 from skills.navigation.body_classifier import DEFAULT_TREES, BoostedTrees
 from skills.navigation.body_shape import FEATURES, ShapeFeatures, shape_features
 from skills.navigation.range_clusters import cluster_range_image_levels
+from skills.navigation.scan_reference import ScanReference, scan_reference
 from skills.navigation.small_stats import mean_rows, median, median_rows, percentile
 
 PostureHint = Literal["lying", "seated", "standing", "unknown"]
@@ -262,7 +263,7 @@ class ClassicalPeopleDetector:
                  max_bottom_m: float = 0.3, envelopes: Sequence[BodyEnvelope] = DEFAULT_ENVELOPES,
                  vertical_fov_deg: float = 45.0, surface_depth_m: float = 0.1, part_link_m: float = 0.1,
                  part_link_per_m: float = 0.012, classifier: BoostedTrees | None = None,
-                 min_log_odds: float = 0.25, min_log_odds_unmeasured: float = 0.25, confident_log_odds: float = 2.0) -> None:
+                 min_log_odds: float = 0.25, min_log_odds_unmeasured: float = -0.25, confident_log_odds: float = 2.0) -> None:
         self.min_range_m, self.max_range_m = min_range_m, max_range_m
         self.ground_clearance_m, self.max_object_height_m = ground_clearance_m, max_object_height_m
         self.min_points, self.link_m, self.link_per_m = min_points, link_m, link_per_m
@@ -279,7 +280,9 @@ class ClassicalPeopleDetector:
         # scene; never the frozen sets nor the dev set) is near its fewest missed bodies plus kept look-alikes:
         # its optimum moved to 0.00 with the 240 own-renderer scenes, but the cost is flat there and 0.00 drops
         # the dev set's precision from 0.867 to 0.828 (recall 0.831 to 0.841), so it stays at 0.25. A piece
-        # whose silhouette could not be seen (far, or cut by the field of view) may be given another one.
+        # whose silhouette could not be seen (far, or cut by the field of view) may be given another one: -0.25, the
+        # same cross-validation's optimum over such pieces for the trees on scan-relative features (detect9), which
+        # no longer lift them by the renderer's absolute reflectivity.
         self.min_log_odds, self.min_log_odds_unmeasured = min_log_odds, min_log_odds_unmeasured
         # above this the whole object is kept without judging its parts: in cross-validation 0.5 % of look-alike
         # pieces score as high (bench/detection_fit.py prints it)
@@ -338,7 +341,8 @@ class ClassicalPeopleDetector:
             row_scale=np.maximum(1.0, LINK_GAPS * steps / self.link_per_m),
             column_scale=max(1.0, LINK_GAPS * column_step / self.link_per_m))
         objects = self._attach_floating(objects, xyz, height, plane)
-        return self._judge_clusters(frame, xyz, r, height, objects, parts, plane, steps), plane, int(objects.max() + 1)
+        reference = scan_reference(r, np.asarray(frame.reflectivity), height, valid & (r < self.max_range_m))
+        return self._judge_clusters(frame, xyz, r, height, objects, parts, plane, steps, reference), plane, int(objects.max() + 1)
 
     @staticmethod
     def select(candidates: Sequence[Candidate]) -> list[Candidate]:
@@ -389,7 +393,7 @@ class ClassicalPeopleDetector:
         return out
 
     def _judge_clusters(self, frame: LidarFrame, xyz: np.ndarray, r: np.ndarray, height: np.ndarray, objects: np.ndarray,
-                        parts: np.ndarray, plane: GroundPlane, steps: np.ndarray) -> list[Candidate]:
+                        parts: np.ndarray, plane: GroundPlane, steps: np.ndarray, reference: ScanReference) -> list[Candidate]:
         """Every plausible object, and each sizeable part of an object made of several, with its verdict.
 
         Height, footprint and point count are gated for all objects and parts at once (one pass of
@@ -428,7 +432,7 @@ class ClassicalPeopleDetector:
         members = {int(k): obj_order[bounds[k]:bounds[k + 1]] for k in keys}
         # Wholes first, scored in one batch (the trees cost about as much for one piece as for twenty); an
         # object whose whole is a confident body has its parts skipped, the others' parts are a second batch.
-        wholes = self._score([self._measure_piece(frame, int(k), True, sel[members[int(k)]], xyz, r, height, rot, steps, plane)
+        wholes = self._score([self._measure_piece(frame, int(k), True, sel[members[int(k)]], xyz, r, height, rot, steps, plane, reference)
                               for k in keys if obj_ok[k]])
         by_object: dict[int, list[Candidate]] = {c.object_id: [c] for c in wholes}
         pending: list[Candidate] = []
@@ -441,7 +445,7 @@ class ClassicalPeopleDetector:
             ids, n = np.unique(part_of, return_counts=True)
             big = ids[(n >= self.min_points) & ((n >= 0.1 * pix.size) | (n >= MIN_PART_POINTS))]
             if big.size >= 2 or not obj_ok[k]:
-                pending += [self._measure_piece(frame, k, False, pix[part_of == b], xyz, r, height, rot, steps, plane)
+                pending += [self._measure_piece(frame, k, False, pix[part_of == b], xyz, r, height, rot, steps, plane, reference)
                             for b in big if part_ok[b]]
         for c in self._score(pending):
             by_object.setdefault(c.object_id, []).append(c)
@@ -463,7 +467,8 @@ class ClassicalPeopleDetector:
         return out
 
     def _measure_piece(self, frame: LidarFrame, object_id: int, whole: bool, pix: np.ndarray, xyz: np.ndarray, r: np.ndarray,
-                       height: np.ndarray, rot: np.ndarray, steps: np.ndarray, plane: GroundPlane) -> Candidate:
+                       height: np.ndarray, rot: np.ndarray, steps: np.ndarray, plane: GroundPlane,
+                       reference: ScanReference) -> Candidate:
         """One object or part: its shape, the body envelope it fits and its features; ``_score`` gives its
         log-odds of being a body and the verdict (a piece that fits no envelope has its verdict here)."""
         w = r.shape[1]
@@ -487,7 +492,7 @@ class ClassicalPeopleDetector:
         upright = envelope.posture != "lying"
         f = shape_features(np.column_stack([g[:, :2], h]), rows, cols, np.asarray(frame.reflectivity).reshape(-1)[pix],
                            shape.range_m, upright, 2.0 * np.pi / w, r.reshape(-1)[pix], row_step_rad=pixel_step,
-                           flat_top=shape.flat_top, top_relief=shape.top_relief_m)
+                           flat_top=shape.flat_top, top_relief=shape.top_relief_m, reference=reference)
         return Candidate(pix, object_id, whole, shape, envelope, "sized", f, float("nan"))
 
     @staticmethod
