@@ -35,6 +35,19 @@ def test_rocking_scene_is_right_or_withheld_never_wrong() -> None:
     # or the motion the whole swaying scene shares dwarfs what the projection leaves at it
     assert result.rr_bpm is None and ("body motion" in result.reason or "every cell shares" in result.reason)
     assert result.arrhythmic is None and result.apnoea is None
+    # caught as the body's motion (the residual was voted on): its far parts share it (0.85 here)
+    motion = result.diagnostics["body_motion"]
+    assert "separated_from_bpm" in motion and motion["shared_at_rate"] >= BodyLayerParams().min_shared + 0.2
+
+
+def test_a_tilted_still_chest_whose_breath_moves_the_layer_sideways_is_answered() -> None:
+    result, truth, scene = run("tstill", 5561012, 16.0)  # the camera turned: the breath lifts the chest sideways
+    motion = result.diagnostics["body_motion"]
+    # what the rigid fit alone took for rocking: most of the layer's energy at the rate, all of it sideways
+    assert motion["rigid_share_at_rate"] >= 0.7 and motion["sideways_share_at_rate"] >= 0.95
+    assert motion["shared_at_rate"] <= 0.45  # but concentrated in the middle of the layer (0.39)
+    assert "separated_from_bpm" not in motion
+    assert result.rr_bpm is not None and abs(result.rr_bpm - truth["rate"]) <= 0.5  # 26.20 against 26.15
 
 
 def test_shifted_body_keeps_its_rate_and_regular_rhythm() -> None:
@@ -92,7 +105,8 @@ def test_rigid_fit_lives_on_the_body_layer_and_leaves_the_breath() -> None:
     assert np.mean(motion.body == body) >= 0.95  # the floor is not in the body layer
     rock, breath = motion.at(index(24.0)), motion.at(index(14.0))
     assert rock.is_body_motion(BodyLayerParams()) and rock.rigid_share > 0.9 and rock.sideways_share > 0.95
-    assert motion.sway_share()[index(24.0)] > 0.9 and motion.sway_share()[index(14.0)] < 0.2
+    sway = motion.sway_share(BodyLayerParams())
+    assert sway[index(24.0)] > 0.9 and sway[index(14.0)] < 0.2
     assert not breath.is_body_motion(BodyLayerParams())
     # the residual's strongest rate, over the body cells, is the breath's
     assert abs(FREQS[int(np.argmax(motion.residual_explained.sum(axis=0)))] - 14.0) <= 0.5
@@ -103,6 +117,28 @@ def test_a_breath_that_lifts_the_whole_chest_is_not_taken_for_rocking() -> None:
     v[:, body, 1] += 1.0 * np.cos(2 * np.pi * 16.0 / 60 * t)[:, None]  # the whole body rises with the breath
     motion = separate_body_motion(t, v, xy, OMEGA, BodyLayerParams())
     assert motion is not None and not motion.at(index(16.0)).is_body_motion(BodyLayerParams())
+
+
+def test_a_concentrated_sideways_lift_is_a_breath_and_a_rigid_rocking_with_a_turn_is_not() -> None:
+    t, v, xy, _ = synthetic_cells(rock_bpm=40.0, breath_bpm=16.0, rock_px_s=0.0, breath_px_s=0.0)
+    lift = np.exp(-((xy[:, 0] - 80) ** 2 + (xy[:, 1] - 50) ** 2) / (2 * 20.0 ** 2))  # a chest, seen tilted
+    v[:, :, 0] += 2.0 * lift[None] * np.cos(2 * np.pi * 16.0 / 60 * t)[:, None]
+    p = BodyLayerParams()
+    breath = separate_body_motion(t, v, xy, OMEGA, p)
+    assert breath is not None
+    at = breath.at(index(16.0))
+    assert at.rigid_share >= p.rigid_share and at.sideways_share >= 0.99  # rigid-looking and sideways
+    assert at.shared == pytest.approx(0.42, abs=0.08) and not at.is_body_motion(p)
+    assert breath.sway_share(p)[index(16.0)] == 0.0
+    t, v, xy, body = synthetic_cells(rock_bpm=24.0, breath_bpm=14.0)
+    turn = 0.05 * np.sin(2 * np.pi * 24.0 / 60 * t + 0.7) * 2 * np.pi * 24.0 / 60  # rad/s, about a pivot below
+    r = xy[body] - np.array([80.0, 200.0])
+    v[:, body, 0] -= turn[:, None] * r[None, :, 1]
+    v[:, body, 1] += turn[:, None] * r[None, :, 0]
+    rocking = separate_body_motion(t, v, xy, OMEGA, p)
+    assert rocking is not None
+    at = rocking.at(index(24.0))
+    assert at.shared == pytest.approx(1.0, abs=0.02) and at.is_body_motion(p)
 
 
 def waveform_velocities(rates_bpm: list[tuple[float, float]], pause: tuple[float, float] | None = None,

@@ -13,6 +13,17 @@ motion from every cell (the median) makes the floor cells carry minus the rockin
 
 The per-rate energies let the estimator ask whether a rate is the body's rigid, sideways motion (rocking) or
 a motion inside it (breathing), and vote again on the residual.
+
+A rigid fit alone cannot tell them apart when the breath is what moves the layer: a still chest's layer is
+the chest itself (the still head, hips and legs are not in it), a Gaussian lift over its own cells is about
+nine tenths a uniform translation, and it is sideways when the camera is turned. What tells them apart is
+whether the motion is shared by the layer's far parts. Under any rigid motion the mean motion of the layer's
+outer half (by Mahalanobis radius about its centroid) is its inner half's: a translation is the same
+everywhere, a rotation about the centroid averages out over a centred ring, and one about a pivot elsewhere
+is a translation plus that. A breath is concentrated in the middle or swells, and the outer half's mean
+motion is a fraction of the inner half's. Dev, 16 clips a family: still and tilted chests at their rate
+0.03-0.60 (the tilted ones the rigid fit took for rocking 0.43-0.54); the rocking, rolling, hips, swaying
+camera and shift rates it caught 0.59-0.92.
 """
 
 from __future__ import annotations
@@ -38,6 +49,9 @@ class BodyLayerParams:
     (``displacement_basis``; 2-4 give the same dev figures); negative: no projection.
     ``max_intermodulation_ratio``: a residual peak is withheld when the voters' spectrum at the rocking's rate
     minus or plus it is at least this share of its own (either can be the breath).
+    ``min_shared``: a rate is the body's own motion (and its rigid fit sway) only when the mean motion of the
+    layer's outer half is at least this share (amplitude) of its inner half's there: rigid motion is shared by
+    the far parts of the layer, a breath is concentrated in the middle.
     """
 
     reference_share: float = 0.3
@@ -48,18 +62,22 @@ class BodyLayerParams:
     max_residual_rigid_share: float = 0.3
     displacement_order: int = 3
     max_intermodulation_ratio: float = 0.7
+    min_shared: float = 0.55
 
 
 @dataclass(frozen=True)
 class RateMotion:
-    """How the body layer moves at one rate: rigid share of its energy and the horizontal share of the rigid."""
+    """How the body layer moves at one rate: rigid share of its energy, the horizontal share of the rigid, and
+    how much of the inner half's mean motion the outer half shares (amplitude ratio)."""
 
     rigid_share: float
     sideways_share: float
+    shared: float
 
     def is_body_motion(self, params: BodyLayerParams) -> bool:
-        """Whether this rate is the body's rigid sideways motion rather than breathing."""
-        return self.rigid_share >= params.rigid_share and self.sideways_share >= params.sideways_share
+        """Whether this rate is the body's rigid sideways motion, shared by its far parts, rather than breathing."""
+        return (self.rigid_share >= params.rigid_share and self.sideways_share >= params.sideways_share
+                and self.shared >= params.min_shared)
 
 
 @dataclass(frozen=True)
@@ -74,6 +92,8 @@ class BodyMotion:
     residual: np.ndarray  # (T, body cells, 2) residual velocities, NaN where removed
     vertical_energy: np.ndarray  # (freqs,) the rigid fit's vertical-translation part (what a breath lifts)
     rigid: np.ndarray  # (T, 3) the fitted translation (px/s) and rotation rate (rad/s), NaN where removed
+    inner_energy: np.ndarray  # (freqs,) energy of the mean motion of the layer's inner half (by radius)
+    outer_energy: np.ndarray  # (freqs,) energy of the mean motion of its outer half
 
     def shares(self) -> tuple[np.ndarray, np.ndarray]:
         """Per trial rate: the rigid fit's share of the body layer's energy, and the horizontal share of the rigid."""
@@ -81,24 +101,34 @@ class BodyMotion:
         rigid_share = self.rigid_energy / np.maximum(self.rigid_energy + residual, 1e-12)
         return rigid_share, self.sideways_energy / np.maximum(self.rigid_energy, 1e-12)
 
+    def shared(self) -> np.ndarray:
+        """Per trial rate: the amplitude of the layer's outer half's mean motion over its inner half's; about 1
+        for any rigid motion, a fraction for a breath concentrated in the middle of the layer."""
+        return np.sqrt(self.outer_energy / np.maximum(self.inner_energy, 1e-12))
+
     def body_rates(self, params: BodyLayerParams) -> np.ndarray:
         """Bool per trial rate: the rates at which the body layer's motion is its own rigid sideways motion."""
         rigid_share, sideways = self.shares()
-        return (rigid_share >= params.rigid_share) & (sideways >= params.sideways_share)
+        return (rigid_share >= params.rigid_share) & (sideways >= params.sideways_share) & \
+            (self.shared() >= params.min_shared)
 
     def at(self, j: int) -> RateMotion:
         """The layer's motion at trial rate index ``j``."""
         rigid_share, sideways = self.shares()
-        return RateMotion(float(rigid_share[j]), float(sideways[j]))
+        return RateMotion(float(rigid_share[j]), float(sideways[j]), float(self.shared()[j]))
 
-    def sway_share(self) -> np.ndarray:
-        """Per trial rate: the share of the body layer's energy that is rigid motion other than a vertical lift.
+    def sway_share(self, params: BodyLayerParams) -> np.ndarray:
+        """Per trial rate: the share of the body layer's energy that is rigid motion other than a vertical lift,
+        where the layer's far parts share it (none where its motion is concentrated in the middle).
 
         Sideways translation and rotation are how a body rocks or sways; a breath lifts the chest and swells it
         (vertical translation and a non-rigid residual). A rate where sway dominates is not separable breathing.
+        The lift is vertical only with the camera upright: a concentrated motion is a breath's lift whatever
+        its direction in the image.
         """
         residual = self.residual_explained.sum(axis=0)
         sway = np.maximum(self.rigid_energy - self.vertical_energy, 0.0)
+        sway = np.where(self.shared() >= params.min_shared, sway, 0.0)
         return sway / np.maximum(self.rigid_energy + residual, 1e-12)
 
     def without_displacement(self, times: np.ndarray, omega: np.ndarray, bin_s: float,
@@ -151,8 +181,9 @@ def separate_body_motion(times: np.ndarray, velocities: np.ndarray, cell_xy: np.
     rot = np.einsum("tcd,cd->t", vb, perp) / max(float((perp ** 2).sum()), 1e-12)
     rigid = trans[:, None, :] + rot[:, None, None] * perp[None]
     residual = vb - rigid
-    params_sums = SpectralSums(omega, 3)
-    params_sums.add(t, np.column_stack([trans, rot]))
+    inner = inner_half(r)
+    params_sums = SpectralSums(omega, 7)
+    params_sums.add(t, np.column_stack([trans, rot, vb[:, inner].mean(axis=1), vb[:, ~inner].mean(axis=1)]))
     explained, _ = params_sums.power()
     n_body = int(body.sum())
     rigid_energy = n_body * (explained[0] + explained[1]) + float((perp ** 2).sum()) * explained[2]
@@ -162,4 +193,14 @@ def separate_body_motion(times: np.ndarray, velocities: np.ndarray, cell_xy: np.
     fitted = np.full((len(times), 3), np.nan)
     fitted[kept] = np.column_stack([trans, rot])
     return BodyMotion(body, rigid_energy, n_body * explained[0], res_explained, res_var, full, n_body * explained[1],
-                      fitted)
+                      fitted, explained[3] + explained[4], explained[5] + explained[6])
+
+
+def inner_half(r: np.ndarray) -> np.ndarray:
+    """Bool per cell: the half of the cells at offsets ``r`` (cells, 2) from their centroid nearest it in
+    Mahalanobis radius (the layer's own elongation and orientation, so its far parts are its ends and sides)."""
+    cov = r.T @ r / max(len(r), 1)
+    radius = np.einsum("cd,de,ce->c", r, np.linalg.pinv(cov), r)
+    inner = np.zeros(len(r), bool)
+    inner[np.argsort(radius, kind="stable")[:len(r) // 2]] = True
+    return inner

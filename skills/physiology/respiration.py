@@ -304,11 +304,12 @@ class RespirationEstimator:
             diagnostics["body_motion"] = {"body_cells": int(motion.body.sum()),
                                           "rigid_share_at_rate": round(at_rate.rigid_share, 3),
                                           "sideways_share_at_rate": round(at_rate.sideways_share, 3),
-                                          "sway_share_at_rate": round(float(motion.sway_share()[j]), 3)}
+                                          "shared_at_rate": round(at_rate.shared, 3),
+                                          "sway_share_at_rate": round(float(motion.sway_share(p.body)[j]), 3)}
         if at_rate is not None and at_rate.is_body_motion(p.body):
             return self._separated(motion, times, velocities, rr, kept_s, survival, spans, diagnostics)
         shake_free = velocities - column_median(np.moveaxis(np.nan_to_num(velocities), 1, 0))[:, None, :]
-        sway = None if motion is None else float(motion.sway_share()[j])
+        sway = None if motion is None else float(motion.sway_share(p.body)[j])
         terms.update(self._separation_terms(times, velocities, shake_free[:, mask], j, rr, sway, diagnostics))
         verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
         count = count_breaths(shake_free[:, mask], self._store.bin_s, p.count, rr)
@@ -435,7 +436,7 @@ class RespirationEstimator:
         diagnostics.update({"voting_cells": int(mask.sum()), "raw_rr_bpm": round(rr, 2)})
         diagnostics["body_motion"].update({"residual_rr_bpm": round(rr, 2),
                                            "residual_rigid_share": round(at_rate.rigid_share, 3),
-                                           "residual_sway_share": round(float(motion.sway_share()[j]), 3)})
+                                           "residual_sway_share": round(float(motion.sway_share(p.body)[j]), 3)})
         if projected:
             unmasked = self._vote_mask(motion.residual_explained, motion.residual_variance, kept_s)[2][mask]
             spectrum = unmasked.mean(axis=0)  # the voters' spectrum with the rocking's band left in
@@ -452,7 +453,7 @@ class RespirationEstimator:
             if near[j] or int(np.argmin(np.abs(self._freqs - body_rr))) == j or \
                     at_rate.rigid_share > p.body.max_residual_rigid_share:
                 return self._null(why, spans, diagnostics)
-            sway = float(motion.sway_share()[j])
+            sway = float(motion.sway_share(p.body)[j])
         terms.update(self._separation_terms(times, scene, motion.residual[:, mask], j, rr, sway, diagnostics))
         count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
         return self._finish(rr, terms, None, count, spans, diagnostics)
