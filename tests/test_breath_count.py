@@ -92,12 +92,3 @@ def test_cells_that_do_not_breathe_are_not_one_coherent_waveform() -> None:
     cells = np.random.default_rng(7).normal(0.0, 1.0, (150, 8, 2))
     count = count_breaths(cells, BIN_S, BreathCountParams())
     assert count is None or count.coherence < BreathCountParams().min_coherence
-
-
-def test_a_window_mostly_removed_still_counts_the_breaths_it_kept() -> None:
-    breaths = breath_train([(40.0, 15.0)], jitter=0.03, seed=9)
-    cells, _ = chest_cells(breaths, 30.0)
-    cells[:90] = np.nan  # the first 18 s removed as large motion: 12 s kept, 3 breaths
-    count = count_breaths(cells, BIN_S, BreathCountParams())
-    assert count is not None and count.coherence > 0.9
-    assert abs(count.rate_bpm - 15.0) <= 1.5

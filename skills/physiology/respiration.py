@@ -46,14 +46,13 @@ from skills.outcome import SkillOutcome
 from skills.physiology.arrhythmia import (ArrhythmiaParams, RhythmVerdict, SegmentSpectrum, cell_power, judge_rhythm,
                                           segment_spectrum)
 from skills.physiology.body_layer import BodyLayerParams, BodyMotion, separate_body_motion, slow_hz
-from skills.physiology.breath_count import BreathCount, BreathCountParams, breathing_waveform, count_breaths
+from skills.physiology.breath_count import BreathCount, BreathCountParams, count_breaths
 from skills.physiology.breathing_spectrum import SpectralSums, parabolic_peak
 from skills.physiology.cell_store import CellStore
 from skills.physiology.displacement_basis import project_off_displacement
 from skills.physiology.motion_extent import rate_extent, rate_pattern
 from skills.physiology.motion_separation import LargeMotionDetector, MotionSeparationParams, merge_spans
 from skills.physiology.respiration_common import FarnebackParams, FrameChecks, RespirationResult, Roi, prepare_gray
-from skills.physiology.rate_agreement import RateEvidence, split_by_position, voted_rate
 from skills.physiology.rocking_band import intermodulation_ratio, is_flank, rocking_band
 from skills.physiology.respiration_thesis import ThesisEstimator, ThesisParams
 
@@ -83,9 +82,7 @@ class RobustParams:
     direction. The share is discounted by how much of the moving cells' energy one isotropic expansion
     explains, reaching none at ``expansion_scale``: the simulator's chest filling the frame moves 0.25-0.65 of
     the cells but swells (0.024-0.065 of their energy), rocking does not (under 0.015 on the dev generator).
-    ``min_survival`` the share of the window that must survive motion removal. ``agreement_bpm``: how far an
-    independent estimate of the rate (``rate_agreement``: the voters' spatial halves, the breath count) may
-    be from the reported one before neither the rate nor a rhythm flag is reported; the scorer's ±3 BPM.
+    ``min_survival`` the share of the window that must survive motion removal.
     """
 
     analysis_width: int = 160
@@ -115,7 +112,6 @@ class RobustParams:
     extent_max: float = 0.4
     expansion_scale: float = 0.04
     store_bin_s: float = 0.2
-    agreement_bpm: float = 3.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.rr_min_bpm < self.rr_max_bpm:
@@ -167,9 +163,6 @@ class RespirationEstimator:
         self._pairs = 0
         self._store: CellStore | None = None
         self._cell_xy = np.empty((0, 2))
-        self._halves: tuple[np.ndarray, np.ndarray] | None = None  # the last vote's spatial halves of its voters
-        self._estimates: dict[str, float] = {}  # independent estimates of the last vote's rate, by name
-        self._coherence: float | None = None  # the share of the last voters' motion their one waveform explains
 
     # ------------------------------------------------------------------ streaming
     def push(self, stamp: float, image: np.ndarray) -> None:
@@ -355,7 +348,6 @@ class RespirationEstimator:
         extent = rate_extent(rate_pattern(times, velocities, rr / 60.0), self._cell_xy, level=p.extent_level)
         diagnostics["common_motion_ratio"] = round(common, 3)
         diagnostics["rate_extent"] = {"moving_share": round(extent.share, 3), "expansion": round(extent.expansion, 3)}
-        self._waveform_evidence(voters, rr)
         terms = {"the motion every cell shares dwarfs the breathing": 1.0 / (1.0 + common / p.common_ratio_scale)}
         if sway_share is not None:
             terms["the body's rigid sway explains the motion at the rate"] = self._sway_term(sway_share)
@@ -377,13 +369,11 @@ class RespirationEstimator:
         mask = (idx > 0) & (idx < len(self._freqs) - 1) & (peak >= gate) & (variance > 1e-9)
         return mask, idx, share
 
-    def _vote(self, explained: np.ndarray, variance: np.ndarray, kept_s: float, survival: float,
-              xy: np.ndarray | None = None) -> tuple[float, np.ndarray, int, dict[str, float]] | None:
+    def _vote(self, explained: np.ndarray, variance: np.ndarray, kept_s: float,
+              survival: float) -> tuple[float, np.ndarray, int, dict[str, float]] | None:
         """The vote: the voters' normalised spectra are averaged and the peak placed between grid rates.
 
         Returns (rate, voting cells, rate index, confidence terms), or None when fewer than 3 cells vote.
-        ``xy``: the positions of the cells ``explained`` holds (all the grid's cells when None), for the halves'
-        votes.
         """
         p = self.params
         mask, idx, share = self._vote_mask(explained, variance, kept_s)
@@ -399,32 +389,7 @@ class RespirationEstimator:
             "few cells voted": min(1.0, float(mask.sum()) / max(3.0, (1.0 - p.percentile / 100.0) * len(idx))),
             "much of the window was removed": min(1.0, survival / 0.8),
         }
-        self._split_vote(voters, (self._cell_xy if xy is None else xy)[mask])
         return rr, mask, j, terms
-
-    def _split_vote(self, voters: np.ndarray, xy: np.ndarray) -> None:
-        """The two spatial halves of the voters (``rate_agreement.split_by_position``) each vote a rate; the
-        halves and their rates are kept for ``_finish``'s agreement test (and the halves' breath counts)."""
-        self._halves = split_by_position(xy) if len(xy) >= 6 else None
-        self._estimates, self._coherence = {}, None
-        if self._halves is not None:
-            for name, half in zip(("A", "B"), self._halves):
-                self._estimates[f"half {name} vote"] = voted_rate(voters[half], self._freqs)
-
-    def _waveform_evidence(self, voters: np.ndarray, rr: float) -> None:
-        """What the voters' signals (T, voters, 2) say as waveforms: how much of their motion one waveform
-        explains (``breath_count.breathing_waveform``), whether or not there are breaths enough to count (a
-        breath is one motion of the chest, noise moves each cell its own way), and each spatial half's breath
-        count, the independent estimates of a counted rate (an irregular rhythm's spectral peak is only its
-        dominant phase)."""
-        self._coherence = breathing_waveform(voters, self._store.bin_s, self.params.count.band_hz, rr)[1] \
-            if len(voters) >= 20 else None
-        if self._halves is None:
-            return
-        for name, half in zip(("A", "B"), self._halves):
-            count = count_breaths(voters[:, half], self._store.bin_s, self.params.count, rr)
-            if count is not None:
-                self._estimates[f"half {name} count"] = count.rate_bpm
 
     def _separated(self, motion: BodyMotion, times: np.ndarray, velocities: np.ndarray, body_rr: float, kept_s: float,
                    survival: float, spans: tuple[tuple[float, float], ...],
@@ -463,7 +428,7 @@ class RespirationEstimator:
                 near |= np.abs(self._freqs - k * body_rr) <= p.agree_bpm * max(1.0, k)
         explained = motion.residual_explained.copy()
         explained[:, near] = 0.0  # what the rigid fit left of the body's own motion is not breathing
-        vote = self._vote(explained, motion.residual_variance, kept_s, survival, xy=self._cell_xy[motion.body])
+        vote = self._vote(explained, motion.residual_variance, kept_s, survival)
         if vote is None:
             return self._null(why, spans, diagnostics)
         rr, mask, j, terms = vote
@@ -498,22 +463,21 @@ class RespirationEstimator:
         """Rate, rhythm and confidence from the vote, the spectral rhythm verdict and the breath count.
 
         One confidence gates the rate and the flags: below ``flag_confidence`` neither is reported (a clip with
-        no separable breathing is not "arrhythmic"), below ``min_confidence`` no rate. Then the evidence that
-        something breathes at the rate (``_unsupported``): the voters' motion is one coherent waveform, and
-        independent estimates of the rate agree with it; without it neither the rate nor a flag is reported.
-        The rhythm is judged on the breath count: arrhythmic when the breath periods spread or pause or the
+        no separable breathing is not "arrhythmic"), below ``min_confidence`` no rate. The rhythm is judged on
+        the breath count when its waveform is clearly breathing (one coherent motion of the voters,
+        ``BreathCountParams.min_coherence``): arrhythmic when the breath periods spread or pause or the
         short-time spectra's dominant rate wanders (a slow drift of the rate hardly spreads the periods),
         apnoea when a pause lasts ``apnoea_s`` (the spans are reported) or the short-time spectra's amplitude
-        collapses; with too few breaths to count, the short-time spectra's verdict stands. When the rhythm is
-        irregular or pauses, the rate is the breaths counted over the window (what the scorer's average
-        compares against); when the count itself says so, the spectral concentration terms of the confidence
-        give way to the waveform's coherence: an irregular breath spreads over many rates by nature, the count
-        does not rely on one.
+        collapses. A counted waveform that is no one motion leaves the rhythm unjudged (None); with too few
+        breaths to count, the short-time spectra's verdict stands. When the rhythm is irregular
+        or pauses, the rate is the breaths counted over the window (what the scorer's average compares
+        against); when the count itself says so, the spectral concentration terms of the confidence give way
+        to the waveform's coherence: an irregular breath spreads over many rates by nature, the count does not
+        rely on one.
         """
         p = self.params
         diagnostics["rhythm"] = dict(verdict.evidence) if verdict is not None else {}
-        coherent = self._coherence is None or self._coherence >= p.count.min_coherence
-        clear = count is not None and coherent
+        clear = count is not None and count.coherence >= p.count.min_coherence
         if count is not None:
             diagnostics["rhythm"]["breath_count"] = count.evidence()
         irregular = clear and (count.irregular or count.pause)
@@ -536,16 +500,15 @@ class RespirationEstimator:
             apnoea = bool(apnoea) or bool(count.apnoea_spans_s)
             rhythm_reason = None
             diagnostics["apnoea_spans_s"] = [[round(a, 1), round(b, 1)] for a, b in count.apnoea_spans_s]
+        elif count is not None:  # the voters' waveform is counted but is no one motion: not clearly breathing
+            arrhythmic = apnoea = None
+            rhythm_reason = (f"the voters' waveform is not one coherent motion (it explains {count.coherence:.2f} "
+                             f"of their motion, below {p.count.min_coherence:.2f}) to judge the rhythm on")
         elif verdict is None:
             rhythm_reason = "too few breaths on the separated waveform to judge the rhythm"
-        counted = clear and bool(arrhythmic or apnoea)  # the rate is then the count, not the spectral peak
-        unsupported = self._unsupported(count.rate_bpm if counted else rr, counted, count, diagnostics)
-        if unsupported is not None:
-            return RespirationResult(None, confidence, unsupported, None, unsupported, None, spans, self.method,
-                                     diagnostics)
         reason = None
         if arrhythmic or apnoea:
-            if counted:
+            if clear:
                 rr = count.rate_bpm
             else:
                 what = "apnoea pauses" if apnoea else "arrhythmic breathing"
@@ -554,37 +517,6 @@ class RespirationEstimator:
             reason = f"confidence {confidence:.2f} below {p.min_confidence:.2f}: {weakest}"
         return RespirationResult(rr if reason is None else None, confidence, reason, arrhythmic,
                                  rhythm_reason, apnoea, spans, self.method, diagnostics)
-
-    def _unsupported(self, rate: float, counted: bool, count: BreathCount | None,
-                     diagnostics: dict[str, Any]) -> str | None:
-        """Why nothing is known to breathe at ``rate`` (the rate about to be reported), or None when it is backed.
-
-        Nothing breathes when the voters' motion is no one waveform (``BreathCountParams.min_coherence`` of it
-        explained, ``_waveform_evidence``): a chest moves as one, noise and flow artefacts each cell its own way. A
-        rate is not backed when an independent estimate of the same quantity (``rate_agreement``) is further
-        from it than ``agreement_bpm``: for a spectral rate the spatial halves' votes and the breath count on
-        all the voters, for a ``counted`` one (an irregular or pausing rhythm, whose spectral peak is only the
-        dominant phase) the halves' counts. The span of the rate and its estimates of the same kind (the
-        halves' votes for a spectral rate, their counts for a counted one: a count's resolution is a part
-        breath, coarser than the spectral peak's) is kept (``rate_span_bpm``) for ``respiratory_distress``.
-        """
-        p = self.params
-        evidence = RateEvidence({**self._estimates, **({"breath count": count.rate_bpm} if count is not None else {})})
-        diagnostics["rate_estimates"] = evidence.rounded()
-        kind = "count" if counted else "vote"
-        names = (f"half A {kind}", f"half B {kind}") + (() if counted else ("breath count",))
-        odd = evidence.disagreeing(rate, names, p.agreement_bpm)
-        if odd is not None:
-            return (f"independent estimates of the rate disagree: the {odd[0]} gives {odd[1]:.1f} BPM against "
-                    f"{rate:.1f} BPM, beyond ±{p.agreement_bpm:g} BPM")
-        if self._coherence is not None:
-            diagnostics["waveform_coherence"] = round(self._coherence, 3)
-            if self._coherence < p.count.min_coherence:
-                return (f"no breathing waveform: one waveform explains {self._coherence:.2f} of the voters' motion, "
-                        f"below {p.count.min_coherence:.2f} (a chest moves as one, noise each cell its own way)")
-        values = [rate] + [evidence.estimates[n] for n in names[:2] if n in evidence.estimates]
-        diagnostics["rate_span_bpm"] = [round(min(values), 2), round(max(values), 2)]
-        return None
 
     def _snapshot(self) -> tuple[SpectralSums, list[float]]:
         """The whole-window sums including frames not yet committed, and the removed sample times."""
@@ -657,23 +589,14 @@ def respiratory_distress(result: RespirationResult) -> tuple[int | None, str]:
     Rule: an apnoea pause, a rate outside the normal adult range (10–30 BPM, the bounds triage protocols
     such as START use) or arrhythmic breathing means distress (1); a confident in-range rate with a regular
     rhythm means none (0). Anything else is left out: a wrong value costs 4 points, a missing one nothing.
-    Which side of a bound the rate is on is only known when the rate and the independent estimates that
-    back it (``diagnostics["rate_span_bpm"]``) all fall on the same side: a span across 10 or 30 BPM says
-    neither 0 nor (on the rate alone) 1.
     """
     if result.apnoea:
         return 1, "apnoea pause detected"
-    rr = result.rr_bpm
-    lo, hi = result.diagnostics.get("rate_span_bpm") or (rr, rr)
-    low, high = NORMAL_RR_BPM
-    if rr is not None and (hi < low or lo > high):
-        return 1, f"rate {rr:.1f} BPM outside {low:.0f}-{high:.0f} BPM"
+    if result.rr_bpm is not None and not NORMAL_RR_BPM[0] <= result.rr_bpm <= NORMAL_RR_BPM[1]:
+        return 1, f"rate {result.rr_bpm:.1f} BPM outside {NORMAL_RR_BPM[0]:.0f}-{NORMAL_RR_BPM[1]:.0f} BPM"
     if result.arrhythmic:
         return 1, "arrhythmic breathing"
-    if rr is not None and not (low <= lo and hi <= high):
-        return None, (f"rate {rr:.1f} BPM: its estimates span {lo:.1f}-{hi:.1f} BPM, across the "
-                      f"{low:.0f}-{high:.0f} BPM bounds")
-    if rr is not None and result.arrhythmic is False:
+    if result.rr_bpm is not None and result.arrhythmic is False:
         return 0, "regular breathing at a normal rate"
     return None, result.arrhythmia_reason or result.reason or "rhythm could not be judged"
 
