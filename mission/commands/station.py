@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
             _loop(station, transport, clock, stop, args)
     finally:
         transport.close()
+    station.step(clock.now())  # what arrived after the last step (a result, a robot's finish) is not dropped by a stop
     delivered = True
     if session is not None:
         counts, lines = session.finish()
