@@ -377,7 +377,7 @@ class ClassicalPeopleDetector:
                   "column_scale": max(1.0, LINK_GAPS * column_step / self.link_per_m)}
         objects, parts = cluster_range_image_levels(xyz, r, candidate, links, **scales)
         objects = self._attach_floating(objects, xyz, height, plane)
-        parts, peeled_from = self._peel(xyz, r, objects, parts, plane, links, scales) if self.peel else (parts, int(parts.max()) + 1)
+        parts, peeled_from = self._peel(xyz, r, objects, parts, plane, links, scales)
         reference = scan_reference(r, np.asarray(frame.reflectivity), height, valid & (r < self.max_range_m))
         return Segmentation(xyz, r, height, plane, steps, objects, parts, peeled_from, reference)
 
@@ -389,6 +389,8 @@ class ClassicalPeopleDetector:
         the loose link, so a body against a wall becomes one part of its object. Objects stay whole: a body
         alone that happens to show a flat flank is still judged as a whole too."""
         first = int(parts.max()) + 1
+        if not self.peel:
+            return parts, first
         on_face = peel_planes(xyz, objects, plane.normal.astype(np.float32), min_object=MIN_PART_POINTS, min_rest=self.min_points)
         if not on_face.any():
             return parts, first
@@ -448,7 +450,7 @@ class ClassicalPeopleDetector:
 
     def _judge_clusters(self, frame: LidarFrame, xyz: np.ndarray, r: np.ndarray, height: np.ndarray, objects: np.ndarray,
                         parts: np.ndarray, plane: GroundPlane, steps: np.ndarray, reference: ScanReference,
-                        peeled_from: int | None = None) -> list[Candidate]:
+                        peeled_from: int) -> list[Candidate]:
         """Every plausible object, and each sizeable part of an object made of several, with its verdict.
 
         Height, footprint and point count are gated for all objects and parts at once (one pass of
@@ -499,7 +501,7 @@ class ClassicalPeopleDetector:
             part_of = part_lab[members[k]]
             ids, n = np.unique(part_of, return_counts=True)
             # a piece peeled off an obstacle's face is judged at any size a body is (it stood clear of the face)
-            peeled = ids >= (peeled_from if peeled_from is not None else ids.max(initial=0) + 1)
+            peeled = ids >= peeled_from
             big = ids[(n >= self.min_points) & ((n >= 0.1 * pix.size) | (n >= MIN_PART_POINTS) | peeled)]
             if big.size >= 2 or not obj_ok[k]:
                 pending += [self._measure_piece(frame, k, False, pix[part_of == b], xyz, r, height, rot, steps, plane, reference)
