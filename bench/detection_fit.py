@@ -10,7 +10,11 @@ renderer drawn from seeds its evaluation bench does not use. Frozen sets A ("bef
 ("after") and the dev set are never fitted on, neither is anything chosen by looking at them: the script reads only their
 seeds from the manifest and refuses to run if any training seed is one of them.
 A piece is a body if most of its pixels are one person's and it holds at least half of that person's pixels;
-a look-alike if most of its pixels are not a person's; fragments of a person are left out. The model is
+a look-alike if most of its pixels are not a person's; fragments of a person are left out (``piece_label``). The
+same rule labels all three generators: the own renderer's pixel owners are found by drawing its scan again without
+each casualty (``own_owner``). Before detect11 its pieces were labelled by distance instead (a body if the piece's
+centre was within 0.6 m of a hip): 26 fragments of bodies were labelled bodies and 12 look-alikes (1 of 1381 pieces
+was a whole body labelled a look-alike), and the trees learnt the own renderer's bodies from its fragments too. The model is
 gradient-boosted trees (scikit-learn's ``HistGradientBoostingClassifier``, needed only here: ``pip install
 ".[fit]"``) on the features of ``body_shape``, NaN where a piece could not show one. Prints 5-fold (by scene)
 cross-validated hit and false-alarm rates at a few log-odds thresholds, then writes the model. With
@@ -24,8 +28,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -33,16 +37,18 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from detection_eval import MANIFEST, random_scene, truth_points  # noqa: E402
+from detection_eval import MANIFEST, random_scene  # noqa: E402
 from generator_cv import (OPERATING_LOG_ODDS, FitSettings, generator_of, leave_one_generator_out,  # noqa: E402
                           piece_weights, table)
+from hardware.frames import LidarFrame  # noqa: E402
 from hardware.sim.lidar import SimLidar  # noqa: E402
 from hardware.sim.ood_lidar.frozen import read_manifest  # noqa: E402
 from hardware.sim.ood_lidar.scenes import OodScene, SceneSpec, render_scene  # noqa: E402
 from hardware.sim.ood_lidar.variety import VariedSpec, render_varied  # noqa: E402
+from hardware.sim.world import World  # noqa: E402
 from skills.navigation.body_classifier import DEFAULT_TREES, BoostedTrees  # noqa: E402
 from skills.navigation.body_shape import FEATURES  # noqa: E402
-from skills.navigation.people_detection import ClassicalPeopleDetector, localise  # noqa: E402
+from skills.navigation.people_detection import ClassicalPeopleDetector  # noqa: E402
 
 OUT = DEFAULT_TREES
 # 240 own-renderer scenes (main weighted them 1.5, the same total weight as 120 at 3.0, the earlier draw): with
@@ -123,35 +129,42 @@ def _detector() -> ClassicalPeopleDetector:
 def _ood_rows(spec: SceneSpec | VariedSpec) -> list[tuple[int, np.ndarray, int]]:
     """Labelled pieces of one out-of-family training scene (of the plain or the varied draw)."""
     scene: OodScene = render_varied(spec) if isinstance(spec, VariedSpec) else render_scene(spec)
-    owner = scene.owner.reshape(-1)
-    n_people = len(scene.people)
-    rows = []
-    for c in _pieces(_detector(), scene.frame)[0]:
-        ids, counts = np.unique(owner[c.pixels], return_counts=True)
-        top = ids[np.argmax(counts)]
-        if 0 <= top < n_people:
-            if counts.max() < 0.5 * np.sum(owner == top) or counts.max() < 0.6 * c.pixels.size:
-                continue
-            label = 1
-        else:
-            label = 0
-        rows.append((spec.seed, c.features.vector(), label))
-    return rows
+    owner, n_people = scene.owner.reshape(-1), len(scene.people)
+    return [(spec.seed, c.features.vector(), label) for c in _pieces(_detector(), scene.frame)[0]
+            if (label := piece_label(owner, n_people, c.pixels)) is not None]
+
+
+def piece_label(owner: np.ndarray, n_people: int, pixels: np.ndarray) -> int | None:
+    """1 if the piece's ``pixels`` are mostly one person's (``owner``: each pixel's owner, people 0 to
+    ``n_people`` - 1) and it holds at least half of that person's pixels; 0 if its commonest owner is no person;
+    None for a fragment of a person (left out)."""
+    ids, counts = np.unique(owner[pixels], return_counts=True)
+    top = ids[np.argmax(counts)]
+    if not 0 <= top < n_people:
+        return 0
+    if counts.max() < 0.5 * np.sum(owner == top) or counts.max() < 0.6 * pixels.size:
+        return None
+    return 1
+
+
+def own_owner(world: World, pose: np.ndarray, seed: int, stamp: float, frame: LidarFrame) -> np.ndarray:
+    """Each pixel's casualty in an own-renderer ``frame`` (-1 for none): the scan drawn again without that
+    casualty (same seed and stamp, so the same noise draws) differs from the frame exactly where its body was."""
+    r = np.asarray(frame.range_m).reshape(-1)
+    owner = np.full(r.size, -1)
+    for k in range(len(world.casualties)):
+        rest = replace(world, casualties=world.casualties[:k] + world.casualties[k + 1:])
+        owner[np.abs(SimLidar(rest, seed=seed).scan(pose, stamp).range_m.reshape(-1) - r) > 1e-4] = k
+    return owner
 
 
 def _own_rows(job: tuple) -> list[tuple[int, np.ndarray, int]]:
-    """Labelled pieces of one scene of the project's own renderer."""
+    """Labelled pieces of one scene of the project's own renderer, by the out-of-family draws' rule (``piece_label``)."""
     i, world, pose = job
     frame = SimLidar(world, seed=5000 + i).scan(pose, float(i))
-    hips = [truth_points(c)[0] for c in world.casualties]
-    pieces, plane = _pieces(_detector(), frame)
-    rows = []
-    for c in pieces:
-        centre = localise(frame.xyz.reshape(-1, 3)[c.pixels].astype(float), plane)
-        w = pose[:3, :3] @ centre + pose[:3, 3]
-        near = min((math.hypot(w[0] - h[0], w[1] - h[1]) for h in hips), default=np.inf)
-        rows.append((-1 - i, c.features.vector(), int(near < 0.6)))
-    return rows
+    owner = own_owner(world, pose, 5000 + i, float(i), frame)
+    return [(-1 - i, c.features.vector(), label) for c in _pieces(_detector(), frame)[0]
+            if (label := piece_label(owner, len(world.casualties), c.pixels)) is not None]
 
 
 def collect(jobs: int = 1) -> list[tuple[int, np.ndarray, int]]:

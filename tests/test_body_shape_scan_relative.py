@@ -86,3 +86,14 @@ def test_a_boards_scan_relative_features_do_not_move_with_the_renderer_while_abs
     # the board's share on one plane: within 0.01 with the scan's tolerance; it falls with the nominal one
     assert rel_b["plane_share_rel"] == pytest.approx(rel_a["plane_share_rel"], abs=0.01)
     assert abs_a["plane_share_rel"] - abs_b["plane_share_rel"] > 0.025
+
+
+def test_every_name_a_piece_can_leave_unmeasured_is_a_feature() -> None:
+    """The unmeasured sets name features the vector holds (detect9's rename left two stale names there), and a
+    piece with two beams on it has exactly those NaN: fill, outline, profile, head, flat_top and top_relief."""
+    from skills.navigation.body_shape import SILHOUETTE, TOP, TOP_SHAPE, shape_features
+    assert SILHOUETTE | TOP | TOP_SHAPE <= set(FEATURES)
+    rows, cols = np.repeat([40, 41], 12), np.tile(np.arange(100, 112), 2)
+    ground = np.column_stack([np.full(24, 8.0), np.linspace(-0.3, 0.3, 24), np.repeat([0.3, 0.35], 12)])
+    f = shape_features(ground, rows, cols, np.full(24, 40.0), 8.0, False, 0.0062, np.full(24, 8.0))
+    assert {n for n, v in zip(FEATURES, f.vector()) if np.isnan(v)} == {"fill", "outline", "profile", "head", "flat_top", "top_relief"}
