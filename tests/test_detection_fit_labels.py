@@ -45,9 +45,9 @@ def test_a_piece_is_a_body_only_if_it_is_mostly_one_person_and_most_of_that_pers
 
 def test_the_own_renderers_owner_image_is_each_casualtys_returns_and_labels_its_pieces() -> None:
     """A standing casualty at 5 m with a crate 1 m beside it, and a supine one at 8 m: every return over 5 cm above
-    the ground within 0.6 m of the standing one's hip point (1.3 m of the supine one's) is that casualty's (to 1 %; 592 and 73 returns),
-    none on the crate is anyone's; the
-    standing body's piece is labelled a body and the crate's a look-alike."""
+    the ground within 0.6 m of the standing one's hip point (1.3 m of the supine one's) is that casualty's (to 1 %;
+    592 and 73 returns), none on the crate is anyone's; the standing body's piece is labelled a body and the
+    crate's a look-alike."""
     fit = _fit_bench()
     crate = Box(5.0, -1.0, 0.6, 0.6, 0.9, material="wood")
     people = (Casualty("s", 5.0, 0.0, heading=0.3, posture="standing"), Casualty("l", 8.0, 3.0, heading=1.0, posture="supine"))
