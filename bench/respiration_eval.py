@@ -3,6 +3,8 @@
 Groups: still casualties (rates 6-40 BPM, 15/24/30 fps, 12-30 s, varied depth, zoom, shake, noise, JPEG,
 jittered stamps), large body motion (a rocking bout or a sudden shift), irregular breathing and apnoea.
 A null rate counts as a miss in "within ±3"; "answered" and "acc. when answered" show the abstentions.
+"points/clip" is the DTC scorer's mean points per clip for the rate and respiratory_distress, every set
+(bench/respiration_points.py: +1/-1 a rate right/wrong, +4/-4 distress right/wrong, 0 left out).
 
     python bench/respiration_eval.py            # the full set (a few minutes on one core)
     python bench/respiration_eval.py --n 0.3    # a smaller share of every group
@@ -33,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, n
 
 from hardware.sim.chest_view import ChestView, ChestViewConfig, render_clip  # noqa: E402
 from skills.physiology.respiration import estimate_respiration, respiratory_distress  # noqa: E402
+from respiration_points import clip_points, mean_points  # noqa: E402
 
 SEED_BASE = 900_000  # the tests use seeds below 1000
 
@@ -115,15 +118,25 @@ def _rate_stats(rows: list[dict]) -> tuple[str, str, str, str]:
     return (f"{100 * sum(within) / len(rows):.0f}%", f"{mae:.2f}", f"{100 * len(answered) / len(rows):.0f}%", acc)
 
 
+def _truth_distress(row: dict) -> int:
+    """Distress as the scorer's truth: an irregular or apnoeic rhythm, or a rate outside 10-30 BPM."""
+    return 1 if row["group"] in ("irregular", "apnoea") or not 10.0 <= row["truth"] <= 30.0 else 0
+
+
+def _points(row: dict) -> float:
+    return clip_points(row["rr"], row["truth"], row["distress"], _truth_distress(row))
+
+
 def report(rows: dict[str, list[dict]]) -> None:
-    """Print the table: rates per group, arrhythmia and distress flags."""
+    """Print the table: rates and the scorer's points per group, arrhythmia and distress flags."""
     print(f"{'method':8s} {'group':10s} {'n':>3s} {'within±3':>9s} {'MAE':>6s} {'answered':>9s} "
-          f"{'acc.|ans':>9s}")
+          f"{'acc.|ans':>9s} {'points/clip':>12s}")
     for method, method_rows in rows.items():
-        for group in ("still", "motion", "irregular", "apnoea"):
-            sel = [r for r in method_rows if r["group"] == group]
+        for group in ("still", "motion", "irregular", "apnoea", "all"):
+            sel = [r for r in method_rows if group in ("all", r["group"])]
             w, mae, ans, acc = _rate_stats(sel)
-            print(f"{method:8s} {group:10s} {len(sel):3d} {w:>9s} {mae:>6s} {ans:>9s} {acc:>9s}")
+            points = mean_points(_points(r) for r in sel)
+            print(f"{method:8s} {group:10s} {len(sel):3d} {w:>9s} {mae:>6s} {ans:>9s} {acc:>9s} {points:>12s}")
     print()
     print(f"{'method':8s} {'arrhythmia caught':>18s} {'false flags':>12s} {'apnoea caught':>14s} "
           f"{'distress right':>15s} {'distress wrong':>15s} {'s/clip':>7s}")
@@ -134,8 +147,7 @@ def report(rows: dict[str, list[dict]]) -> None:
         caught = np.mean([r["arrhythmic"] is True for r in irregular])
         false = np.mean([r["arrhythmic"] is True for r in regular])
         apn = np.mean([bool(r["apnoea"]) or r["arrhythmic"] is True for r in apnoea])
-        truth_distress = [(r, 1 if r["group"] in ("irregular", "apnoea") or not 10.0 <= r["truth"] <= 30.0 else 0)
-                          for r in method_rows]
+        truth_distress = [(r, _truth_distress(r)) for r in method_rows]
         right = np.mean([r["distress"] == d for r, d in truth_distress])
         wrong = np.mean([r["distress"] is not None and r["distress"] != d for r, d in truth_distress])
         secs = np.mean([r["seconds"] for r in method_rows])

@@ -20,6 +20,7 @@ if str(HERE.parent) not in sys.path:
     sys.path.insert(0, str(HERE.parent))
 
 from offfamily.manifest import COMPOSITION, load, verified_frames  # noqa: E402
+from respiration_points import clip_points, mean_points  # noqa: E402
 from skills.physiology.respiration import make_estimator, respiratory_distress  # noqa: E402
 
 RATE_FAMILIES = ("still", "rocking", "shift")
@@ -90,16 +91,26 @@ def figures(rows: list[dict[str, Any]]) -> dict[str, str]:
     out["reported rates within±3"] = pct(np.mean(_within(reported)) if reported else None)
     wrong_nosignal = sum(r["rr"] is not None for r in nosignal)
     out["rates on no-signal clips"] = str(wrong_nosignal)
-    truth_distress = []
-    for r in rows:
-        if r["truth"] is None:
-            continue
-        d = 1 if r["truth_arrhythmic"] or r["truth_apnoea"] or not 10.0 <= r["truth"] <= 30.0 else 0
-        truth_distress.append((r, d))
+    truth_distress = [(r, _truth_distress(r)) for r in rows if r["truth"] is not None]
     out["distress right"] = pct(np.mean([r["distress"] == d for r, d in truth_distress]))
     out["distress wrong"] = pct(np.mean([r["distress"] is not None and r["distress"] != d
                                          for r, d in truth_distress]))
+    for family in (*COMPOSITION, "all"):
+        sel = [r for r in rows if family in ("all", r["family"])]
+        out[f"{family} points/clip"] = mean_points(_points(r) for r in sel)
     return out
+
+
+def _truth_distress(row: dict[str, Any]) -> int | None:
+    """Distress as the distress columns judge it; None where nothing breathes (the right answer is none)."""
+    if row["truth"] is None:
+        return None
+    return 1 if row["truth_arrhythmic"] or row["truth_apnoea"] or not 10.0 <= row["truth"] <= 30.0 else 0
+
+
+def _points(row: dict[str, Any]) -> float:
+    """The scorer's points for the rate and distress; on a no-signal clip any reported value is wrong."""
+    return clip_points(row["rr"], row["truth"], row["distress"], _truth_distress(row))
 
 
 def report(results: dict[str, list[dict[str, Any]]]) -> None:

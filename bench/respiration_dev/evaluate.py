@@ -11,6 +11,7 @@ from multiprocessing import get_context
 import numpy as np
 
 from respiration_dev.clips import FAMILIES, RATE_FAMILIES, DevClip, DevScene, dev_set
+from respiration_points import clip_points, mean_points
 from skills.physiology.respiration import estimate_respiration, respiratory_distress
 
 
@@ -39,10 +40,15 @@ def _right(row: dict) -> bool:
     return row["rr"] is not None and rate is not None and abs(row["rr"] - rate) <= 3.0
 
 
+def _points(row: dict) -> float:
+    """The scorer's points for the rate and distress (a nosignal clip's truth is None: any answer is wrong)."""
+    return clip_points(row["rr"], row["truth"]["rate"], row["distress"], row["truth"]["distress"])
+
+
 def report(rows: list[dict]) -> None:
-    """Per family: within ±3 of all, answered, within ±3 of the answered; rhythm flags; distress."""
+    """Per family: within ±3 of all, answered, within ±3 of the answered; rhythm flags; distress; points."""
     print(f"{'dev family':11s} {'n':>3s} {'within±3':>9s} {'answered':>9s} {'acc.|ans':>9s} {'flagged':>8s} "
-          f"{'apnoea':>7s} {'distress ok':>12s} {'distress bad':>13s}")
+          f"{'apnoea':>7s} {'distress ok':>12s} {'distress bad':>13s} {'points/clip':>12s}")
     for family in FAMILIES + ("all",):
         sel = [r for r in rows if family in ("all", r["clip"].family)]
         if not sel:
@@ -55,7 +61,7 @@ def report(rows: list[dict]) -> None:
         bad = np.mean([r["distress"] is not None and r["distress"] != r["truth"]["distress"] for r in sel])
         print(f"{family:11s} {len(sel):3d} {100 * np.mean([_right(r) for r in sel]):8.0f}% "
               f"{100 * len(answered) / len(sel):8.0f}% {acc:>9s} {100 * flagged:7.0f}% {100 * apnoea:6.0f}% "
-              f"{100 * ok:11.0f}% {100 * bad:12.0f}%")
+              f"{100 * ok:11.0f}% {100 * bad:12.0f}% {mean_points(_points(r) for r in sel):>12s}")
     irregular = [r for r in rows if r["clip"].family in ("irregular", "apnoea")]
     regular = [r for r in rows if r["clip"].family not in ("irregular", "apnoea")]
     print(f"dev arrhythmia caught {100 * np.mean([r['arrhythmic'] is True for r in irregular]):.0f}%, "
