@@ -1,5 +1,5 @@
 """Breath counting on chest cells whose breaths are known one by one: slow, fast and paused phases, a steady
-breath, an apnoea pause, a shift's step and cells with no breath at all."""
+breath, an apnoea pause, a shift's step, cells with no breath at all and windows partly removed as large motion."""
 
 from __future__ import annotations
 
@@ -92,3 +92,25 @@ def test_cells_that_do_not_breathe_are_not_one_coherent_waveform() -> None:
     cells = np.random.default_rng(7).normal(0.0, 1.0, (150, 8, 2))
     count = count_breaths(cells, BIN_S, BreathCountParams())
     assert count is None or count.coherence < BreathCountParams().min_coherence
+
+
+def test_a_window_mostly_removed_still_counts_the_breaths_it_kept() -> None:
+    breaths = breath_train([(60.0, 15.0)], jitter=0.03, seed=9)
+    cells, _ = chest_cells(breaths, 48.0)
+    cells[50:190] = np.nan  # 10-38 s removed as large motion: 20 s of 48 kept, the removed zeros a majority
+    count = count_breaths(cells, BIN_S, BreathCountParams())
+    assert count is not None and count.coherence > 0.9
+    assert abs(count.kept_s - 20.0) <= 1e-9
+    assert abs(count.rate_bpm - 15.0) <= 1.0
+
+
+def test_an_edge_of_removed_bins_is_no_pause_and_counts_no_breath() -> None:
+    breaths = breath_train([(50.0, 15.0)], start_s=-0.7, jitter=0.03, seed=4)
+    for removed, offset_s in ((slice(None, 50), 10.0), (slice(-50, None), 0.0)):  # the first 10 s, the last 10 s
+        cells, _ = chest_cells(breaths, 40.0)
+        cells[removed] = np.nan
+        _, kept_breaths = chest_cells([(s - offset_s, n) for s, n in breaths], 30.0)
+        count = count_breaths(cells, BIN_S, BreathCountParams())
+        assert count is not None
+        assert count.apnoea_spans_s == () and not count.pause
+        assert abs(count.rate_bpm - 60.0 * kept_breaths / 30.0) <= 0.25

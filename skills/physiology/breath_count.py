@@ -75,8 +75,11 @@ def breathing_waveform(velocities: np.ndarray, bin_s: float, band_hz: tuple[floa
     cells, while a rocking that the vote rejected moves others and hardly enters). The coherence is the share
     of the cells' band-passed variance the waveform explains: noise moves each cell its own way.
     """
-    v = np.nan_to_num(velocities.reshape(len(velocities), -1), nan=0.0)
-    bound = 4.0 * 1.4826 * np.median(np.abs(v - np.median(v, axis=0)), axis=0)
+    raw = velocities.reshape(len(velocities), -1)
+    kept = ~np.isnan(raw).any(axis=1)
+    v = np.nan_to_num(raw, nan=0.0)
+    ref = v[kept] if kept.sum() >= 2 else v  # the removed bins' zeros would shrink the bound to nothing
+    bound = 4.0 * 1.4826 * np.median(np.abs(ref - np.median(ref, axis=0)), axis=0)
     v = np.clip(v, -bound, bound)
     disp = np.cumsum(v, axis=0) * bin_s
     nyquist = 0.5 / bin_s
@@ -149,7 +152,9 @@ def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParam
         (swings <= params.max_swing * float(np.median(swings)))
     halves = np.diff(times)
     half = float(np.median(halves[whole])) if whole.any() else float(np.median(halves))
-    lead, tail = times[0], len(wave) * bin_s - times[-1]  # the part-breaths before the first, after the last
+    # the part-breaths before the first turning point and after the last, over the kept time only
+    lead = times[0] - float(removed_before[points[0]]) * bin_s
+    tail = len(wave) * bin_s - times[-1] - float(removed_before[-1] - removed_before[points[-1]]) * bin_s
     breaths = 0.5 * (len(times) - 1 + min(1.0, lead / half) + min(1.0, tail / half))
     periods = (times[2:] - times[:-2])[whole[1:] & whole[:-1]]
     if len(periods) == 0:
@@ -158,12 +163,13 @@ def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParam
     cv = 1.4826 * float(np.median(np.abs(periods - med))) / max(med, 1e-9)
     # a pause: a breath period (peak to peak or trough to trough) that much longer than the median one, or
     # an edge of the window that long without a turning point (half a median period is the breath's own)
-    edges = [s for s, k in ((lead, removed_before[points[0]] == 0),
-                            (tail, removed_before[-1] == removed_before[points[-1]])) if k]
+    clean = (removed_before[points[0]] == 0, removed_before[-1] == removed_before[points[-1]])
+    edges = [s for s, k in ((lead, clean[0]), (tail, clean[1])) if k]
     excess = np.concatenate([periods - med, np.asarray(edges) - 0.5 * med])
     longest = float(max(np.max(excess), 0.0))
     pause = longest >= max(params.min_pause_s, (params.pause_ratio - 1.0) * med)
-    spans = _apnoea_spans(times, whole, med, lead, tail, len(wave) * bin_s, params.apnoea_s)
+    spans = _apnoea_spans(times, whole, med, lead if clean[0] else 0.0, tail if clean[1] else 0.0, len(wave) * bin_s,
+                          params.apnoea_s)  # an edge holding removed bins is no evidence of a pause
     kept_s = float(kept.sum()) * bin_s
     return BreathCount(float(60.0 * breaths / kept_s), float(breaths), kept_s, cv, longest,
                        cv > params.irregular_cv, bool(pause) or bool(spans), coherence, spans)
