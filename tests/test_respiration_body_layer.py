@@ -6,6 +6,7 @@ body layer over a static floor, with a known mean breath count. Low resolution a
 
 from __future__ import annotations
 
+import bisect
 import sys
 from pathlib import Path
 
@@ -14,7 +15,8 @@ import pytest
 
 from skills.physiology.body_layer import BodyLayerParams, separate_body_motion
 from skills.physiology.breath_count import BreathCountParams, count_breaths
-from skills.physiology.respiration import RespirationResult, RobustParams, estimate_respiration
+from skills.physiology.respiration import RespirationEstimator, RespirationResult, RobustParams, estimate_respiration
+from skills.physiology.respiration_common import FrameChecks
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 from respiration_dev.clips import DevClip, DevScene  # noqa: E402
@@ -178,3 +180,53 @@ def test_a_removed_span_inside_a_steady_breath_is_not_a_pause() -> None:
     v[60:85] = np.nan  # 5 s removed (a large shift): no evidence either way, not a 7 s pause between breaths
     count = count_breaths(v, 0.2, BreathCountParams())
     assert count is not None and not count.pause and count.longest_pause_s < 4.0
+
+
+# ----------------------------------------------------------------------------- a breath inside the rocking's band
+def rocking_cells(breath_bpm: float | None, rock_bpm: float = 17.0, fps: float = 10.0, duration_s: float = 30.0,
+                  seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame pair (stamps, cell velocities px/s on the estimator's 14 x 20 grid at 160 x 112): a body ellipse
+    rocking rigidly (6 px sideways and a 0.03 rad turn about a pivot below the frame, lagging), a chest that
+    lifts 1 px (a Gaussian over its cells), camera shake and flow noise on every cell."""
+    rng = np.random.default_rng(seed)
+    gx, gy = np.meshgrid(np.arange(20) * 8.0 + 4.0, np.arange(14) * 8.0 + 4.0)
+    xy = np.column_stack([gx.ravel(), gy.ravel()])
+    body = ((xy[:, 0] - 80) / 45) ** 2 + ((xy[:, 1] - 56) / 50) ** 2 < 1.0
+    lift = np.exp(-((xy[:, 0] - 80) ** 2 + (xy[:, 1] - 48) ** 2) / (2 * 14.0 ** 2))
+    stamps = np.arange(int(duration_s * fps)) / fps
+    tau = 0.5 * (stamps[1:] + stamps[:-1])
+    w_rock = 2 * np.pi * rock_bpm / 60
+    v = rng.normal(0.0, 0.2, (len(tau), len(xy), 2)) + rng.normal(0.0, 0.3, (len(tau), 1, 2))
+    v[:, body, 0] += (6.0 * w_rock * np.cos(w_rock * tau))[:, None]
+    turn = 0.03 * w_rock * np.cos(w_rock * tau - 0.6)  # rad/s about (80, 200)
+    r = xy[body] - np.array([80.0, 200.0])
+    v[:, body, 0] -= turn[:, None] * r[None, :, 1]
+    v[:, body, 1] += turn[:, None] * r[None, :, 0]
+    if breath_bpm is not None:
+        w = 2 * np.pi * breath_bpm / 60
+        v[:, :, 1] -= (1.0 * w * np.cos(w * tau))[:, None] * lift[None]  # the chest rises (up in the image)
+    return stamps, v
+
+
+def estimate_from_cells(stamps: np.ndarray, v: np.ndarray) -> RespirationResult:
+    """The robust estimator fed the cells' velocities as the flow of each frame pair would give them."""
+    estimator = RespirationEstimator()
+    estimator.checks = FrameChecks(frames=len(stamps), pairs=len(stamps) - 1, first_stamp=float(stamps[0]),
+                                   last_stamp=float(stamps[-1]))
+    estimator._start(np.zeros((112, 160), np.uint8), float(stamps[0]))
+    for k in range(1, len(stamps)):
+        bisect.insort(estimator._detector.scores, 0.0)
+        estimator._fold(float(stamps[k]), float(stamps[k - 1]), v[k - 1], 0.0)
+    return estimator.result()
+
+
+def test_a_breath_inside_the_rocking_band_is_measured_and_the_rocking_alone_gives_no_rate() -> None:
+    result = estimate_from_cells(*rocking_cells(breath_bpm=15.0))  # the rocking 2 BPM from the breath
+    motion = result.diagnostics["body_motion"]
+    assert motion["separated_from_bpm"] == pytest.approx(17.0, abs=0.5)  # the winner was the rocking
+    # inside the band the rocking occupies, voted on because the residual there is concentrated on the chest
+    assert motion["unmasked_in_band"] and motion["concentration"] == pytest.approx(4.1, abs=0.5)
+    assert result.rr_bpm is not None and abs(result.rr_bpm - 15.0) <= 1.0
+    for seed in range(3):  # pure flow noise in the residual: its concentration is about 1 (0.8-1.2), no rate
+        result = estimate_from_cells(*rocking_cells(breath_bpm=None, seed=seed))
+        assert result.rr_bpm is None and result.arrhythmic is None and "body motion" in result.reason

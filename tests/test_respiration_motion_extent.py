@@ -87,15 +87,18 @@ def test_a_still_scene_has_no_extent() -> None:
 
 
 # ----------------------------------------------------------------------------- rendered clips
-def test_a_body_rocking_vertically_in_a_turned_image_gives_no_rate() -> None:
+def test_a_body_rocking_vertically_in_a_turned_image_is_withheld_and_then_separated() -> None:
     scene = DevScene(DevClip("turned", 5560003, 160, 112, 10.0, 16.0))
     stamps = scene.stamps()
     result = estimate_respiration([scene.frame(float(t)) for t in stamps], stamps)
     truth = scene.truth(stamps)["rate"]
     assert truth == pytest.approx(9.5, abs=0.1)  # the vote lands at 42 BPM, in the breathing band
-    assert result.rr_bpm is None or abs(result.rr_bpm - truth) <= 3.0
-    assert result.diagnostics["rate_extent"]["moving_share"] >= 0.45  # half the frame moves at the voted rate
-    assert result.rr_bpm is None and "whole body or scene moves" in result.reason
+    direct = result.diagnostics["direct"]  # the direct vote is withheld: half the frame moves at its rate
+    assert direct["rr_bpm"] == pytest.approx(42.3, abs=1.0) and direct["rate_extent"]["moving_share"] >= 0.45
+    assert "whole body or scene moves" in direct["reason"]
+    # then separated as the layer's rigid motion (vertical, so not by the sideways test): the breath (9.59)
+    assert result.diagnostics["body_motion"]["separated_from_bpm"] == pytest.approx(42.3, abs=1.0)
+    assert result.rr_bpm is not None and abs(result.rr_bpm - truth) <= 0.5
 
 
 def test_a_chest_filling_the_frame_still_answers() -> None:

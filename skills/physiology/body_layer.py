@@ -24,6 +24,12 @@ is a translation plus that. A breath is concentrated in the middle or swells, an
 motion is a fraction of the inner half's. Dev, 16 clips a family: still and tilted chests at their rate
 0.03-0.60 (the tilted ones the rigid fit took for rocking 0.43-0.54); the rocking, rolling, hips, swaying
 camera and shift rates it caught 0.59-0.92.
+
+The same model separates a breath from the rocking at nearly its rate, where no band mask can: what the rigid
+fit leaves of the body's own motion (flow errors at its moving edges, the floor covered and uncovered) is in
+the layer's outer half, a breath in its inner half. ``BodyMotion.concentration`` is the residual's mean power
+per inner cell over per outer cell at a rate (dev, the residual's winner inside the rocking's band: a breath
+1.19-4.33, the rocking's own leftover 0.04-0.77; pure flow noise about 1).
 """
 
 from __future__ import annotations
@@ -52,6 +58,10 @@ class BodyLayerParams:
     ``min_shared``: a rate is the body's own motion (and its rigid fit sway) only when the mean motion of the
     layer's outer half is at least this share (amplitude) of its inner half's there: rigid motion is shared by
     the far parts of the layer, a breath is concentrated in the middle.
+    ``min_concentration``: a residual rate inside the band the body's rigid motion occupies is still a breath
+    when the residual's mean power per cell of the layer's inner half is at least this multiple of its outer
+    half's there (``BodyMotion.concentration``): a breath is concentrated in the middle, what the rigid fit
+    leaves of the body's own motion lives at its moving edges.
     """
 
     reference_share: float = 0.3
@@ -63,6 +73,7 @@ class BodyLayerParams:
     displacement_order: int = 3
     max_intermodulation_ratio: float = 0.7
     min_shared: float = 0.55
+    min_concentration: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -94,6 +105,7 @@ class BodyMotion:
     rigid: np.ndarray  # (T, 3) the fitted translation (px/s) and rotation rate (rad/s), NaN where removed
     inner_energy: np.ndarray  # (freqs,) energy of the mean motion of the layer's inner half (by radius)
     outer_energy: np.ndarray  # (freqs,) energy of the mean motion of its outer half
+    inner: np.ndarray  # bool per body cell: the layer's inner half by Mahalanobis radius (``inner_half``)
 
     def shares(self) -> tuple[np.ndarray, np.ndarray]:
         """Per trial rate: the rigid fit's share of the body layer's energy, and the horizontal share of the rigid."""
@@ -105,6 +117,14 @@ class BodyMotion:
         """Per trial rate: the amplitude of the layer's outer half's mean motion over its inner half's; about 1
         for any rigid motion, a fraction for a breath concentrated in the middle of the layer."""
         return np.sqrt(self.outer_energy / np.maximum(self.inner_energy, 1e-12))
+
+    def concentration(self, j: int) -> float:
+        """At trial rate index ``j``: the residual's mean power per cell over the layer's inner half, over its
+        outer half's. Above 1 where the residual is a breath concentrated in the middle of the layer; below
+        where it is what the rigid fit leaves at the moving body's edges (the floor covered and uncovered)."""
+        inner = float(self.residual_explained[self.inner, j].mean()) if self.inner.any() else 0.0
+        outer = float(self.residual_explained[~self.inner, j].mean()) if (~self.inner).any() else 0.0
+        return inner / max(outer, 1e-12)
 
     def body_rates(self, params: BodyLayerParams) -> np.ndarray:
         """Bool per trial rate: the rates at which the body layer's motion is its own rigid sideways motion."""
@@ -193,7 +213,7 @@ def separate_body_motion(times: np.ndarray, velocities: np.ndarray, cell_xy: np.
     fitted = np.full((len(times), 3), np.nan)
     fitted[kept] = np.column_stack([trans, rot])
     return BodyMotion(body, rigid_energy, n_body * explained[0], res_explained, res_var, full, n_body * explained[1],
-                      fitted, explained[3] + explained[4], explained[5] + explained[6])
+                      fitted, explained[3] + explained[4], explained[5] + explained[6], inner)
 
 
 def inner_half(r: np.ndarray) -> np.ndarray:

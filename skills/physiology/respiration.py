@@ -9,9 +9,11 @@ the locations that breathe and a vote — and fixes what the thesis names as its
   (Lomb–Scargle accepts the gaps) and reported;
 * whole-window body motion (rocking, sway): the cells' velocities are also kept decimated
   (``cell_store``); the body layer is segmented from the static floor and its rigid motion fitted on the
-  body cells only (``body_layer``). When the winning rate is that rigid sideways motion, the body cells'
-  residual, projected off what the body's displacement explains (``displacement_basis``), votes again away
-  from the band the body's motion occupies (``rocking_band``);
+  body cells only (``body_layer``). When the winning rate is that rigid sideways motion (or the layer's rigid
+  motion in any direction and the direct vote cannot answer), the body cells' residual, projected off what
+  the body's displacement explains (``displacement_basis``), votes again: inside the band the body's motion
+  occupies (``rocking_band``) only where the residual is concentrated in the middle of the layer (a breath),
+  away from it otherwise;
 * confidence: one product of terms that say how separable and dominant the breathing is: the share of the
   voting cells' in-band spectral energy at the winning rate, how many voters agree on it, how many voted,
   how much of the window survived, how small the motion every cell shares is against the voters' (a large
@@ -313,7 +315,19 @@ class RespirationEstimator:
         terms.update(self._separation_terms(times, velocities, shake_free[:, mask], j, rr, sway, diagnostics))
         verdict = judge_rhythm(self._segments, mask, rr, p.rhythm)
         count = count_breaths(shake_free[:, mask], self._store.bin_s, p.count, rr)
-        return self._finish(rr, terms, verdict, count, spans, diagnostics)
+        direct = self._finish(rr, terms, verdict, count, spans, diagnostics)
+        # a rate the layer's far parts share rigidly, not sideways (a rocking vertical in the image, a frame that
+        # sways with the body): withheld here, so separating it can only answer what would go unanswered. The
+        # sideways test keeps a chest whose breath lifts the whole layer out of the projection, not this
+        if direct.rr_bpm is None and at_rate is not None and at_rate.rigid_share >= p.body.rigid_share \
+                and at_rate.shared >= p.body.min_shared:
+            direct_why = {"rr_bpm": round(rr, 2), "reason": direct.reason, "rate_extent": diagnostics["rate_extent"]}
+            separated = self._separated(motion, times, velocities, rr, kept_s, survival, spans,
+                                        {**diagnostics, "body_motion": dict(diagnostics["body_motion"]),
+                                         "direct": direct_why})
+            if separated.rr_bpm is not None:
+                return separated
+        return direct
 
     def _sway_term(self, sway_share: float) -> float:
         """1 while rigid sway (sideways translation, rotation) is at most ``sway_free`` of the body layer's energy
@@ -399,10 +413,18 @@ class RespirationEstimator:
 
         On a rocking body the rigid fit leaves position-borne flow artefacts (the moving edges, the floor covered
         and uncovered) that vote for the rocking's harmonics and sidebands; the projection removes them, whatever
-        the rocking's frequency, and keeps a breath at another rate. What it cannot separate is withheld: a
-        breath inside the band the body's rigid motion occupies or its harmonics (masked from the vote), a
-        residual peak that is only the flank of that band, and a peak whose intermodulation partner with the
-        rocking (at the rocking's rate minus or plus it) is nearly as strong, since either can be the breath.
+        the rocking's frequency, and keeps a breath at another rate, and most of one inside the rocking's band
+        (dev: the chest cells' residual at the true rate 10-400 times what the same clip leaves without its
+        breath). So the residual votes first with the band left in: a winner inside the band the body's rigid
+        motion occupies or its harmonics is the breath when the residual there is concentrated in the middle
+        of the layer (``BodyMotion.concentration``; what the rigid fit leaves of the body's own motion lives at
+        its moving edges); otherwise the band is masked from the vote. What it cannot separate is withheld: a
+        masked vote's peak that is only the flank of the band (unless the unmasked vote peaks there too), and a
+        peak whose intermodulation partner with the rocking (at the rocking's rate minus or plus it) is nearly
+        as strong, since either can be the breath.
+        A breath inside the band is judged on what the rigid fit leaves of the body (its extent; the projected
+        scene still carries the body's motion there), and its waveform beats with that leftover motion, so a
+        spread or a pause of its counted breaths does not flag the rhythm.
         Only here, not on every window: when the breath itself moves the body layer (a chest filling it), its
         displacement is the breath and the projection would remove it. The confidence terms are computed on
         the scene projected the same way; the rigid sway term is replaced by the band mask (at a breath apart
@@ -426,9 +448,19 @@ class RespirationEstimator:
             near = motion.body_rates(p.body)  # every rate where the body's rigid sideways motion dominates
             for k in (0.5, 2.0, 3.0):  # and the harmonics its flow leaves in the residual
                 near |= np.abs(self._freqs - k * body_rr) <= p.agree_bpm * max(1.0, k)
-        explained = motion.residual_explained.copy()
-        explained[:, near] = 0.0  # what the rigid fit left of the body's own motion is not breathing
-        vote = self._vote(explained, motion.residual_variance, kept_s, survival)
+        free = self._vote(motion.residual_explained, motion.residual_variance, kept_s, survival) if projected \
+            else None  # the residual's vote with the band left in
+        in_band = free is not None and bool(near[free[2]])
+        if free is not None:
+            diagnostics["body_motion"].update({"unmasked_rr_bpm": round(free[0], 2), "unmasked_in_band": in_band,
+                                               "concentration": round(motion.concentration(free[2]), 3)})
+        breath_in_band = in_band and motion.concentration(free[2]) >= p.body.min_concentration
+        if breath_in_band:
+            vote = free
+        else:
+            explained = motion.residual_explained.copy()
+            explained[:, near] = 0.0  # what the rigid fit left of the body's own motion is not breathing
+            vote = self._vote(explained, motion.residual_variance, kept_s, survival)
         if vote is None:
             return self._null(why, spans, diagnostics)
         rr, mask, j, terms = vote
@@ -440,7 +472,8 @@ class RespirationEstimator:
         if projected:
             unmasked = self._vote_mask(motion.residual_explained, motion.residual_variance, kept_s)[2][mask]
             spectrum = unmasked.mean(axis=0)  # the voters' spectrum with the rocking's band left in
-            if is_flank(spectrum, j):
+            own_peak = breath_in_band or (free is not None and abs(free[0] - vote[0]) <= p.agree_bpm)
+            if not own_peak and is_flank(spectrum, j):
                 return self._null(why + " (the residual's peak is the flank of the body's band)", spans, diagnostics)
             rock_bpm = float(self._freqs[int(np.argmax(motion.rigid_energy))])
             partner = intermodulation_ratio(self._freqs, spectrum, j, rock_bpm, kept_s)
@@ -454,8 +487,16 @@ class RespirationEstimator:
                     at_rate.rigid_share > p.body.max_residual_rigid_share:
                 return self._null(why, spans, diagnostics)
             sway = float(motion.sway_share(p.body)[j])
+        if breath_in_band:  # the projected scene still carries the body's own motion in its band: judge the
+            scene = scene.copy()  # extent on what the rigid fit leaves of the body
+            scene[:, motion.body] = motion.residual
         terms.update(self._separation_terms(times, scene, motion.residual[:, mask], j, rr, sway, diagnostics))
         count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
+        if breath_in_band and count is not None and (count.irregular or count.pause):
+            # in the band, the residual waveform beats with what the rigid fit leaves of the body's motion: the
+            # beat spreads the breath intervals, so a spread or a pause is no evidence of an irregular rhythm
+            diagnostics["rhythm_count_beats_with_body_motion"] = count.evidence()
+            count = None
         return self._finish(rr, terms, None, count, spans, diagnostics)
 
     def _finish(self, rr: float, terms: dict[str, float], verdict: RhythmVerdict | None, count: BreathCount | None,

@@ -2,10 +2,10 @@
 
 Why: projecting the body cells' residual off the body's displacement (``displacement_basis``) removes what a
 rocking body's position leaves in the flow, but not everything near the rocking: a breath inside the band
-the rocking occupies is removed with it, a non-rigid sway (a roll, a turn at the hips) leaves harmonics no
+the rocking occupies is partly removed with it, a non-rigid sway (a roll, a turn at the hips) leaves harmonics no
 rigid displacement spans, and a breath seen through a moving view is modulated by it, leaving sidebands at
 the rocking's rate minus and plus the breath's. These are the rates where the residual's vote is not evidence
-of breathing.
+of breathing, unless the residual there is concentrated where a breath is (``BodyMotion.concentration``).
 """
 
 from __future__ import annotations
