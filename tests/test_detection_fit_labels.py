@@ -3,7 +3,6 @@ own renderer's per-pixel owner image it needs (``own_owner``: the scan again wit
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -16,15 +15,7 @@ from lidar_scenes import pose, world  # noqa: E402
 from hardware.sim.lidar import SimLidar  # noqa: E402
 from hardware.sim.world import Box, Casualty  # noqa: E402
 
-BENCH = Path(__file__).resolve().parents[1] / "bench"
-sys.path.insert(0, str(BENCH))
-
-
-def _fit_bench():
-    spec = importlib.util.spec_from_file_location("detection_fit", BENCH / "detection_fit.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from bench import detection_fit as fit  # noqa: E402
 
 
 def test_a_piece_is_a_body_only_if_it_is_mostly_one_person_and_most_of_that_person() -> None:
@@ -32,7 +23,6 @@ def test_a_piece_is_a_body_only_if_it_is_mostly_one_person_and_most_of_that_pers
     pixels still a body (77 % its own); half of person 0 is a fragment (left out), and so is person 0 merged with
     a larger piece of clutter when the person is the commonest owner but under 60 % of it; clutter or ground
     with a few of a person's pixels is a look-alike."""
-    fit = _fit_bench()
     owner = np.concatenate([np.zeros(100, int), np.ones(100, int), np.full(100, 2), np.full(100, -1)])
     person0, clutter, ground = np.arange(100), np.arange(200, 300), np.arange(300, 400)
     assert fit.piece_label(owner, 2, person0) == 1
@@ -48,7 +38,6 @@ def test_the_own_renderers_owner_image_is_each_casualtys_returns_and_labels_its_
     the ground within 0.6 m of the standing one's hip point (1.3 m of the supine one's) is that casualty's (to 1 %;
     592 and 73 returns), none on the crate is anyone's; the standing body's piece is labelled a body and the
     crate's a look-alike."""
-    fit = _fit_bench()
     crate = Box(5.0, -1.0, 0.6, 0.6, 0.9, material="wood")
     people = (Casualty("s", 5.0, 0.0, heading=0.3, posture="standing"), Casualty("l", 8.0, 3.0, heading=1.0, posture="supine"))
     scene, p = world(casualties=people, obstacles=(crate,)), pose()

@@ -3,7 +3,6 @@ feature drops (bench/detection_fit.py)."""
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -16,12 +15,7 @@ sys.path.insert(0, str(BENCH))
 from generator_cv import (FitSettings, generator_of, leave_one_generator_out, piece_weights,  # noqa: E402
                           summary, table)
 
-
-def _fit_bench():
-    spec = importlib.util.spec_from_file_location("detection_fit", BENCH / "detection_fit.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from bench import detection_fit as fit  # noqa: E402
 
 
 def test_scene_keys_name_their_generator() -> None:
@@ -82,7 +76,6 @@ def test_a_dropped_feature_is_never_split_on_and_the_trees_read_the_whole_vector
     """Trees fitted with beam_gap dropped, on pieces whose label is beam_gap alone plus a weak second feature,
     have no node on beam_gap; the kept features keep their FEATURES index, so the model scores full vectors."""
     pytest.importorskip("sklearn")
-    fit = _fit_bench()
     from skills.navigation.body_shape import FEATURES
     rng = np.random.default_rng(1)
     n = 400

@@ -21,6 +21,8 @@ from hardware.sim.ood_lidar.primitives import Box, Capsule, Cylinder, Ellipsoid,
 from hardware.sim.ood_lidar.scenes import SceneSpec, layout_of, render_layout, render_scene, sample_scene
 from skills.navigation.people_detection import ClassicalPeopleDetector
 
+from bench import detection_fit as fit
+
 DETECTOR = ClassicalPeopleDetector()
 
 
@@ -119,19 +121,9 @@ def test_sensor_is_mounted_within_the_spec_s_heights(heights: tuple[float, float
         SceneSpec(seed=0, night=False, sensor_height_m=(2.0, 1.0))
 
 
-def _fit_bench():
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[1] / "bench" / "detection_fit.py"
-    spec = importlib.util.spec_from_file_location("detection_fit", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 def test_the_fit_draws_no_frozen_scene_and_refuses_one() -> None:
     """The training draw shares no seed with frozen set A or B (and reaches a 2 m mount); a frozen seed is refused."""
-    fit = _fit_bench()
     specs = fit.training_specs()
     fit.refuse_frozen_seeds(specs)  # accepted
     assert len(specs) == fit.TRAIN_SCENES and sum(s.sensor_height_m[1] >= 2.0 for s in specs) == fit.TRAIN_HIGH
