@@ -34,8 +34,10 @@ def test_rocking_scene_is_right_or_withheld_never_wrong() -> None:
     assert scene.motion["kind"] == "rocking" and scene.frame_sway
     assert result.rr_bpm is None or abs(result.rr_bpm - truth["rate"]) <= 3.0
     # withheld by the separation, not by chance: the residual's peak is not separable from the body's motion,
-    # or the motion the whole swaying scene shares dwarfs what the projection leaves at it
-    assert result.rr_bpm is None and ("body motion" in result.reason or "every cell shares" in result.reason)
+    # the motion the whole swaying scene shares is at the rate and dwarfs what the projection leaves there, or
+    # the whole scene moves at the rate (its extent)
+    assert result.rr_bpm is None and any(why in result.reason for why in
+                                         ("body motion", "every cell shares", "whole body or scene moves"))
     assert result.arrhythmic is None and result.apnoea is None
     # caught as the body's motion (the residual was voted on): its far parts share it (0.85 here)
     motion = result.diagnostics["body_motion"]

@@ -17,7 +17,8 @@ the locations that breathe and a vote — and fixes what the thesis names as its
 * confidence: one product of terms that say how separable and dominant the breathing is: the share of the
   voting cells' in-band spectral energy at the winning rate, how many voters agree on it, how many voted,
   how much of the window survived, how small the motion every cell shares is against the voters' (a large
-  common motion leaves flow artefacts that vote), and how little of the body layer's energy at the rate is
+  common motion leaves flow artefacts that vote; on a residual projected off the body's displacement, which
+  removes them, only the common motion at the rate counts), and how little of the body layer's energy at the rate is
   rigid sway. Below ``flag_confidence`` neither a rate nor a rhythm flag is returned, below
   ``min_confidence`` no rate, with the reason;
 * irregular rhythm: breaths are counted on the voters' waveform (``breath_count``, a rise and a fall each
@@ -335,11 +336,20 @@ class RespirationEstimator:
         p = self.params
         return float(np.clip((p.sway_max - sway_share) / (p.sway_max - p.sway_free), 0.0, 1.0))
 
-    def _common_ratio(self, times: np.ndarray, velocities: np.ndarray, voters: np.ndarray, j: int) -> float:
+    def _common_ratio(self, times: np.ndarray, velocities: np.ndarray, voters: np.ndarray, j: int,
+                      at_rate_only: bool = False) -> float:
         """In-band energy of the motion every cell shares (camera shake, a swaying scene, a body filling the
         frame) over the mean voter's energy at the rate: flow is not linear, so a large common motion leaves
         artefacts behind that vote. ``times`` (T,) and ``velocities`` (T, cells, 2) as stored, ``voters`` (T, voters, 2) the
-        voters' signals the rate was voted on; NaN marks removed bins."""
+        voters' signals the rate was voted on; NaN marks removed bins.
+
+        The artefacts are where the motion is: a function of the displacement, at the common motion's rates, its
+        harmonics and intermodulations anywhere in the band, so its peak in the band counts. ``at_rate_only``:
+        the voters were projected off the body's displacement (``displacement_basis``), which removes exactly
+        those position-borne traces, and the body's band was masked; what can still vote is the common motion at
+        the voted rate itself, so only its energy there counts (dev, a swaying camera and a swaying scene:
+        with the breath rendered off, the projected residual at the true rate is 1/10-1/30 of the breath's,
+        while the common motion's band peak, at the sway's rate, is 40-80 times its energy at the breath's)."""
         kept = ~np.isnan(velocities).any(axis=(1, 2)) & ~np.isnan(voters).any(axis=(1, 2))
         if kept.sum() < 10 or voters.shape[1] == 0:
             return 0.0
@@ -348,17 +358,20 @@ class RespirationEstimator:
         sums = SpectralSums(self._omega, signals.shape[1])
         sums.add(times[kept], signals)
         explained, _ = sums.power()
-        band_common = float((explained[0] + explained[1]).max())
+        common_energy = explained[0] + explained[1]
+        band_common = float(common_energy[j] if at_rate_only else common_energy.max())
         at_rate = float(explained[2:, j].sum()) / voters.shape[1]
         return band_common / max(at_rate, 1e-12)
 
     def _separation_terms(self, times: np.ndarray, velocities: np.ndarray, voters: np.ndarray, j: int, rr: float,
-                          sway_share: float | None, diagnostics: dict[str, Any]) -> dict[str, float]:
+                          sway_share: float | None, diagnostics: dict[str, Any],
+                          projected: bool = False) -> dict[str, float]:
         """The confidence terms that say how well the breathing at ``rr`` (trial rate ``j``, voted on ``voters``)
-        separates from the nuisance motion: the motion every cell shares, the body's rigid sway (when a body
-        layer was fitted) and how much of the scene moves at the rate (``motion_extent``)."""
+        separates from the nuisance motion: the motion every cell shares (only at the rate when ``projected``:
+        the voters were projected off the body's displacement, ``_common_ratio``), the body's rigid sway (when
+        a body layer was fitted) and how much of the scene moves at the rate (``motion_extent``)."""
         p = self.params
-        common = self._common_ratio(times, velocities, voters, j)
+        common = self._common_ratio(times, velocities, voters, j, at_rate_only=projected)
         extent = rate_extent(rate_pattern(times, velocities, rr / 60.0), self._cell_xy, level=p.extent_level)
         diagnostics["common_motion_ratio"] = round(common, 3)
         diagnostics["rate_extent"] = {"moving_share": round(extent.share, 3), "expansion": round(extent.expansion, 3)}
@@ -467,6 +480,7 @@ class RespirationEstimator:
         at_rate = motion.at(j)
         diagnostics.update({"voting_cells": int(mask.sum()), "raw_rr_bpm": round(rr, 2)})
         diagnostics["body_motion"].update({"residual_rr_bpm": round(rr, 2),
+                                           "residual_concentration": round(motion.concentration(j), 3),
                                            "residual_rigid_share": round(at_rate.rigid_share, 3),
                                            "residual_sway_share": round(float(motion.sway_share(p.body)[j]), 3)})
         if projected:
@@ -490,7 +504,8 @@ class RespirationEstimator:
         if breath_in_band:  # the projected scene still carries the body's own motion in its band: judge the
             scene = scene.copy()  # extent on what the rigid fit leaves of the body
             scene[:, motion.body] = motion.residual
-        terms.update(self._separation_terms(times, scene, motion.residual[:, mask], j, rr, sway, diagnostics))
+        terms.update(self._separation_terms(times, scene, motion.residual[:, mask], j, rr, sway, diagnostics,
+                                            projected=projected))
         count = count_breaths(motion.residual[:, mask], self._store.bin_s, p.count, rr)
         if breath_in_band and count is not None and (count.irregular or count.pause):
             # in the band, the residual waveform beats with what the rigid fit leaves of the body's motion: the
