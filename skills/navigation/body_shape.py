@@ -62,10 +62,9 @@ from skills.navigation.small_stats import mean, mean_rows, median
 
 COARSE_ROWS = 4  # below this many beams on a piece, its silhouette and surface are not measurable
 # The silhouette's features: unmeasured (NaN) below COARSE_ROWS beams or cut by the top of the field of view. The
-# surface's kinks_rel and plane_share_rel are not among them, as they were before detect9 renamed them (the set named
-# the old names, so they stayed measured): two or three beams on a piece still show whether its rows lie on one
-# plane and bend, and the trees use it. Masked again and refitted, by-scene cross-validation missed or kept wrongly
-# 422 pieces against 403 and the own renderer's bench lost 2 bodies a light (bench/data/detection_detect11.txt).
+# surface's kinks_rel and plane_share_rel stay measured: two or three beams still show whether a piece's rows lie
+# on one plane and bend (masked and refitted, the fit and the own renderer's bench got worse:
+# bench/data/detection_detect11.txt).
 SILHOUETTE: frozenset = frozenset({"fill", "outline", "profile", "head"})
 TOP: frozenset = frozenset({"flat_top", "top_relief", "top"})
 # With two or three beams on a piece its top edge is wherever the upper beam crosses it: the column tops are

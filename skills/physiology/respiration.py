@@ -463,11 +463,12 @@ class RespirationEstimator:
                 near |= np.abs(self._freqs - k * body_rr) <= p.agree_bpm * max(1.0, k)
         free = self._vote(motion.residual_explained, motion.residual_variance, kept_s, survival) if projected \
             else None  # the residual's vote with the band left in
-        in_band = free is not None and bool(near[free[2]])
+        breath_in_band = False
         if free is not None:
+            in_band, concentration = bool(near[free[2]]), motion.concentration(free[2])
             diagnostics["body_motion"].update({"unmasked_rr_bpm": round(free[0], 2), "unmasked_in_band": in_band,
-                                               "concentration": round(motion.concentration(free[2]), 3)})
-        breath_in_band = in_band and motion.concentration(free[2]) >= p.body.min_concentration
+                                               "concentration": round(concentration, 3)})
+            breath_in_band = in_band and concentration >= p.body.min_concentration
         if breath_in_band:
             vote = free
         else:
@@ -486,7 +487,7 @@ class RespirationEstimator:
         if projected:
             unmasked = self._vote_mask(motion.residual_explained, motion.residual_variance, kept_s)[2][mask]
             spectrum = unmasked.mean(axis=0)  # the voters' spectrum with the rocking's band left in
-            own_peak = breath_in_band or (free is not None and abs(free[0] - vote[0]) <= p.agree_bpm)
+            own_peak = free is not None and abs(free[0] - rr) <= p.agree_bpm  # the unmasked vote peaks here too
             if not own_peak and is_flank(spectrum, j):
                 return self._null(why + " (the residual's peak is the flank of the body's band)", spans, diagnostics)
             rock_bpm = float(self._freqs[int(np.argmax(motion.rigid_energy))])
