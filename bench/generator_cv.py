@@ -17,6 +17,7 @@ import numpy as np
 
 GENERATORS: tuple[str, ...] = ("ood", "variety", "own")
 OPERATING_LOG_ODDS = 0.25  # ClassicalPeopleDetector's min_log_odds
+POROUS_FROM = 950_000  # scene keys of the varied draw with porous plants (``bench/detection_fit.py``) start here
 
 
 @dataclass(frozen=True)
@@ -25,23 +26,31 @@ class FitSettings:
     ``dropped`` (features the trees may not split on: they stay in the vector, unused), ``monotonic``
     (feature -> +1 if more of it can only make a body likelier, -1 if only less likely), and ``weighting``:
     "own_1.5" counts the own renderer's pieces 1.5 times, the others once; "balanced" gives every generator
-    the same total weight, so none dominates by its number of pieces."""
+    the same total weight, so none dominates by its number of pieces; ``porous_weight`` multiplies the
+    weight of every piece of the varied draw with porous plants (keys from ``POROUS_FROM``)."""
 
     trees: dict
     dropped: frozenset = frozenset()
     monotonic: dict = field(default_factory=dict)
     weighting: str = "own_1.5"
+    porous_weight: float = 1.0
 
     def describe(self) -> str:
         """One line for tables and the model file's ``about``."""
         mono = ", ".join(f"{k} {v:+d}" for k, v in sorted(self.monotonic.items())) or "none"
+        porous = f"; porous draw x{self.porous_weight:g}" if self.porous_weight != 1.0 else ""
         return (f"trees {self.trees}; dropped {sorted(self.dropped) or 'none'}; monotonic {mono}; "
-                f"weighting {self.weighting}")
+                f"weighting {self.weighting}{porous}")
+
+    def weights(self, keys: np.ndarray) -> np.ndarray:
+        """Per-piece training weights of the pieces with scene ``keys``."""
+        keys = np.asarray(keys)
+        return piece_weights(generator_of(keys), self.weighting) * np.where(keys >= POROUS_FROM, self.porous_weight, 1.0)
 
 
 def generator_of(keys: np.ndarray) -> np.ndarray:
     """The generator of each piece from its scene key: own renderer scenes have negative keys, the
-    out-of-family training draw seeds 300000+, its varied draw 920000+ (``bench/detection_fit.py``)."""
+    out-of-family training draw seeds 300000+, its varied draws 920000+ and 950000+ (``bench/detection_fit.py``)."""
     keys = np.asarray(keys)
     return np.where(keys < 0, "own", np.where(keys >= 900_000, "variety", "ood"))
 
@@ -81,7 +90,7 @@ def leave_one_generator_out(fit, x: np.ndarray, y: np.ndarray, keys: np.ndarray,
     out = []
     for g in GENERATORS:
         test = gen == g
-        weight = piece_weights(gen[~test], settings.weighting)
+        weight = settings.weights(keys[~test])
         score = fit(x[~test], y[~test], weight, settings).log_odds(x[test])
         yt = y[test]
         out.append(HeldOut(g, int(yt.sum()), int((1 - yt).sum()), float(np.mean(score[yt == 1] >= threshold)),

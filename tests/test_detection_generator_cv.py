@@ -37,6 +37,18 @@ def test_balanced_weights_give_every_generator_the_same_total() -> None:
         piece_weights(gen, "equal")
 
 
+def test_porous_draw_is_weighted_on_top_of_its_generator() -> None:
+    """The porous varied draw (keys 950000+) is the variety generator's, its pieces weighted by porous_weight
+    times their generator weight; main's settings weigh it like the rest."""
+    keys = np.array([-1, 300_000, 920_000, 950_000, 950_239])
+    assert list(generator_of(keys)) == ["own", "ood", "variety", "variety", "variety"]
+    quarter = FitSettings(trees={}, porous_weight=0.25)
+    assert list(quarter.weights(keys)) == [1.5, 1.0, 1.0, 0.25, 0.25]
+    assert list(FitSettings(trees={}).weights(keys)) == [1.5, 1.0, 1.0, 1.0, 1.0]
+    assert "porous draw x0.25" in quarter.describe() and "porous" not in FitSettings(trees={}).describe()
+    assert fit.SETTINGS.porous_weight == 0.25 and fit.MAIN_SETTINGS.porous_weight == 1.0
+
+
 class _Threshold:
     """A fitted 'model' that scores feature 0 against the midpoint of the training bodies and look-alikes."""
 

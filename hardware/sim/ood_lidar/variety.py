@@ -5,7 +5,10 @@ on them learns that sensor's point density and mount height, and its five clutte
 scene draws its own sensor (32-128 beams, 512-2048 columns, 22-90 degree vertical field, uniform to
 strongly gradient beam spacing, 0.4-2.0 m mount, up to 8 degrees of tilt, noise, dropouts, mixed pixels),
 ground sloping by up to 12 degrees with low mounds on it, and, besides the generator's own families,
-vegetation, furniture, fences and containers. A scene is a pure function of (seed, night).
+vegetation, furniture, fences and containers. A scene is a pure function of (seed, night, porous_share).
+With ``porous_share`` above 0 (off by default, so every earlier draw is unchanged) that share of the scenes
+also holds 1-4 porous plants (``foliage``: shrubs, tall grass, hedges, saplings a beam may pass through),
+drawn from a stream of their own after the rest of the scene's objects.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import numpy as np
 
 from hardware.sim.ood_lidar.beams import BeamModel
 from hardware.sim.ood_lidar.clutter import Clutter, _refl
+from hardware.sim.ood_lidar.foliage import make_foliage
 from hardware.sim.ood_lidar.primitives import Box, Cylinder, Ellipsoid, Shape, frame_from_axis, yaw_rotation
 from hardware.sim.ood_lidar.scenes import (
     PEBBLE_OWNER, Layout, OodScene, SceneSpec, _ground_z, _reach, _seg_dist, render_layout, sample_scene,
@@ -28,11 +32,12 @@ EXTRA_FAMILIES: tuple[str, ...] = ("vegetation", "furniture", "fence", "containe
 class VariedSpec:
     """One varied scene: its seed and lighting (everything else is drawn from the seed); ``person_range_m``
     is the base scene's (a training draw places people beyond the evaluated 2-15 m, so that no range near
-    15 m holds look-alikes alone)."""
+    15 m holds look-alikes alone); ``porous_share`` the chance that the scene also holds porous plants."""
 
     seed: int
     night: bool
     person_range_m: tuple[float, float] = (2.0, 15.0)
+    porous_share: float = 0.0
 
 
 def random_sensor(rng: np.random.Generator) -> BeamModel:
@@ -139,6 +144,11 @@ def make_extra(rng: np.random.Generator, family: str, xy: np.ndarray, owner: int
         kind, shapes = _container(rng, owner, yaw)
     else:
         raise ValueError(f"unknown extra family {family!r}; expected one of {EXTRA_FAMILIES}")
+    return _placed(family, kind, shapes, xy, owner, ground_z)
+
+
+def _placed(family: str, kind: str, shapes: list[Shape], xy: np.ndarray, owner: int, ground_z: float) -> Clutter:
+    """Shapes drawn about the origin, moved to rest on the ground at ``xy``."""
     lowest = max(s.support(np.array([0.0, 0.0, -1.0])) for s in shapes)
     shift = np.array([xy[0], xy[1], ground_z + lowest])
     return Clutter(shapes=tuple(replace(s, centre=s.centre + shift) for s in shapes), family=family, kind=kind,
@@ -176,6 +186,19 @@ def varied_layout(spec: VariedSpec) -> tuple[Layout, BeamModel]:
                 clutter.append(obj)
                 owner += 1
                 break
+    if spec.porous_share > 0.0:
+        plants = np.random.default_rng(np.random.SeedSequence([spec.seed, 0xF011A6E]))
+        if plants.uniform() < spec.porous_share:
+            for _ in range(int(plants.integers(1, 5))):
+                for _try in range(40):
+                    d, az = plants.uniform(1.5, 16.0), plants.uniform(-np.pi, np.pi)
+                    xy = np.array([d * np.cos(az), d * np.sin(az)])
+                    kind, shapes = make_foliage(plants, owner, float(plants.uniform(-np.pi, np.pi)))
+                    obj = _placed("vegetation", kind, shapes, xy, owner, _ground_z(layout.ground, *xy))
+                    if free(xy, _reach(obj, obj.position)):
+                        clutter.append(obj)
+                        owner += 1
+                        break
     mounds = list(layout.pebbles)
     for _ in range(int(rng.integers(0, 8))):  # rough ground: low wide mounds, clear of people and objects
         d, az = rng.uniform(2.0, 18.0), rng.uniform(-np.pi, np.pi)
