@@ -26,6 +26,8 @@ the optical axis that expands and shrinks the image) and ``pulse`` (a mild rocki
 with it: auto-exposure on the whole frame and a shading gradient across the body). And the camera turned
 about its axis (the body lies any way in the image, so the breath lifts the chest in any image direction):
 ``tstill`` (still) and ``turned`` (rocking in any direction across the body, vertical in the image too).
+And ``patterned`` (resp15): irregular breathing patterns drawn from respiratory physiology rather than from
+independent slow/fast/paused phases (see ``PatternedSchedule``).
 """
 
 from __future__ import annotations
@@ -36,9 +38,10 @@ import cv2
 import numpy as np
 
 FAMILIES = ("still", "rocking", "shift", "irregular", "apnoea", "nosignal", "roll", "hips", "camsway", "pulse",
-            "turned", "tstill")
+            "turned", "tstill", "patterned")
 MOTION_FAMILIES = ("rocking", "shift", "roll", "hips", "camsway", "pulse", "turned")  # right or withheld
 RATE_FAMILIES = ("still", "tstill", *MOTION_FAMILIES)  # a regular breath at 7-38 BPM
+ARRHYTHMIC_FAMILIES = ("irregular", "apnoea", "patterned")  # the truth's arrhythmic (and distress 1)
 SEED_BASE = 5_550_000  # disjoint from the tests (< 1000), respiration_eval (900_000+) and the frozen sets
 
 
@@ -67,6 +70,9 @@ def dev_set(per_family: int = 8) -> list[DevClip]:
             duration = float(rng.uniform(10.0, 15.0)) if big or fps > 30 else float(rng.uniform(14.0, 40.0))
             if family in ("irregular", "apnoea"):
                 duration = max(duration, 20.0)
+            if family == "patterned":  # 10-60 s from the clip's own draw, so the shared stream stays as it was
+                seed = SEED_BASE + 1000 * f_index + i
+                duration = float(np.random.default_rng([seed, 15]).uniform(10.0, 25.0 if big or fps > 30 else 60.0))
             clips.append(DevClip(family, SEED_BASE + 1000 * f_index + i, width, height, fps, duration))
     return clips
 
@@ -114,6 +120,7 @@ class BreathSchedule:
             depths.append(float(np.exp((0.25 if family == "irregular" else 0.06) * rng.standard_normal())))
             t += d
         self.starts, self.durs, self.depths = np.array(starts), np.array(durs), np.array(depths)
+        self.splits = np.full(len(starts), 0.4)  # the inhalation's share of each breath
 
     def phase(self, t: float) -> float:
         """Breaths completed by ``t`` (fractional inside a breath, flat during a pause)."""
@@ -130,12 +137,75 @@ class BreathSchedule:
         u = (t - self.starts[i]) / self.durs[i]
         if u >= 1.0:
             return 0.0
-        v = 0.5 * u / 0.4 if u < 0.4 else 0.5 + 0.5 * (u - 0.4) / 0.6
+        a = self.splits[i]
+        v = 0.5 * u / a if u < a else 0.5 + 0.5 * (u - a) / (1.0 - a)
         return self.depths[i] * 0.5 * (1.0 - np.cos(2 * np.pi * v))
 
     def mean_rate_bpm(self, t0: float, t1: float) -> float:
         """Breaths counted per minute over [t0, t1]: what the scorer's average compares against."""
         return 60.0 * (self.phase(t1) - self.phase(t0)) / (t1 - t0)
+
+
+class PatternedSchedule(BreathSchedule):
+    """Irregular breathing as respiratory physiology patterns it, each irregular within its own clip.
+
+    One pattern per clip, among those a clip that long holds at least once (a pattern whose cycle a short
+    clip would not hold is left out of it):
+
+    - ``alternating`` (any clip): tachypnoeic and bradypnoeic phases of 3-6 s strictly alternate, the tidal
+      volume falling as the rate rises (depth ~ 1 / rate multiplier: fast phases shallow, slow phases deep,
+      as the minute ventilation is held); a slow phase may open with a sigh (a breath 2.5x as deep and 1.5x
+      as long, then a 1.5-3 s pause). Arrhythmic: the breath period changes by a factor of 2.5-5 between
+      neighbouring phases, and a clip of 10 s or more holds one phase of each kind.
+    - ``biot`` (clips of 18 s or more): clusters of 2-4 quick breaths (x1.3-1.8 the base rate, depths of their
+      own) separated by pauses of 3-7 s, at least twice the cluster's breath period. Arrhythmic: a cluster and
+      its pause last at most 15 s, so the clip holds a pause.
+    - ``cheyne`` (clips of 30 s or more): Cheyne-Stokes: breaths waxing then waning in depth over 4-9 breaths
+      (at most 18 s), then a pause of 4-7 s. Arrhythmic: the cycle is at most 25 s, so the clip holds a pause
+      between breaths that the waxing depth makes shallow on either side.
+
+    Every breath's inhalation takes 25-60 % of it (the split varies breath to breath) and its period jitters
+    8 %. The truth is ``mean_rate_bpm``: breaths counted over the clip, as for ``BreathSchedule``.
+    """
+
+    def __init__(self, rate_bpm: float, horizon_s: float, rng: np.random.Generator) -> None:
+        kinds = ["alternating"] + (["biot"] if horizon_s >= 19.0 else []) + (["cheyne"] if horizon_s >= 31.0 else [])
+        weights = np.array([1.0, 1.0, 1.5][:len(kinds)])  # the longer patterns fit fewer clips: drawn more often
+        self.pattern = str(rng.choice(kinds, p=weights / weights.sum()))
+        starts, durs, depths = [], [], []
+        t = -float(rng.uniform(0.0, 15.0))  # start anywhere in the pattern's cycle
+
+        def breath(period: float, depth: float) -> float:
+            d = period * float(np.exp(0.08 * rng.standard_normal()))
+            starts.append(t)
+            durs.append(d)
+            depths.append(depth * float(np.exp(0.12 * rng.standard_normal())))
+            return d
+
+        fast = bool(rng.uniform() < 0.5)
+        while t < horizon_s + 5.0:
+            if self.pattern == "alternating":
+                fast = not fast
+                mult = min(float(rng.uniform(1.6, 2.2)), 50.0 / rate_bpm) if fast else \
+                    max(float(rng.uniform(0.45, 0.65)), 6.0 / rate_bpm)
+                end = t + float(rng.uniform(3.0, 6.0))
+                if not fast and rng.uniform() < 0.35:  # a sigh, then a short pause
+                    t += breath(1.5 * 60.0 / rate_bpm, 2.5) + float(rng.uniform(1.5, 3.0))
+                while t < end:
+                    t += breath(60.0 / (rate_bpm * mult), mult ** -1.0)
+            elif self.pattern == "biot":
+                period = 60.0 / (rate_bpm * float(rng.uniform(1.3, 1.8)))
+                for _ in range(int(rng.integers(2, max(2, min(4, int(8.0 / period))) + 1))):
+                    t += breath(period, float(np.exp(0.35 * rng.standard_normal())))
+                t += max(float(rng.uniform(3.0, 7.0)), 2.0 * period)
+            else:
+                period = 60.0 / (rate_bpm * float(rng.uniform(1.2, 1.6)))
+                n = max(4, min(int(rng.integers(5, 10)), int(18.0 / period)))
+                for k in range(n):
+                    t += breath(period, 0.25 + 1.5 * float(np.sin(np.pi * (k + 0.5) / n)))
+                t += float(rng.uniform(4.0, 7.0))
+        self.starts, self.durs, self.depths = np.array(starts), np.array(durs), np.array(depths)
+        self.splits = rng.uniform(0.25, 0.6, len(starts))
 
 
 class DevScene:
@@ -148,7 +218,8 @@ class DevScene:
         self.scale = s
         self.rate_bpm = float(rng.uniform(7.0, 38.0) if clip.family in RATE_FAMILIES
                               else rng.uniform(12.0, 24.0))
-        self.breaths = BreathSchedule(clip.family, self.rate_bpm, clip.duration_s + 1.0, rng)
+        self.breaths = PatternedSchedule(self.rate_bpm, clip.duration_s + 1.0, rng) if clip.family == "patterned" \
+            else BreathSchedule(clip.family, self.rate_bpm, clip.duration_s + 1.0, rng)
         self.close_up = clip.family == "nosignal"
         skin = np.array([rng.uniform(90, 150), rng.uniform(110, 170), rng.uniform(150, 220)])
         cloth = rng.uniform(40, 200, size=3)
@@ -417,6 +488,6 @@ class DevScene:
         if self.close_up:
             return {"rate": None, "arrhythmic": None, "apnoea": None, "distress": None}
         rate = self.breaths.mean_rate_bpm(float(stamps[0]), float(stamps[-1]))
-        irregular = self.clip.family in ("irregular", "apnoea")
+        irregular = self.clip.family in ARRHYTHMIC_FAMILIES
         return {"rate": rate, "arrhythmic": irregular, "apnoea": self.clip.family == "apnoea",
                 "distress": 1 if irregular or not 10.0 <= rate <= 30.0 else 0}

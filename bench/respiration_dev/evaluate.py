@@ -62,8 +62,8 @@ def report(rows: list[dict]) -> None:
         print(f"{family:11s} {len(sel):3d} {100 * np.mean([_right(r) for r in sel]):8.0f}% "
               f"{100 * len(answered) / len(sel):8.0f}% {acc:>9s} {100 * flagged:7.0f}% {100 * apnoea:6.0f}% "
               f"{100 * ok:11.0f}% {100 * bad:12.0f}% {mean_points(_points(r) for r in sel):>12s}")
-    irregular = [r for r in rows if r["clip"].family in ("irregular", "apnoea")]
-    regular = [r for r in rows if r["clip"].family not in ("irregular", "apnoea")]
+    irregular = [r for r in rows if r["truth"]["arrhythmic"] is True]
+    regular = [r for r in rows if r["truth"]["arrhythmic"] is not True]
     print(f"dev arrhythmia caught {100 * np.mean([r['arrhythmic'] is True for r in irregular]):.0f}%, "
           f"false flags {100 * np.mean([r['arrhythmic'] is True for r in regular]):.0f}%")
 
