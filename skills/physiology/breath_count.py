@@ -7,8 +7,9 @@ waveform on one spatial pattern (the cells' pattern at the voted rate, or their 
 the chest's cells move together in slow, fast and paused phases alike, so the pattern holds whatever the
 phase's rate, and how much of the cells' motion it explains (its coherence) says whether the waveform is
 breathing at all. A breath is a rise and a fall each larger than a share of the median breath's swing (a
-hysteresis set by the waveform's own amplitude), so slow, fast and paused phases each count their own
-breaths; the intervals between the turning points are the rhythm's evidence: their spread and the longest
+hysteresis set by the waveform's own amplitude) or whose flow reaches a share of the median breath's flow
+(a fast phase is shallow: tidal volume falls as the rate rises), so slow, fast and paused phases each count
+their own breaths; the intervals between the turning points are the rhythm's evidence: their spread and the longest
 pause, and the pauses long enough to be apnoea are reported as spans.
 """
 
@@ -23,8 +24,9 @@ from scipy.signal import butter, sosfiltfilt
 @dataclass(frozen=True)
 class BreathCountParams:
     """``band_hz``: the waveform's pass band (5-60 BPM). ``swing_share``: a turning point counts once the
-    waveform has moved back this share of the median breath's swing. ``irregular_cv``: breath-period spread
-    (robust coefficient of variation) above which the rhythm is irregular; ``pause_ratio``: a breath period
+    waveform has moved back this share of the median breath's swing (or its flow this share of the median
+    breath's flow swing, halved). ``irregular_cv``: breath-period spread (interquartile range over 1.349 x
+    the median) above which the rhythm is irregular; ``pause_ratio``: a breath period
     this many times the median one (and a pause of at least ``min_pause_s`` beyond it) is a pause; a pause of
     at least ``apnoea_s`` is an apnoea. ``min_coherence``: the share of the cells' band-passed motion the
     waveform must explain before its rhythm is evidence (noise moves the cells each its own way).
@@ -97,12 +99,21 @@ def breathing_waveform(velocities: np.ndarray, bin_s: float, band_hz: tuple[floa
     return wave, float(np.sum(wave ** 2) / total) if total > 0.0 else 0.0
 
 
-def turning_points(wave: np.ndarray, kept: np.ndarray, swing: float) -> np.ndarray:
-    """Indices of the alternating peaks and troughs whose rise and fall each exceed ``swing``."""
+def turning_points(wave: np.ndarray, kept: np.ndarray, swing: float, flow: np.ndarray | None = None,
+                   flow_level: float = np.inf) -> np.ndarray:
+    """Indices of the alternating peaks and troughs whose rise and fall each exceed ``swing``, or (with
+    ``flow``, the waveform's rate of change) whose fall or rise reaches a flow of ``flow_level``.
+
+    Why both: tidal volume falls as the rate rises (a fast phase is shallow, a slow one deep, the flow alike),
+    so a fast shallow breath moves the chest less than a share of the median breath's swing but as fast; a
+    slow breath of ordinary depth, or a drift, moves slowly but far. The flow's level is set by the typical
+    breath's flow, which noise in a pause does not reach.
+    """
     points: list[int] = []
     idx = np.flatnonzero(kept)
     if len(idx) == 0:
         return np.asarray(points, int)
+    fast = np.zeros(len(wave), bool) if flow is None else np.abs(flow) > flow_level
     hi = lo = int(idx[0])
     direction = 0  # +1 rising towards a peak, -1 falling towards a trough, 0 not yet known
     for i in idx:
@@ -111,17 +122,39 @@ def turning_points(wave: np.ndarray, kept: np.ndarray, swing: float) -> np.ndarr
             hi = int(i)
         if w < wave[lo]:
             lo = int(i)
-        if direction >= 0 and wave[hi] - w > swing and (direction > 0 or hi > lo):
+        # the first turning point's earlier extreme may be the window's first sample, which a fast flow just
+        # after it says nothing about: from there the waveform must move the whole swing
+        edge = direction == 0 and idx[0] in (lo, hi)
+        falling = wave[hi] - w > swing or (fast[i] and flow[i] < 0.0 and hi < i and not edge)
+        rising = w - wave[lo] > swing or (fast[i] and flow[i] > 0.0 and lo < i and not edge)
+        if direction >= 0 and falling and (direction > 0 or hi > lo):
             if direction == 0 and lo < hi:
                 points.append(lo)
             points.append(hi)
             direction, lo = -1, int(i)
-        elif direction <= 0 and w - wave[lo] > swing and (direction < 0 or lo > hi):
+        elif direction <= 0 and rising and (direction < 0 or lo > hi):
             if direction == 0 and hi < lo:
                 points.append(hi)
             points.append(lo)
             direction, hi = 1, int(i)
     return np.asarray(points, int)
+
+
+def median_swing(wave: np.ndarray, kept: np.ndarray, share: float, flow: np.ndarray | None = None,
+                 flow_level: float = np.inf) -> float | None:
+    """``share`` of the median breath's swing of ``wave`` (its turning points as ``turning_points`` with
+    ``flow``): the hysteresis follows the typical breath, not the few deepest (from the 5-95 % spread, three
+    times); None when ``wave`` is flat or holds too few turning points."""
+    spread = float(np.percentile(wave[kept], 95) - np.percentile(wave[kept], 5)) if kept.any() else 0.0
+    if spread <= 0.0:
+        return None
+    swing = share * spread
+    for _ in range(3):
+        points = turning_points(wave, kept, swing, flow, flow_level)
+        if len(points) < 3:
+            return None
+        swing = share * float(np.median(np.abs(np.diff(wave[points]))))
+    return swing
 
 
 def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParams,
@@ -131,25 +164,26 @@ def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParam
         return None
     kept = ~np.isnan(velocities).any(axis=(1, 2))
     wave, coherence = breathing_waveform(velocities, bin_s, params.band_hz, rate_bpm)
-    spread = float(np.percentile(wave[kept], 95) - np.percentile(wave[kept], 5)) if kept.any() else 0.0
-    if spread <= 0.0:
+    flow = np.gradient(wave) / bin_s
+    flow_swing = median_swing(flow, kept, params.swing_share)
+    if flow_swing is None:
         return None
-    swing = params.swing_share * spread
-    for _ in range(3):  # the hysteresis follows the median breath's swing, not the few deepest
-        points = turning_points(wave, kept, swing)
-        if len(points) < 3:
-            return None
-        swing = params.swing_share * float(np.median(np.abs(np.diff(wave[points]))))
-    points = turning_points(wave, kept, swing)
+    # a breath's flow swings from inhalation to exhalation: half the flow's hysteresis is its level either way
+    flow_level = 0.5 * flow_swing
+    swing = median_swing(wave, kept, params.swing_share, flow, flow_level)
+    if swing is None:
+        return None
+    points = turning_points(wave, kept, swing, flow, flow_level)
     if 0.5 * (len(points) - 1) < params.min_breaths:
         return None
     times = (points + 0.5) * bin_s
     removed_before = np.cumsum(~kept)  # removed bins up to each bin
     swings = np.abs(np.diff(wave[points]))
     # an interval holding removed bins, or a swing far beyond the median breath's (a shift's step the motion
-    # removal let through), is no evidence of the rhythm either way
-    whole = (removed_before[points[1:]] == removed_before[points[:-1]]) & \
-        (swings <= params.max_swing * float(np.median(swings)))
+    # removal let through), is no evidence of the rhythm either way; the median over the window's time, as a
+    # fast shallow phase holds many small swings and a slow deep one a few large ones
+    typical = weighted_quantile(swings, np.diff(times), 0.5)
+    whole = (removed_before[points[1:]] == removed_before[points[:-1]]) & (swings <= params.max_swing * typical)
     halves = np.diff(times)
     half = float(np.median(halves[whole])) if whole.any() else float(np.median(halves))
     # the part-breaths before the first turning point and after the last, over the kept time only
@@ -160,7 +194,11 @@ def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParam
     if len(periods) == 0:
         return None
     med = float(np.median(periods))
-    cv = 1.4826 * float(np.median(np.abs(periods - med))) / max(med, 1e-9)
+    # the spread from the quartiles: alternating phases make two modes of the period, and a robust spread that
+    # needs half the breaths to spread (the median absolute deviation) sees only the larger mode; a fast phase
+    # holds many breaths, so the slow breaths between are a minority of them
+    q25, q50, q75 = np.percentile(periods, (25.0, 50.0, 75.0))
+    cv = float(q75 - q25) / (1.349 * max(float(q50), 1e-9))
     # a pause: a breath period (peak to peak or trough to trough) that much longer than the median one, or
     # an edge of the window that long without a turning point (half a median period is the breath's own)
     clean = (removed_before[points[0]] == 0, removed_before[-1] == removed_before[points[-1]])
@@ -173,6 +211,13 @@ def count_breaths(velocities: np.ndarray, bin_s: float, params: BreathCountParam
     kept_s = float(kept.sum()) * bin_s
     return BreathCount(float(60.0 * breaths / kept_s), float(breaths), kept_s, cv, longest,
                        cv > params.irregular_cv, bool(pause) or bool(spans), coherence, spans)
+
+
+def weighted_quantile(values: np.ndarray, weights: np.ndarray, q: float) -> float:
+    """The value below which a share ``q`` of the total weight lies (the lower one on a tie)."""
+    order = np.argsort(values)
+    cumulative = np.cumsum(weights[order])
+    return float(values[order][np.searchsorted(cumulative, q * cumulative[-1])])
 
 
 def _apnoea_spans(times: np.ndarray, whole: np.ndarray, med: float, lead: float, tail: float, end_s: float,
