@@ -26,6 +26,13 @@ the optical axis that expands and shrinks the image) and ``pulse`` (a mild rocki
 with it: auto-exposure on the whole frame and a shading gradient across the body). And the camera turned
 about its axis (the body lies any way in the image, so the breath lifts the chest in any image direction):
 ``tstill`` (still) and ``turned`` (rocking in any direction across the body, vertical in the image too).
+
+``hardstill`` (resp16): a still chest under hard imaging, 2-4 of: low light (shot and read noise, a 10-bit ADC
+and a capped gain), defocus, mains flicker through a rolling shutter, a codec-like scheme (key frames and
+skipped blocks) or JPEG at quality 10-30 with 4:2:0 chroma, a plain dark shirt, a small chest (a farther
+camera); 160-720 px, 12-60 fps, 10-60 s, 6-40 BPM, with its own seeds and sizes (``HARD_SEED_BASE``). Its truth
+is None only where no observer could see the breath (``hard_imaging.ideal_observer_snr`` below the Rose
+criterion); none of dev_set(16)'s 16 clips is (their SNR is 54-6033), so every one has a rate to count.
 """
 
 from __future__ import annotations
@@ -35,11 +42,15 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from respiration_dev.hard_imaging import ROSE_SNR, Camera, draw_camera, ideal_observer_snr
+
 FAMILIES = ("still", "rocking", "shift", "irregular", "apnoea", "nosignal", "roll", "hips", "camsway", "pulse",
-            "turned", "tstill")
+            "turned", "tstill", "hardstill")
 MOTION_FAMILIES = ("rocking", "shift", "roll", "hips", "camsway", "pulse", "turned")  # right or withheld
-RATE_FAMILIES = ("still", "tstill", *MOTION_FAMILIES)  # a regular breath at 7-38 BPM
+RATE_FAMILIES = ("still", "tstill", *MOTION_FAMILIES, "hardstill")  # a regular breath at 7-38 BPM (6-40 hard)
 SEED_BASE = 5_550_000  # disjoint from the tests (< 1000), respiration_eval (900_000+) and the frozen sets
+HARD_SEED_BASE = SEED_BASE + 50_000  # hardstill's own seeds and sizes: the same wherever it sits in FAMILIES
+HARD_CONDITIONS = ("dark", "blur", "flicker", "codec", "jpeg", "plain", "small")
 
 
 @dataclass(frozen=True)
@@ -59,6 +70,9 @@ def dev_set(per_family: int = 8) -> list[DevClip]:
     rng = np.random.default_rng(SEED_BASE)
     clips = []
     for f_index, family in enumerate(FAMILIES):
+        if family == "hardstill":
+            clips += _hard_clips(per_family)
+            continue
         for i in range(per_family):
             big = rng.uniform() < 0.15
             width = int(rng.integers(400, 721)) if big else int(rng.integers(160, 240))
@@ -69,6 +83,33 @@ def dev_set(per_family: int = 8) -> list[DevClip]:
                 duration = max(duration, 20.0)
             clips.append(DevClip(family, SEED_BASE + 1000 * f_index + i, width, height, fps, duration))
     return clips
+
+
+def _hard_clips(per_family: int) -> list[DevClip]:
+    """The ``hardstill`` clips: 160-720 px (log-uniform), 12-60 fps, 10-60 s, at most 1200 frames."""
+    rng = np.random.default_rng(HARD_SEED_BASE)
+    clips = []
+    for i in range(per_family):
+        width = int(round(float(np.exp(rng.uniform(np.log(160.0), np.log(720.0))))))
+        height = int(width * rng.uniform(0.56, 0.85)) // 2 * 2
+        fps = float(rng.choice([12.0, 15.0, 20.0]) if width > 400 else rng.choice([12.0, 15.0, 20.0, 25.0, 30.0, 60.0]))
+        duration = min(float(rng.uniform(10.0, 60.0)), 1200.0 / fps)
+        clips.append(DevClip("hardstill", HARD_SEED_BASE + i, width, height, fps, duration))
+    return clips
+
+
+def _plain_cloth(rng: np.random.Generator, h: int, w: int, scale: float) -> np.ndarray:
+    """A plain dark shirt: a faint weave and a few soft folds, little else for the flow to track."""
+    colour = rng.uniform(20.0, 70.0, size=3)
+    small = rng.standard_normal((max(2, int(h / (8 * scale))), max(2, int(w / (8 * scale))))).astype(np.float32)
+    shade = cv2.resize(small, (w, h), interpolation=cv2.INTER_CUBIC)
+    shade *= float(rng.uniform(0.02, 0.06)) / max(float(shade.std()), 1e-6)
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    for _ in range(int(rng.integers(2, 5))):  # a fold: a soft dark ridge along a random line
+        angle, offset = rng.uniform(0, np.pi), rng.uniform(0.2, 0.8) * np.array([w, h])
+        dist = (xx - offset[0]) * np.sin(angle) - (yy - offset[1]) * np.cos(angle)
+        shade -= float(rng.uniform(0.05, 0.2)) * np.exp(-0.5 * (dist / (rng.uniform(1.0, 3.0) * scale)) ** 2)
+    return np.clip(colour[None, None, :] * (1.0 + shade[..., None]), 0, 255).astype(np.float32)
 
 
 def _texture(rng: np.random.Generator, h: int, w: int, colour: np.ndarray, scale: float) -> np.ndarray:
@@ -198,6 +239,73 @@ class DevScene:
             self.motion = self.nonrigid["sway"]
         if clip.family == "turned":  # rocking in any direction across the body
             self.motion["dir"] = float(np.random.default_rng([clip.seed, 778]).uniform(-0.5 * np.pi, 0.5 * np.pi))
+        self.camera: Camera | None = None
+        self.conditions: set[str] = set()
+        self.observer_snr = np.inf
+        if clip.family == "hardstill":
+            self._harden(np.random.default_rng([clip.seed, 1616]), (cx, cy, ax, ay))
+
+    def _harden(self, rng: np.random.Generator, body: tuple[float, float, float, float]) -> None:
+        """``hardstill``: 2-4 hard conditions, a 6-40 BPM breath, and whether any observer could see it.
+
+        "small": the body at 0.35-0.6 of its size (a farther camera), its chest and breath with it, so at 160 px
+        the chest is a few dozen pixels across; "plain": a plain dark shirt (``_plain_cloth``); the others are
+        the camera's (``hard_imaging.draw_camera``). The breath is measurable when the ideal observer's SNR of
+        full inhalation against exhalation reaches the Rose criterion (``hard_imaging``); otherwise the truth
+        is None, as for a clip with no breathing.
+        """
+        clip, s = self.clip, self.scale
+        h, w, pad = clip.height, clip.width, self.pad
+        self.conditions = set(rng.choice(HARD_CONDITIONS, size=int(rng.integers(2, 5)), replace=False).tolist())
+        self.rate_bpm = float(rng.uniform(6.0, 40.0))
+        self.breaths = BreathSchedule("still", self.rate_bpm, clip.duration_s + 1.0, rng)
+        if "plain" in self.conditions:
+            self.body = _plain_cloth(rng, h + 2 * pad, w + 2 * pad, s)
+        if "small" in self.conditions:
+            k = float(rng.uniform(0.35, 0.6))
+            _, _, ax, ay = body
+            cx, cy = pad + self.chest[0], pad + self.chest[1] + 0.3 * k * ay  # the chest in the body's upper half
+            by, bx = np.mgrid[0:h + 2 * pad, 0:w + 2 * pad].astype(np.float32)
+            r = ((bx - cx) / (k * ax)) ** 2 + ((by - cy) / (k * ay)) ** 2
+            self.mask = np.clip((1.0 - r) / 0.15, 0.0, 1.0).astype(np.float32)
+            self.chest_sigma *= k
+            self.breath_px *= k
+        self.camera = draw_camera(rng, clip.fps, self.conditions)
+        self._stamps = self.stamps()
+        self._coded: tuple[int, np.ndarray] | None = None
+        depth = float(np.max(self.breaths.depths))
+        self.observer_snr = ideal_observer_snr(self.camera, self._radiance(0.0, 0.0), self._radiance(0.0, depth),
+                                               clip.fps)
+
+    def _hard_frame(self, t: float) -> np.ndarray:
+        """The camera's frame at ``t``: the optics, the sensor and the coding; an inter frame is coded against
+        the previous decoded frame, rebuilt from the key frame when frames are asked out of order."""
+        cam, fps = self.camera, self.clip.fps
+        n = max(0, int(round(t * fps - 0.15)))
+        if cam.gop <= 0:
+            return cam.code(self._sensed(t))
+        key = n - n % cam.gop
+        if self._coded is not None and self._coded[0] == n:
+            return self._coded[1].copy()
+        if self._coded is not None and key < self._coded[0] < n:
+            m, ref = self._coded
+        else:
+            m, ref = key, cam.code(self._sensed(self._stamp(key)))
+        for i in range(m + 1, n + 1):
+            ref = cam.inter(self._sensed(t if i == n else self._stamp(i)), ref)
+        self._coded = (n, ref)
+        return ref.copy()
+
+    def _stamp(self, index: int) -> float:
+        """The stamp of frame ``index`` (past the clip's end, where a rebuilt GOP may reach, the nominal one)."""
+        return float(self._stamps[index]) if index < len(self._stamps) else (index + 0.15) / self.clip.fps
+
+    def _sensed(self, t: float) -> np.ndarray:
+        """The sensor's picture at ``t`` before coding: the scene under the drifting, flickering light."""
+        amp, drift, ph = self.light
+        radiance = self._radiance(t) * np.float32(1.0 + amp * np.sin(2 * np.pi * drift * t + ph))
+        radiance = self.camera.optics(radiance, t, self.clip.fps)
+        return self.camera.sense(radiance, np.random.default_rng([self.clip.seed, int(round(t * 1000))]))
 
     def _sway(self, rng: np.random.Generator, amp: float) -> dict:
         """A rocking-like periodic motion (unit amplitude x ``amp``) for the non-rigid families."""
@@ -288,6 +396,21 @@ class DevScene:
 
     def frame(self, t: float) -> np.ndarray:
         """The BGR uint8 frame at ``t``."""
+        if self.camera is not None:
+            return self._hard_frame(t)
+        out = self._radiance(t)
+        amp, drift, ph = self.light
+        gain = np.float32(1.0 + amp * np.sin(2 * np.pi * drift * t + ph))
+        if self.clip.family == "pulse":  # auto-exposure hunting with the motion
+            gain *= np.float32(1.0 + self.nonrigid["exposure"] * self._wave(t))
+        noise = np.random.default_rng([self.clip.seed, int(round(t * 1000))]).standard_normal(out.shape, np.float32)
+        out = out * gain + noise * np.float32(self.noise)
+        img = np.clip(out, 0, 255).astype(np.uint8)
+        ok, buf = cv2.imencode(".jpg", img, [int(cv2.IMWRITE_JPEG_QUALITY), self.jpeg])
+        return cv2.imdecode(buf, cv2.IMREAD_COLOR) if ok else img
+
+    def _radiance(self, t: float, wave: float | None = None) -> np.ndarray:
+        """The scene at ``t`` before lighting, noise and coding (float BGR); ``wave`` overrides the breath's."""
         h, w = self.clip.height, self.clip.width
         sx = self.shake_px * float(np.sum(np.sin(2 * np.pi * self.shake_f[0] * t + self.shake_p[0]))) / 2.0
         sy = self.shake_px * float(np.sum(np.sin(2 * np.pi * self.shake_f[1] * t + self.shake_p[1]))) / 2.0
@@ -311,7 +434,7 @@ class DevScene:
             c, s = np.float32(np.cos(-rot)), np.float32(np.sin(-rot))
             ux, uy = x - dx - px, y - dy - py
             bx, by = c * ux - s * uy + px, s * ux + c * uy + py
-        wave = np.float32(self.breaths.wave(t))
+        wave = np.float32(self.breaths.wave(t) if wave is None else wave)
         if self.breath_px > 0.0:  # the chest rises (up in the image) and swells around its centre
             cx, cy = np.float32(self.chest[0]), np.float32(self.chest[1])
             g = np.exp(((bx - cx) ** 2 + (by - cy) ** 2) * np.float32(-0.5 / self.chest_sigma ** 2)) * wave
@@ -326,16 +449,7 @@ class DevScene:
             m = self.nonrigid
             gradient = (self.xx[0] - np.float32(m["axis"][0])) / np.float32(m["half"])
             body = body * (1.0 + np.float32(m["shade"] * self._wave(t, m["shade_lag"])) * gradient)[None, :, None]
-        out = floor + alpha * (body - floor)
-        amp, drift, ph = self.light
-        gain = np.float32(1.0 + amp * np.sin(2 * np.pi * drift * t + ph))
-        if self.clip.family == "pulse":  # auto-exposure hunting with the motion
-            gain *= np.float32(1.0 + self.nonrigid["exposure"] * self._wave(t))
-        noise = np.random.default_rng([self.clip.seed, int(round(t * 1000))]).standard_normal(out.shape, np.float32)
-        out = out * gain + noise * np.float32(self.noise)
-        img = np.clip(out, 0, 255).astype(np.uint8)
-        ok, buf = cv2.imencode(".jpg", img, [int(cv2.IMWRITE_JPEG_QUALITY), self.jpeg])
-        return cv2.imdecode(buf, cv2.IMREAD_COLOR) if ok else img
+        return floor + alpha * (body - floor)
 
     def _roll(self, t: float, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Output pixels -> body texture for a torso rolling about its long (vertical) axis, and the shading.
@@ -414,7 +528,7 @@ class DevScene:
 
     def truth(self, stamps: np.ndarray) -> dict:
         """What a correct answer is: the mean rate (None without breathing), arrhythmic, apnoea, distress."""
-        if self.close_up:
+        if self.close_up or self.observer_snr < ROSE_SNR:  # nothing breathes, or nothing can see it breathe
             return {"rate": None, "arrhythmic": None, "apnoea": None, "distress": None}
         rate = self.breaths.mean_rate_bpm(float(stamps[0]), float(stamps[-1]))
         irregular = self.clip.family in ("irregular", "apnoea")
