@@ -106,3 +106,20 @@ def parabolic_peak(values: np.ndarray, index: int) -> tuple[float, float]:
         return float(index), b
     offset = 0.5 * (a - c) / denom
     return index + offset, b - 0.25 * (a - c) * offset
+
+
+def noise_floor(spectra: np.ndarray) -> np.ndarray:
+    """Each spectrum's noise floor: its median over the band's rates. Why a median of the spectrum itself: the
+    noise (sensor noise, compression, flow error) is measured on the clip, not assumed, and a breath, even an
+    irregular one spread over a third of the band, leaves most rates to the noise. ``spectra`` (signals,
+    rates) -> (signals,)."""
+    return np.median(spectra, axis=1)
+
+
+def detection_level(freqs_bpm: np.ndarray, kept_s: float, false_alarm: float) -> float:
+    """The peak-to-floor ratio that noise alone exceeds with probability ``false_alarm`` somewhere in the band.
+
+    A periodogram value of noise is exponential, so P(value > x * median) = 2^-x at one rate, and the band
+    holds about band x ``kept_s`` / 60 independent rates: x = log2(n / false_alarm)."""
+    n = max(1.0, float(freqs_bpm[-1] - freqs_bpm[0]) * kept_s / 60.0)
+    return float(np.log2(n / false_alarm))
