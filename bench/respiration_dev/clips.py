@@ -35,6 +35,10 @@ skipped blocks) or JPEG at quality 10-30 with 4:2:0 chroma, a plain dark shirt, 
 camera); 160-720 px, 12-60 fps, 10-60 s, 6-40 BPM, with its own seeds and sizes (``HARD_SEED_BASE``). Its truth
 is None only where no observer could see the breath (``hard_imaging.ideal_observer_snr`` below the Rose
 criterion); none of dev_set(16)'s 16 clips is (their SNR is 54-6033), so every one has a rate to count.
+
+``hardrock`` (resp18): the ``rocking`` family's motion (its draw, close-ups and whole-scene sway) under the same
+hard imaging but without mains flicker, 160-720 px, 12-60 fps, 10-60 s, a 7-38 BPM breath, with its own seeds
+(``HARD_ROCK_SEED_BASE``): the frozen sets' rocking differs from dev's in imaging, not only in motion.
 """
 
 from __future__ import annotations
@@ -47,13 +51,16 @@ import numpy as np
 from respiration_dev.hard_imaging import ROSE_SNR, Camera, draw_camera, ideal_observer_snr
 
 FAMILIES = ("still", "rocking", "shift", "irregular", "apnoea", "nosignal", "roll", "hips", "camsway", "pulse",
-            "turned", "tstill", "patterned", "hardstill")
-MOTION_FAMILIES = ("rocking", "shift", "roll", "hips", "camsway", "pulse", "turned")  # right or withheld
+            "turned", "tstill", "patterned", "hardstill", "hardrock")
+MOTION_FAMILIES = ("rocking", "shift", "roll", "hips", "camsway", "pulse", "turned", "hardrock")  # right or withheld
 RATE_FAMILIES = ("still", "tstill", *MOTION_FAMILIES, "hardstill")  # a regular breath at 7-38 BPM (6-40 hard)
 ARRHYTHMIC_FAMILIES = ("irregular", "apnoea", "patterned")  # the truth's arrhythmic (and distress 1)
 SEED_BASE = 5_550_000  # disjoint from the tests (< 1000), respiration_eval (900_000+) and the frozen sets
 HARD_SEED_BASE = SEED_BASE + 50_000  # hardstill's own seeds and sizes: the same wherever it sits in FAMILIES
+HARD_ROCK_SEED_BASE = HARD_SEED_BASE + 10_000  # hardrock's own seeds and sizes
 HARD_CONDITIONS = ("dark", "blur", "flicker", "codec", "jpeg", "plain", "small")
+ROCKING_FAMILIES = ("rocking", "hardrock")  # the rocking motion draw (close-ups, whole-scene sway)
+HARD_FAMILIES = ("hardstill", "hardrock")  # filmed through ``hard_imaging``
 
 
 @dataclass(frozen=True)
@@ -73,8 +80,8 @@ def dev_set(per_family: int = 8) -> list[DevClip]:
     rng = np.random.default_rng(SEED_BASE)
     clips = []
     for f_index, family in enumerate(FAMILIES):
-        if family == "hardstill":
-            clips += _hard_clips(per_family)
+        if family in HARD_FAMILIES:
+            clips += _hard_clips(per_family, family)
             continue
         for i in range(per_family):
             big = rng.uniform() < 0.15
@@ -91,16 +98,17 @@ def dev_set(per_family: int = 8) -> list[DevClip]:
     return clips
 
 
-def _hard_clips(per_family: int) -> list[DevClip]:
-    """The ``hardstill`` clips: 160-720 px (log-uniform), 12-60 fps, 10-60 s, at most 1200 frames."""
-    rng = np.random.default_rng(HARD_SEED_BASE)
+def _hard_clips(per_family: int, family: str = "hardstill") -> list[DevClip]:
+    """A hard family's clips: 160-720 px (log-uniform), 12-60 fps, 10-60 s, at most 1200 frames."""
+    base = HARD_SEED_BASE if family == "hardstill" else HARD_ROCK_SEED_BASE
+    rng = np.random.default_rng(base)
     clips = []
     for i in range(per_family):
         width = int(round(float(np.exp(rng.uniform(np.log(160.0), np.log(720.0))))))
         height = int(width * rng.uniform(0.56, 0.85)) // 2 * 2
         fps = float(rng.choice([12.0, 15.0, 20.0]) if width > 400 else rng.choice([12.0, 15.0, 20.0, 25.0, 30.0, 60.0]))
         duration = min(float(rng.uniform(10.0, 60.0)), 1200.0 / fps)
-        clips.append(DevClip("hardstill", HARD_SEED_BASE + i, width, height, fps, duration))
+        clips.append(DevClip(family, base + i, width, height, fps, duration))
     return clips
 
 
@@ -283,7 +291,7 @@ class DevScene:
             by, bx = np.mgrid[0:h + 2 * pad, 0:w + 2 * pad].astype(np.float32)
             cx, cy = pad + w * rng.uniform(0.4, 0.6), pad + h * rng.uniform(0.45, 0.6)
             ax, ay = w * rng.uniform(0.25, 0.42), h * rng.uniform(0.45, 0.8)
-            if clip.family == "rocking" and np.random.default_rng([clip.seed, 4242]).uniform() < 0.4:
+            if clip.family in ROCKING_FAMILIES and np.random.default_rng([clip.seed, 4242]).uniform() < 0.4:
                 ax, ay = w * 0.75, h * 1.1  # a chest close-up: the rocking body fills most of the frame
             r = ((bx - cx) / ax) ** 2 + ((by - cy) / ay) ** 2
             self.mask = np.clip((1.0 - r) / 0.15, 0.0, 1.0).astype(np.float32)
@@ -299,10 +307,10 @@ class DevScene:
         self.noise = float(rng.uniform(0.5, 4.0))
         self.jpeg = int(rng.choice([35, 50, 70, 85, 95]))
         self.motion = self._motion(rng, clip)
-        close_rocking = clip.family == "rocking" and np.random.default_rng([clip.seed, 4242]).uniform() < 0.4
+        close_rocking = clip.family in ROCKING_FAMILIES and np.random.default_rng([clip.seed, 4242]).uniform() < 0.4
         # the whole scene sways (a stretcher, a swaying camera holder): the rocking's translation moves the
         # floor too, so it is the motion every cell shares; the body keeps its rotation over the floor
-        self.frame_sway = (clip.family == "rocking" and not close_rocking
+        self.frame_sway = (clip.family in ROCKING_FAMILIES and not close_rocking
                            and np.random.default_rng([clip.seed, 4243]).uniform() < 0.45)
         self.nonrigid = self._nonrigid(np.random.default_rng([clip.seed, 777]), (cx - pad, cy - pad, ax, ay)) \
             if clip.family in ("roll", "hips", "camsway", "pulse") else {}
@@ -313,7 +321,7 @@ class DevScene:
         self.camera: Camera | None = None
         self.conditions: set[str] = set()
         self.observer_snr = np.inf
-        if clip.family == "hardstill":
+        if clip.family in HARD_FAMILIES:
             self._harden(np.random.default_rng([clip.seed, 1616]), (cx, cy, ax, ay))
 
     def _harden(self, rng: np.random.Generator, body: tuple[float, float, float, float]) -> None:
@@ -327,9 +335,13 @@ class DevScene:
         """
         clip, s = self.clip, self.scale
         h, w, pad = clip.height, clip.width, self.pad
-        self.conditions = set(rng.choice(HARD_CONDITIONS, size=int(rng.integers(2, 5)), replace=False).tolist())
-        self.rate_bpm = float(rng.uniform(6.0, 40.0))
-        self.breaths = BreathSchedule("still", self.rate_bpm, clip.duration_s + 1.0, rng)
+        if clip.family == "hardrock":  # the rocking's breath (drawn with its motion) under no mains flicker
+            kinds = tuple(c for c in HARD_CONDITIONS if c != "flicker")
+            self.conditions = set(rng.choice(kinds, size=int(rng.integers(2, 5)), replace=False).tolist())
+        else:
+            self.conditions = set(rng.choice(HARD_CONDITIONS, size=int(rng.integers(2, 5)), replace=False).tolist())
+            self.rate_bpm = float(rng.uniform(6.0, 40.0))
+            self.breaths = BreathSchedule("still", self.rate_bpm, clip.duration_s + 1.0, rng)
         if "plain" in self.conditions:
             self.body = _plain_cloth(rng, h + 2 * pad, w + 2 * pad, s)
         if "small" in self.conditions:
@@ -423,7 +435,7 @@ class DevScene:
 
     def _motion(self, rng: np.random.Generator, clip: DevClip) -> dict:
         s = self.scale
-        if clip.family in ("rocking", "turned"):
+        if clip.family in ("rocking", "turned", "hardrock"):
             whole = rng.uniform() < 0.7
             start = 0.0 if whole else float(rng.uniform(1.0, 0.5 * clip.duration_s))
             length = clip.duration_s + 1.0 if whole else float(rng.uniform(4.0, 10.0))
