@@ -38,7 +38,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from skills.physiology.breathing_spectrum import SpectralSums
+from skills.physiology.breathing_spectrum import SpectralSums, noise_floor
 from skills.physiology.displacement_basis import project_off_displacement
 
 
@@ -125,6 +125,21 @@ class BodyMotion:
         inner = float(self.residual_explained[self.inner, j].mean()) if self.inner.any() else 0.0
         outer = float(self.residual_explained[~self.inner, j].mean()) if (~self.inner).any() else 0.0
         return inner / max(outer, 1e-12)
+
+    def noise_relative_concentration(self, j: int) -> float:
+        """``concentration`` at ``j`` over the same inner/outer ratio of the cells' noise (``noise_floor``, each
+        cell's median over the rates): above 1 where the residual at the rate is more central than the layer's
+        noise, below where it is more edge-borne.
+
+        Why: flow noise is not spread evenly over the layer. A plain or dark shirt gives its middle little to
+        track, so its cells' flow is noisier than the textured edges' against the floor (dev ``hardrock``: the
+        noise's own inner/outer ratio 1.5-2.5 over the band), and a rocking's leftover at the moving edges then
+        reads as concentrated (1.3) though it is edge-heavy for that layer (0.77)."""
+        if not self.inner.any() or self.inner.all():
+            return 0.0
+        floor = noise_floor(self.residual_explained)
+        noise = float(floor[self.inner].mean()) / max(float(floor[~self.inner].mean()), 1e-12)
+        return self.concentration(j) / max(noise, 1e-12)
 
     def body_rates(self, params: BodyLayerParams) -> np.ndarray:
         """Bool per trial rate: the rates at which the body layer's motion is its own rigid sideways motion."""

@@ -486,9 +486,13 @@ class RespirationEstimator:
         breath_in_band = False
         if free is not None:
             in_band, concentration = bool(near[free[2]]), motion.concentration(free[2])
+            relative = motion.noise_relative_concentration(free[2])
             diagnostics["body_motion"].update({"unmasked_rr_bpm": round(free[0], 2), "unmasked_in_band": in_band,
-                                               "concentration": round(concentration, 3)})
-            breath_in_band = in_band and concentration >= p.body.min_concentration
+                                               "concentration": round(concentration, 3),
+                                               "noise_relative_concentration": round(relative, 3)})
+            # a rate the body's rigid motion occupies is taken for the breath only when the residual there is
+            # central both outright and against the layer's own noise (a noisy plain middle inflates the first)
+            breath_in_band = in_band and min(concentration, relative) >= p.body.min_concentration
         if breath_in_band:
             vote = free
         else:
@@ -502,6 +506,8 @@ class RespirationEstimator:
         diagnostics.update({"voting_cells": int(mask.sum()), "raw_rr_bpm": round(rr, 2)})
         diagnostics["body_motion"].update({"residual_rr_bpm": round(rr, 2),
                                            "residual_concentration": round(motion.concentration(j), 3),
+                                           "residual_noise_relative_concentration":
+                                               round(motion.noise_relative_concentration(j), 3),
                                            "residual_rigid_share": round(at_rate.rigid_share, 3),
                                            "residual_sway_share": round(float(motion.sway_share(p.body)[j]), 3)})
         if projected:
@@ -510,6 +516,12 @@ class RespirationEstimator:
             own_peak = free is not None and abs(free[0] - rr) <= p.agree_bpm  # the unmasked vote peaks here too
             if not own_peak and is_flank(spectrum, j):
                 return self._null(why + " (the residual's peak is the flank of the body's band)", spans, diagnostics)
+            if motion.noise_relative_concentration(j) < p.body.min_concentration:
+                # a breath is in the layer's middle, the rigid fit's leftover at its edges: a winner more edge-borne
+                # than the layer's own noise is that leftover (beside the band too, where a wandering rocking
+                # reaches past its half-power width)
+                return self._null(why + " (the residual at the rate lives at the layer's edges, not its middle)",
+                                  spans, diagnostics)
             rock_bpm = float(self._freqs[int(np.argmax(motion.rigid_energy))])
             partner = intermodulation_ratio(self._freqs, spectrum, j, rock_bpm, kept_s)
             diagnostics["body_motion"]["intermodulation_ratio"] = round(partner, 3)
