@@ -203,6 +203,26 @@ def _distinct(keys: np.ndarray) -> int:
 
 
 # ---- classical detector ------------------------------------------------------------------------------
+def seen_below(r: np.ndarray, pix: np.ndarray, min_range_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per flat pixel of ``pix``: whether the row below it holds a valid return, and whether that return is
+    nearer by ``OCCLUDER_MARGIN_M`` (whatever of the piece continues downward there is hidden behind it)."""
+    h, w = r.shape
+    flat = r.reshape(-1)
+    below = np.where(pix < (h - 1) * w, flat[np.minimum(pix + w, flat.size - 1)], 0.0)
+    seen = below > min_range_m
+    return seen, seen & (below < flat[pix] - OCCLUDER_MARGIN_M)
+
+
+def occluded_below(lab: np.ndarray, lab_below: np.ndarray, seen: np.ndarray, nearer: np.ndarray, size: int) -> np.ndarray:
+    """Per label, whether most of its bottom-edge pixels (those whose pixel below is not of the label) that have
+    a return below them have a nearer one: the piece's true bottom is unseen, as for a piece cut by the field
+    of view. A return below that is ground or farther shows the piece really ends there; none tells nothing."""
+    edge = lab_below != lab
+    looked = np.bincount(lab, weights=edge & seen, minlength=size)
+    hidden = np.bincount(lab, weights=edge & nearer, minlength=size)
+    return hidden > 0.5 * looked
+
+
 @dataclass(frozen=True)
 class BodyEnvelope:
     """Size limits of a body in one posture: top height and horizontal extents (long and short axis)."""
@@ -222,6 +242,9 @@ REFERENCE_STEP_RAD = 0.0062  # beam and column spacing of the sensor the link di
 # Neighbouring returns link across at least this many gaps between beams (or columns) at their range: a
 # sensor whose beams are spread wider than the link distance allows would see a standing body in slices.
 LINK_GAPS = 1.5
+# A return this much nearer than a piece's lowest one, in the row below it, stands in front of the piece: twice
+# the scan's range noise and the margin ``_top_relief`` uses for the row above.
+OCCLUDER_MARGIN_M = 0.3
 MIN_PART_POINTS = 30  # a part this large is judged on its own even beside a much larger object (a wall)
 
 
@@ -463,10 +486,12 @@ class ClassicalPeopleDetector:
         g = np.take(xyz.reshape(-1, 3), sel, axis=0) @ rot[:2].T
         slack = self._bottom_slack(r.reshape(-1)[sel] * np.maximum(steps - REFERENCE_STEP_RAD, 0.0).astype(np.float32)[sel // r.shape[1]])
         slack[sel // r.shape[1] == r.shape[0] - 1] = np.inf  # on the lowest beam: the ground below it is unseen
+        seen, nearer = seen_below(r, sel, self.min_range_m)
+        below_pix = np.minimum(sel + r.shape[1], r.size - 1)
         lo, hi = min(e.top_m[0] for e in self.envelopes), max(e.top_m[1] for e in self.envelopes)
         reach = max(float(np.hypot(e.long_m[1], e.short_max_m)) for e in self.envelopes)
 
-        def gate(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        def gate(lab: np.ndarray, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             order = np.argsort(lab, kind="stable")
             counts = np.bincount(lab)
             starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
@@ -475,13 +500,16 @@ class ClassicalPeopleDetector:
             for row, v in enumerate((h, -(h - slack), g[:, 0], -g[:, 0], g[:, 1], -g[:, 1])):
                 ext[row, nonempty] = np.maximum.reduceat(v[order], starts[nonempty])
             diag = np.hypot(ext[2] + ext[3], ext[4] + ext[5])
-            sized = (counts >= self.min_points) & (ext[0] >= lo) & (-ext[1] <= self.max_bottom_m) & (diag <= reach * 1.1)
+            below = image.reshape(-1)[below_pix]
+            below[sel >= r.size - r.shape[1]] = -1  # under the lowest beam: no pixel, an edge
+            grounded = (-ext[1] <= self.max_bottom_m) | ((counts >= MIN_PART_POINTS) & occluded_below(lab, below, seen, nearer, counts.size))
+            sized = (counts >= self.min_points) & (ext[0] >= lo) & grounded & (diag <= reach * 1.1)
             return counts, sized, sized & (ext[0] <= hi), order
 
         obj_lab = objects.reshape(-1)[sel]
         part_lab = parts.reshape(-1)[sel]
-        obj_counts, obj_near, obj_ok, obj_order = gate(obj_lab)
-        part_counts, _, part_ok, _ = gate(part_lab)
+        obj_counts, obj_near, obj_ok, obj_order = gate(obj_lab, objects)
+        part_counts, _, part_ok, _ = gate(part_lab, parts)
         bounds = np.concatenate([[0], np.cumsum(obj_counts)])
         has_ok_part = np.zeros(obj_counts.size, dtype=bool)
         has_ok_part[obj_lab[part_ok[part_lab]]] = True
@@ -539,7 +567,8 @@ class ClassicalPeopleDetector:
         shape = self._shape(g[::k, :2], h[::k], rows[::k], cols[::k], r, pixel_step, int(pix.size))
         # A piece on the lowest beam is cut by the bottom of the field of view (a narrow-field sensor passes over
         # the legs of a body close to it): how far above the ground it ends is not seen, so it is not asked.
-        cut_below = int(rows.max()) == r.shape[0] - 1
+        # So is a piece whose bottom edge mostly has a nearer return just below it (legs behind a plant or a box).
+        cut_below = int(rows.max()) == r.shape[0] - 1 or self._occluded(pix, r)
         slack_m = np.inf if cut_below else float(self._bottom_slack(np.float32(shape.range_m * max(pixel_step - REFERENCE_STEP_RAD, 0.0))))
         verdict, envelope = self._judge(shape, slack_m)
         if shape.range_m > self.max_range_m:
@@ -600,6 +629,20 @@ class ClassicalPeopleDetector:
         return ClusterShape(points=points, range_m=rng_m, top_m=top, bottom_m=float(h.min()),
                             long_m=float(a.max() - a.min()), short_m=float(b.max() - b.min()), flat_top=flat,
                             top_relief_m=self._top_relief(h, rho, rows, cols, range_img, pixel_step))
+
+    def _occluded(self, pix: np.ndarray, r: np.ndarray) -> bool:
+        """Whether most of the bottom edge of the piece at flat pixels ``pix`` is hidden behind nearer returns.
+
+        Only a piece of ``MIN_PART_POINTS`` returns is asked: without its bottom a piece lacks the cue that it
+        stands on the ground, and a handful of foliage returns over a nearer plant is what a body's top looks like."""
+        if pix.size < MIN_PART_POINTS:
+            return False
+        srt = pix if np.all(pix[1:] > pix[:-1]) else np.sort(pix)
+        below = srt + r.shape[1]
+        at = np.minimum(np.searchsorted(srt, below), srt.size - 1)
+        inside = srt[at] == below
+        lab = np.zeros(srt.size, dtype=np.int64)
+        return bool(occluded_below(lab, np.where(inside, 0, -1), *seen_below(r, srt, self.min_range_m), 1)[0])
 
     @staticmethod
     def _bottom_slack(beam_gap_m: np.ndarray) -> np.ndarray:
