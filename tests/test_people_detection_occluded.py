@@ -37,5 +37,5 @@ def test_legs_behind_a_nearer_box_are_judged_not_dropped(monkeypatch: pytest.Mon
     found = _found(ClassicalPeopleDetector())
     assert len(found) == 1 and math.hypot(found[0][0] - 8.0, found[0][1]) < 0.3, found
     # without the occlusion test the same piece floats and is never judged
-    monkeypatch.setattr(people_detection, "occluded_below", lambda lab, below, seen, nearer, size: np.zeros(size, dtype=bool))
+    monkeypatch.setattr(people_detection, "occluded_below", lambda lab, lowest, seen, nearer, size: np.zeros(size, dtype=bool))
     assert _found(ClassicalPeopleDetector()) == []

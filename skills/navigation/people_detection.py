@@ -213,13 +213,25 @@ def seen_below(r: np.ndarray, pix: np.ndarray, min_range_m: float) -> tuple[np.n
     return seen, seen & (below < flat[pix] - OCCLUDER_MARGIN_M)
 
 
-def occluded_below(lab: np.ndarray, lab_below: np.ndarray, seen: np.ndarray, nearer: np.ndarray, size: int) -> np.ndarray:
-    """Per label, whether most of its bottom-edge pixels (those whose pixel below is not of the label) that have
-    a return below them have a nearer one: the piece's true bottom is unseen, as for a piece cut by the field
-    of view. A return below that is ground or farther shows the piece really ends there; none tells nothing."""
-    edge = lab_below != lab
-    looked = np.bincount(lab, weights=edge & seen, minlength=size)
-    hidden = np.bincount(lab, weights=edge & nearer, minlength=size)
+def lowest_in_column(lab: np.ndarray, pix: np.ndarray, width: int) -> np.ndarray:
+    """Per flat pixel of ``pix`` (ascending within each label), whether it is its label's lowest in its column:
+    the piece's bottom edge, one pixel per column."""
+    key = lab.astype(np.int64) * width + pix % width
+    order = np.argsort(key, kind="stable")  # pixels ascend, so rows ascend within a (label, column)
+    k = key[order]
+    last = np.ones(k.size, dtype=bool)
+    np.not_equal(k[1:], k[:-1], out=last[:-1])
+    out = np.zeros(k.size, dtype=bool)
+    out[order[last]] = True
+    return out
+
+
+def occluded_below(lab: np.ndarray, lowest: np.ndarray, seen: np.ndarray, nearer: np.ndarray, size: int) -> np.ndarray:
+    """Per label, whether most of its bottom-edge columns that have a return one beam below have a nearer one
+    there: the piece's true bottom is unseen, as for a piece cut by the field of view. A return below that is
+    ground or farther shows the piece really ends there; no return tells nothing."""
+    looked = np.bincount(lab, weights=lowest & seen, minlength=size)
+    hidden = np.bincount(lab, weights=lowest & nearer, minlength=size)
     return hidden > 0.5 * looked
 
 
@@ -487,11 +499,10 @@ class ClassicalPeopleDetector:
         slack = self._bottom_slack(r.reshape(-1)[sel] * np.maximum(steps - REFERENCE_STEP_RAD, 0.0).astype(np.float32)[sel // r.shape[1]])
         slack[sel // r.shape[1] == r.shape[0] - 1] = np.inf  # on the lowest beam: the ground below it is unseen
         seen, nearer = seen_below(r, sel, self.min_range_m)
-        below_pix = np.minimum(sel + r.shape[1], r.size - 1)
         lo, hi = min(e.top_m[0] for e in self.envelopes), max(e.top_m[1] for e in self.envelopes)
         reach = max(float(np.hypot(e.long_m[1], e.short_max_m)) for e in self.envelopes)
 
-        def gate(lab: np.ndarray, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        def gate(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             order = np.argsort(lab, kind="stable")
             counts = np.bincount(lab)
             starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
@@ -500,16 +511,19 @@ class ClassicalPeopleDetector:
             for row, v in enumerate((h, -(h - slack), g[:, 0], -g[:, 0], g[:, 1], -g[:, 1])):
                 ext[row, nonempty] = np.maximum.reduceat(v[order], starts[nonempty])
             diag = np.hypot(ext[2] + ext[3], ext[4] + ext[5])
-            below = image.reshape(-1)[below_pix]
-            below[sel >= r.size - r.shape[1]] = -1  # under the lowest beam: no pixel, an edge
-            grounded = (-ext[1] <= self.max_bottom_m) | ((counts >= MIN_PART_POINTS) & occluded_below(lab, below, seen, nearer, counts.size))
-            sized = (counts >= self.min_points) & (ext[0] >= lo) & grounded & (diag <= reach * 1.1)
+            fits = (counts >= self.min_points) & (ext[0] >= lo) & (diag <= reach * 1.1)
+            grounded = -ext[1] <= self.max_bottom_m
+            ask = fits & ~grounded & (counts >= MIN_PART_POINTS)  # see _occluded
+            m = ask[lab]
+            if m.any():
+                grounded = grounded | (ask & occluded_below(lab[m], lowest_in_column(lab[m], sel[m], r.shape[1]), seen[m], nearer[m], counts.size))
+            sized = fits & grounded
             return counts, sized, sized & (ext[0] <= hi), order
 
         obj_lab = objects.reshape(-1)[sel]
         part_lab = parts.reshape(-1)[sel]
-        obj_counts, obj_near, obj_ok, obj_order = gate(obj_lab, objects)
-        part_counts, _, part_ok, _ = gate(part_lab, parts)
+        obj_counts, obj_near, obj_ok, obj_order = gate(obj_lab)
+        part_counts, _, part_ok, _ = gate(part_lab)
         bounds = np.concatenate([[0], np.cumsum(obj_counts)])
         has_ok_part = np.zeros(obj_counts.size, dtype=bool)
         has_ok_part[obj_lab[part_ok[part_lab]]] = True
@@ -631,18 +645,16 @@ class ClassicalPeopleDetector:
                             top_relief_m=self._top_relief(h, rho, rows, cols, range_img, pixel_step))
 
     def _occluded(self, pix: np.ndarray, r: np.ndarray) -> bool:
-        """Whether most of the bottom edge of the piece at flat pixels ``pix`` is hidden behind nearer returns.
+        """Whether most of the bottom edge of the piece at flat pixels ``pix`` is hidden behind nearer returns
+        (``occluded_below``).
 
         Only a piece of ``MIN_PART_POINTS`` returns is asked: without its bottom a piece lacks the cue that it
         stands on the ground, and a handful of foliage returns over a nearer plant is what a body's top looks like."""
         if pix.size < MIN_PART_POINTS:
             return False
         srt = pix if np.all(pix[1:] > pix[:-1]) else np.sort(pix)
-        below = srt + r.shape[1]
-        at = np.minimum(np.searchsorted(srt, below), srt.size - 1)
-        inside = srt[at] == below
         lab = np.zeros(srt.size, dtype=np.int64)
-        return bool(occluded_below(lab, np.where(inside, 0, -1), *seen_below(r, srt, self.min_range_m), 1)[0])
+        return bool(occluded_below(lab, lowest_in_column(lab, srt, r.shape[1]), *seen_below(r, srt, self.min_range_m), 1)[0])
 
     @staticmethod
     def _bottom_slack(beam_gap_m: np.ndarray) -> np.ndarray:
