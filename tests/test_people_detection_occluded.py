@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from hardware.frames import LidarFrame
 from hardware.sim.lidar import SimLidar
 from hardware.sim.world import Box, Casualty
 from skills.navigation import people_detection
@@ -21,7 +22,7 @@ PERSON = Casualty("p", 8.0, 0.0, heading=1.2, posture="standing")
 BOX = Box(6.0, 0.0, 0.4, 1.2, 1.1, material="wood")
 
 
-def _scan():
+def _scan() -> LidarFrame:
     return SimLidar(world((PERSON,), (BOX,)), seed=3).scan(pose(), 0.0)
 
 
