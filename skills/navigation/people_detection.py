@@ -203,38 +203,6 @@ def _distinct(keys: np.ndarray) -> int:
 
 
 # ---- classical detector ------------------------------------------------------------------------------
-def seen_below(r: np.ndarray, pix: np.ndarray, min_range_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per flat pixel of ``pix``: whether the row below it holds a valid return, and whether that return is
-    nearer by ``OCCLUDER_MARGIN_M`` (whatever of the piece continues downward there is hidden behind it)."""
-    h, w = r.shape
-    flat = r.reshape(-1)
-    below = np.where(pix < (h - 1) * w, flat[np.minimum(pix + w, flat.size - 1)], 0.0)
-    seen = below > min_range_m
-    return seen, seen & (below < flat[pix] - OCCLUDER_MARGIN_M)
-
-
-def lowest_in_column(lab: np.ndarray, pix: np.ndarray, width: int) -> np.ndarray:
-    """Per flat pixel of ``pix`` (ascending within each label), whether it is its label's lowest in its column:
-    the piece's bottom edge, one pixel per column."""
-    key = lab.astype(np.int64) * width + pix % width
-    order = np.argsort(key, kind="stable")  # pixels ascend, so rows ascend within a (label, column)
-    k = key[order]
-    last = np.ones(k.size, dtype=bool)
-    np.not_equal(k[1:], k[:-1], out=last[:-1])
-    out = np.zeros(k.size, dtype=bool)
-    out[order[last]] = True
-    return out
-
-
-def occluded_below(lab: np.ndarray, lowest: np.ndarray, seen: np.ndarray, nearer: np.ndarray, size: int) -> np.ndarray:
-    """Per label, whether most of its bottom-edge columns that have a return one beam below have a nearer one
-    there: the piece's true bottom is unseen, as for a piece cut by the field of view. A return below that is
-    ground or farther shows the piece really ends there; no return tells nothing."""
-    looked = np.bincount(lab, weights=lowest & seen, minlength=size)
-    hidden = np.bincount(lab, weights=lowest & nearer, minlength=size)
-    return hidden > 0.5 * looked
-
-
 @dataclass(frozen=True)
 class BodyEnvelope:
     """Size limits of a body in one posture: top height and horizontal extents (long and short axis)."""
@@ -254,9 +222,6 @@ REFERENCE_STEP_RAD = 0.0062  # beam and column spacing of the sensor the link di
 # Neighbouring returns link across at least this many gaps between beams (or columns) at their range: a
 # sensor whose beams are spread wider than the link distance allows would see a standing body in slices.
 LINK_GAPS = 1.5
-# A return this much nearer than a piece's lowest one, in the row below it, stands in front of the piece: twice
-# the scan's range noise and the margin ``_top_relief`` uses for the row above.
-OCCLUDER_MARGIN_M = 0.3
 MIN_PART_POINTS = 30  # a part this large is judged on its own even beside a much larger object (a wall)
 
 
@@ -498,7 +463,6 @@ class ClassicalPeopleDetector:
         g = np.take(xyz.reshape(-1, 3), sel, axis=0) @ rot[:2].T
         slack = self._bottom_slack(r.reshape(-1)[sel] * np.maximum(steps - REFERENCE_STEP_RAD, 0.0).astype(np.float32)[sel // r.shape[1]])
         slack[sel // r.shape[1] == r.shape[0] - 1] = np.inf  # on the lowest beam: the ground below it is unseen
-        seen, nearer = seen_below(r, sel, self.min_range_m)
         lo, hi = min(e.top_m[0] for e in self.envelopes), max(e.top_m[1] for e in self.envelopes)
         reach = max(float(np.hypot(e.long_m[1], e.short_max_m)) for e in self.envelopes)
 
@@ -511,13 +475,7 @@ class ClassicalPeopleDetector:
             for row, v in enumerate((h, -(h - slack), g[:, 0], -g[:, 0], g[:, 1], -g[:, 1])):
                 ext[row, nonempty] = np.maximum.reduceat(v[order], starts[nonempty])
             diag = np.hypot(ext[2] + ext[3], ext[4] + ext[5])
-            fits = (counts >= self.min_points) & (ext[0] >= lo) & (diag <= reach * 1.1)
-            grounded = -ext[1] <= self.max_bottom_m
-            ask = fits & ~grounded & (counts >= MIN_PART_POINTS)  # see _occluded
-            m = ask[lab]
-            if m.any():
-                grounded = grounded | (ask & occluded_below(lab[m], lowest_in_column(lab[m], sel[m], r.shape[1]), seen[m], nearer[m], counts.size))
-            sized = fits & grounded
+            sized = (counts >= self.min_points) & (ext[0] >= lo) & (-ext[1] <= self.max_bottom_m) & (diag <= reach * 1.1)
             return counts, sized, sized & (ext[0] <= hi), order
 
         obj_lab = objects.reshape(-1)[sel]
@@ -581,8 +539,7 @@ class ClassicalPeopleDetector:
         shape = self._shape(g[::k, :2], h[::k], rows[::k], cols[::k], r, pixel_step, int(pix.size))
         # A piece on the lowest beam is cut by the bottom of the field of view (a narrow-field sensor passes over
         # the legs of a body close to it): how far above the ground it ends is not seen, so it is not asked.
-        # So is a piece whose bottom edge mostly has a nearer return just below it (legs behind a plant or a box).
-        cut_below = int(rows.max()) == r.shape[0] - 1 or self._occluded(pix, r)
+        cut_below = int(rows.max()) == r.shape[0] - 1
         slack_m = np.inf if cut_below else float(self._bottom_slack(np.float32(shape.range_m * max(pixel_step - REFERENCE_STEP_RAD, 0.0))))
         verdict, envelope = self._judge(shape, slack_m)
         if shape.range_m > self.max_range_m:
@@ -643,18 +600,6 @@ class ClassicalPeopleDetector:
         return ClusterShape(points=points, range_m=rng_m, top_m=top, bottom_m=float(h.min()),
                             long_m=float(a.max() - a.min()), short_m=float(b.max() - b.min()), flat_top=flat,
                             top_relief_m=self._top_relief(h, rho, rows, cols, range_img, pixel_step))
-
-    def _occluded(self, pix: np.ndarray, r: np.ndarray) -> bool:
-        """Whether most of the bottom edge of the piece at flat pixels ``pix`` is hidden behind nearer returns
-        (``occluded_below``).
-
-        Only a piece of ``MIN_PART_POINTS`` returns is asked: without its bottom a piece lacks the cue that it
-        stands on the ground, and a handful of foliage returns over a nearer plant is what a body's top looks like."""
-        if pix.size < MIN_PART_POINTS:
-            return False
-        srt = pix if np.all(pix[1:] > pix[:-1]) else np.sort(pix)
-        lab = np.zeros(srt.size, dtype=np.int64)
-        return bool(occluded_below(lab, lowest_in_column(lab, srt, r.shape[1]), *seen_below(r, srt, self.min_range_m), 1)[0])
 
     @staticmethod
     def _bottom_slack(beam_gap_m: np.ndarray) -> np.ndarray:
