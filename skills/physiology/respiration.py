@@ -21,10 +21,6 @@ the locations that breathe and a vote — and fixes what the thesis names as its
   removes them, only the common motion at the rate counts), and how little of the body layer's energy at the rate is
   rigid sway. Below ``flag_confidence`` neither a rate nor a rhythm flag is returned, below
   ``min_confidence`` no rate, with the reason;
-* mains flicker: a lamp pulsing at 100/120 Hz, read by a rolling shutter, rolls brightness bands slowly down the
-  frame, and the flow reads them as vertical motion at their frame-rate alias and its harmonics. The band
-  pattern is found from each frame's row profile of brightness (``mains_flicker``: one line, the same in every
-  column strip, its phase turning down the frame) and those rates are removed from the vote;
 * irregular rhythm: breaths are counted on the voters' waveform (``breath_count``, a rise and a fall each
   beyond a share of the median breath's swing). When that waveform is one coherent motion of the voters, the
   breath periods' spread or a pause flags the rhythm and a long pause is an apnoea (its spans reported);
@@ -57,7 +53,6 @@ from skills.physiology.breath_count import BreathCount, BreathCountParams, count
 from skills.physiology.breathing_spectrum import SpectralSums, detection_level, noise_floor, parabolic_peak
 from skills.physiology.cell_store import CellStore
 from skills.physiology.displacement_basis import project_off_displacement
-from skills.physiology.mains_flicker import FlickerParams, RowBrightness
 from skills.physiology.motion_extent import rate_extent, rate_pattern
 from skills.physiology.motion_separation import LargeMotionDetector, MotionSeparationParams, merge_spans
 from skills.physiology.respiration_common import FarnebackParams, FrameChecks, RespirationResult, Roi, prepare_gray
@@ -124,7 +119,6 @@ class RobustParams:
     expansion_scale: float = 0.04
     store_bin_s: float = 0.2
     false_alarm: float = 0.05
-    flicker: FlickerParams = field(default_factory=FlickerParams)
 
     def __post_init__(self) -> None:
         if not 0.0 < self.rr_min_bpm < self.rr_max_bpm:
@@ -176,7 +170,6 @@ class RespirationEstimator:
         self._pairs = 0
         self._store: CellStore | None = None
         self._cell_xy = np.empty((0, 2))
-        self._rows = RowBrightness(p.flicker)
 
     # ------------------------------------------------------------------ streaming
     def push(self, stamp: float, image: np.ndarray) -> None:
@@ -189,7 +182,6 @@ class RespirationEstimator:
         self._prev, self._prev_stamp = gray, stamp
         if self._t0 is None:
             self._start(gray, stamp)
-        self._rows.add(gray)
         assert self._detector is not None
         dt = stamp - prev_stamp
         if prev is None or prev.shape != gray.shape or dt > p.max_gap_s:
@@ -305,10 +297,6 @@ class RespirationEstimator:
         explained, variance = cell_power(total)
         if variance.max() <= 1e-9:
             return self._null("no motion at all in the window (static scene)", spans, diagnostics)
-        flicker = self._flicker_rates(diagnostics)
-        if flicker.any():  # the lamp's rolling bands, read as vertical motion, are no candidate rate
-            explained = explained.copy()
-            explained[:, flicker] = 0.0
         vote = self._vote(explained, variance, kept_s, survival)
         if vote is None:
             mask_n = int(self._vote_mask(explained, variance, kept_s)[0].sum())
@@ -345,21 +333,6 @@ class RespirationEstimator:
             if separated.rr_bpm is not None:
                 return separated
         return direct
-
-    def _flicker_rates(self, diagnostics: dict[str, Any]) -> np.ndarray:
-        """The trial rates (a mask) within ``agree_bpm``, or the window's resolution (a periodogram's main lobe:
-        the harmonics' flow is only that sharp), of the mains flicker's harmonics folded by the frame rate
-        (``mains_flicker``); none when no rolling band pattern is detected."""
-        p = self.params
-        line = self._rows.line()
-        if line is None:
-            return np.zeros(len(self._freqs), bool)
-        rates = line.rates_bpm(1.0 / self._mean_dt, p.flicker.harmonics)
-        diagnostics["mains_flicker"] = {"alias_cycles_per_frame": round(line.alias, 4), "depth": round(line.depth, 4),
-                                        "coherence": round(line.coherence, 3), "snr": round(line.snr, 1),
-                                        "rates_bpm": [round(float(r), 2) for r in rates]}
-        width = max(p.agree_bpm, 60.0 / max(self._pairs * self._mean_dt, 1e-6))  # and the window's resolution
-        return (np.abs(self._freqs[:, None] - rates[None, :]) <= width).any(axis=1)
 
     def _sway_term(self, sway_share: float) -> float:
         """1 while rigid sway (sideways translation, rotation) is at most ``sway_free`` of the body layer's energy
@@ -648,7 +621,7 @@ class RespirationEstimator:
         sums = [self._total, self._block, *self._ring, *self._segment_sums.values()]
         pending = sum(values.nbytes for _, values, _ in self._pending) + sum(y.nbytes for y in self._batch_y)
         store = self._store.nbytes if self._store is not None else 0
-        return sum(s.nbytes for s in sums if s is not None) + pending + store + self._rows.nbytes
+        return sum(s.nbytes for s in sums if s is not None) + pending + store
 
     @property
     def _mean_dt(self) -> float:
