@@ -114,12 +114,3 @@ def noise_floor(spectra: np.ndarray) -> np.ndarray:
     irregular one spread over a third of the band, leaves most rates to the noise. ``spectra`` (signals,
     rates) -> (signals,)."""
     return np.median(spectra, axis=1)
-
-
-def detection_level(freqs_bpm: np.ndarray, kept_s: float, false_alarm: float) -> float:
-    """The peak-to-floor ratio that noise alone exceeds with probability ``false_alarm`` somewhere in the band.
-
-    A periodogram value of noise is exponential, so P(value > x * median) = 2^-x at one rate, and the band
-    holds about band x ``kept_s`` / 60 independent rates: x = log2(n / false_alarm)."""
-    n = max(1.0, float(freqs_bpm[-1] - freqs_bpm[0]) * kept_s / 60.0)
-    return float(np.log2(n / false_alarm))

@@ -50,7 +50,7 @@ from skills.physiology.arrhythmia import (ArrhythmiaParams, RhythmVerdict, Segme
                                           segment_spectrum)
 from skills.physiology.body_layer import BodyLayerParams, BodyMotion, separate_body_motion, slow_hz
 from skills.physiology.breath_count import BreathCount, BreathCountParams, count_breaths
-from skills.physiology.breathing_spectrum import SpectralSums, detection_level, noise_floor, parabolic_peak
+from skills.physiology.breathing_spectrum import SpectralSums, parabolic_peak
 from skills.physiology.cell_store import CellStore
 from skills.physiology.displacement_basis import project_off_displacement
 from skills.physiology.motion_extent import rate_extent, rate_pattern
@@ -85,10 +85,7 @@ class RobustParams:
     direction. The share is discounted by how much of the moving cells' energy one isotropic expansion
     explains, reaching none at ``expansion_scale``: the simulator's chest filling the frame moves 0.25-0.65 of
     the cells but swells (0.024-0.065 of their energy), rocking does not (under 0.015 on the dev generator).
-    ``min_survival`` the share of the window that must survive motion removal. ``false_alarm``: a voter's peak
-    counts in the concentration terms (agreement, share at the rate) when noise alone would clear its own
-    noise floor that far with this probability (``breathing_spectrum.detection_level``); a voter peaking on
-    sensor or coding noise is no vote for or against a rate.
+    ``min_survival`` the share of the window that must survive motion removal.
     """
 
     analysis_width: int = 160
@@ -118,7 +115,6 @@ class RobustParams:
     extent_max: float = 0.4
     expansion_scale: float = 0.04
     store_bin_s: float = 0.2
-    false_alarm: float = 0.05
 
     def __post_init__(self) -> None:
         if not 0.0 < self.rr_min_bpm < self.rr_max_bpm:
@@ -414,29 +410,13 @@ class RespirationEstimator:
         spectrum = voters.mean(axis=0)
         j = int(np.argmax(spectrum))
         rr = float(self._freqs[0] + parabolic_peak(spectrum, j)[0] * (self._freqs[1] - self._freqs[0]))
-        agree = np.abs(self._freqs[idx[mask]] - rr) <= p.agree_bpm
-        counted = self._detected(voters, idx[mask], kept_s)
-        if counted.sum() < 3:  # as few as the vote needs: the floor is the breathing's own spread, not noise
-            counted[:] = True
         terms = {
-            "voters disagree on the rate": float(np.mean(agree[counted])),
-            "little of the band's motion energy is at the rate": min(1.0, float(np.median(voters[counted, j])) / 0.4),
+            "voters disagree on the rate": float(np.mean(np.abs(self._freqs[idx[mask]] - rr) <= p.agree_bpm)),
+            "little of the band's motion energy is at the rate": min(1.0, float(np.median(voters[:, j])) / 0.4),
             "few cells voted": min(1.0, float(mask.sum()) / max(3.0, (1.0 - p.percentile / 100.0) * len(idx))),
             "much of the window was removed": min(1.0, survival / 0.8),
         }
         return rr, mask, j, terms
-
-    def _detected(self, voters: np.ndarray, peaks: np.ndarray, kept_s: float) -> np.ndarray:
-        """Which voters' peaks (at ``peaks`` of their share spectra ``voters``) stand out of their own noise floor.
-
-        Why: sensor noise, compression and flow error spread energy over the band whatever moves; on a dark,
-        coarsely coded clip the cells that do not breathe peak on that noise (flow noise rises across the
-        band, so at its top) and pass the vote's share gate. Such a voter has no rate to agree or disagree with
-        and no concentration to speak of, so the concentration terms are judged on the voters whose peak
-        clears their floor (``noise_floor``, measured on each voter's spectrum) at ``false_alarm``
-        (``detection_level``); the vote itself is unchanged."""
-        level = detection_level(self._freqs, kept_s, self.params.false_alarm)
-        return voters[np.arange(len(peaks)), peaks] >= level * noise_floor(voters)
 
     def _separated(self, motion: BodyMotion, times: np.ndarray, velocities: np.ndarray, body_rr: float, kept_s: float,
                    survival: float, spans: tuple[tuple[float, float], ...],
