@@ -116,6 +116,12 @@ def evaluate_dev(detector: PeopleDetector, entries: list[tuple[VariedSpec, str]]
     return rows, by_tag
 
 
+def tag_lines(by_tag: dict[str, list[int]]) -> list[str]:
+    """One line per sensor tag: recall, precision and the counts behind them."""
+    return [f"  {tag:<12} recall {tp / max(tp + fn, 1):.3f}  precision {tp / max(tp + fp, 1):.3f}  TP/FN/FP {tp}/{fn}/{fp}"
+            for tag, (tp, fn, fp) in sorted(by_tag.items())]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--freeze", action="store_true", help="write the dev-set manifest (refused if one exists)")
@@ -138,8 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     rows, by_tag = evaluate_dev(ClassicalPeopleDetector(peel=not args.no_peel), read_dev(), listing, ceiling)
     print("dev set (hardware.sim.ood_lidar.variety): a sensor of its own per scene, slopes, mounds, extra look-alike families")
     print("\n".join(_ood_table({"dev": rows})))
-    for tag, (tp, fn, fp) in sorted(by_tag.items()):
-        print(f"  {tag:<12} recall {tp / max(tp + fn, 1):.3f}  precision {tp / max(tp + fp, 1):.3f}  TP/FN/FP {tp}/{fn}/{fp}")
+    print("\n".join(tag_lines(by_tag)))
     if ceiling is not None:
         print(f"segmentation ceiling: a clean piece holds >= {CLEAN_SHARE:.0%} of the person's returns, <= {CLEAN_SHARE:.0%} of its own foreign")
         print("\n".join(ceiling.table()))

@@ -22,7 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from detection_dev import evaluate_dev  # noqa: E402
+from detection_dev import evaluate_dev, tag_lines  # noqa: E402
 from detection_eval import _ood_table  # noqa: E402
 from hardware.sim.ood_lidar.frozen import range_checksum  # noqa: E402
 from hardware.sim.ood_lidar.variety import VariedSpec, render_varied  # noqa: E402
@@ -66,8 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     rows, by_tag = evaluate_dev(ClassicalPeopleDetector(), read_porous(), listing)
     print(f"dev-porous set (hardware.sim.ood_lidar.variety, porous plants in {POROUS_SHARE:.0%} of the scenes)")
     print("\n".join(_ood_table({"dev": rows})))
-    for tag, (tp, fn, fp) in sorted(by_tag.items()):
-        print(f"  {tag:<12} recall {tp / max(tp + fn, 1):.3f}  precision {tp / max(tp + fp, 1):.3f}  TP/FN/FP {tp}/{fn}/{fp}")
+    print("\n".join(tag_lines(by_tag)))
     if listing is not None:
         print("misses and false alarms:")
         print("\n".join(listing))
