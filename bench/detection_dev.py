@@ -24,6 +24,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -122,6 +123,26 @@ def tag_lines(by_tag: dict[str, list[int]]) -> list[str]:
             for tag, (tp, fn, fp) in sorted(by_tag.items())]
 
 
+def freeze(manifest: Path, about: str, scenes: Callable[[], list[dict]]) -> int:
+    """Write a frozen set's manifest once (``scenes`` renders them only then); exit status 2 if it exists."""
+    if manifest.exists():
+        print(f"{manifest} exists: a frozen set is never re-frozen", file=sys.stderr)
+        return 2
+    manifest.write_text(json.dumps({"about": about, "scenes": scenes()}, indent=1) + "\n")
+    print(f"wrote {manifest}")
+    return 0
+
+
+def print_diagnosis(ceiling: CeilingTally | None, listing: list[str] | None) -> None:
+    """The segmentation ceiling's table and the miss / false-alarm listing, for whichever was asked for."""
+    if ceiling is not None:
+        print(f"segmentation ceiling: a clean piece holds >= {CLEAN_SHARE:.0%} of the person's returns, <= {CLEAN_SHARE:.0%} of its own foreign")
+        print("\n".join(ceiling.table()))
+    if listing is not None:
+        print("misses and false alarms:")
+        print("\n".join(listing))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--freeze", action="store_true", help="write the dev-set manifest (refused if one exists)")
@@ -130,27 +151,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-peel", action="store_true", help="judge without peeling obstacles' faces off (surface_peel)")
     args = parser.parse_args(argv)
     if args.freeze:
-        if DEV_MANIFEST.exists():
-            print(f"{DEV_MANIFEST} exists: a frozen set is never re-frozen", file=sys.stderr)
-            return 2
-        scenes = [{"seed": s.seed, "night": s.night, "range_sha256": range_checksum(render_varied(s).frame.range_m)}
-                  for s in dev_specs()]
-        DEV_MANIFEST.write_text(json.dumps({"about": "dev set of hardware.sim.ood_lidar.variety; frozen before the detector "
-                                                     "was changed for it", "scenes": scenes}, indent=1) + "\n")
-        print(f"wrote {DEV_MANIFEST}")
-        return 0
+        return freeze(DEV_MANIFEST, "dev set of hardware.sim.ood_lidar.variety; frozen before the detector was changed for it",
+                      lambda: [{"seed": s.seed, "night": s.night, "range_sha256": range_checksum(render_varied(s).frame.range_m)}
+                               for s in dev_specs()])
     listing: list[str] | None = [] if args.list else None
     ceiling = CeilingTally() if args.ceiling else None
     rows, by_tag = evaluate_dev(ClassicalPeopleDetector(peel=not args.no_peel), read_dev(), listing, ceiling)
     print("dev set (hardware.sim.ood_lidar.variety): a sensor of its own per scene, slopes, mounds, extra look-alike families")
     print("\n".join(_ood_table({"dev": rows})))
     print("\n".join(tag_lines(by_tag)))
-    if ceiling is not None:
-        print(f"segmentation ceiling: a clean piece holds >= {CLEAN_SHARE:.0%} of the person's returns, <= {CLEAN_SHARE:.0%} of its own foreign")
-        print("\n".join(ceiling.table()))
-    if listing is not None:
-        print("misses and false alarms:")
-        print("\n".join(listing))
+    print_diagnosis(ceiling, listing)
     return 0
 
 

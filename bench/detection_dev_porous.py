@@ -22,7 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from detection_dev import evaluate_dev, tag_lines  # noqa: E402
+from detection_dev import evaluate_dev, freeze, print_diagnosis, tag_lines  # noqa: E402
 from detection_eval import _ood_table  # noqa: E402
 from hardware.sim.ood_lidar.frozen import range_checksum  # noqa: E402
 from hardware.sim.ood_lidar.variety import VariedSpec, render_varied  # noqa: E402
@@ -53,23 +53,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--list", action="store_true", help="print every miss and false alarm")
     args = parser.parse_args(argv)
     if args.freeze:
-        if MANIFEST.exists():
-            print(f"{MANIFEST} exists: a frozen set is never re-frozen", file=sys.stderr)
-            return 2
-        scenes = [{"seed": s.seed, "night": s.night, "porous_share": s.porous_share,
-                   "range_sha256": range_checksum(render_varied(s).frame.range_m)} for s in porous_specs()]
-        MANIFEST.write_text(json.dumps({"about": "dev-porous: hardware.sim.ood_lidar.variety with porous plants; frozen "
-                                                 "before the detector was refitted for it", "scenes": scenes}, indent=1) + "\n")
-        print(f"wrote {MANIFEST}")
-        return 0
+        return freeze(MANIFEST, "dev-porous: hardware.sim.ood_lidar.variety with porous plants; frozen before the detector "
+                                "was refitted for it",
+                      lambda: [{"seed": s.seed, "night": s.night, "porous_share": s.porous_share,
+                                "range_sha256": range_checksum(render_varied(s).frame.range_m)} for s in porous_specs()])
     listing: list[str] | None = [] if args.list else None
     rows, by_tag = evaluate_dev(ClassicalPeopleDetector(), read_porous(), listing)
     print(f"dev-porous set (hardware.sim.ood_lidar.variety, porous plants in {POROUS_SHARE:.0%} of the scenes)")
     print("\n".join(_ood_table({"dev": rows})))
     print("\n".join(tag_lines(by_tag)))
-    if listing is not None:
-        print("misses and false alarms:")
-        print("\n".join(listing))
+    print_diagnosis(None, listing)
     return 0
 
 

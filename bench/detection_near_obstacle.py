@@ -24,10 +24,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from detection_dev import freeze, print_diagnosis  # noqa: E402
 from detection_eval import _ood_table, finish_rates, match_people, score_ood_scene, tally_scene  # noqa: E402
 from hardware.sim.ood_lidar.frozen import range_checksum  # noqa: E402
 from hardware.sim.ood_lidar.near_obstacle import NearSpec, render_near  # noqa: E402
-from segmentation_ceiling import CLEAN_SHARE, CeilingTally, person_causes  # noqa: E402
+from segmentation_ceiling import CeilingTally, person_causes  # noqa: E402
 from skills.navigation.people_detection import ClassicalPeopleDetector  # noqa: E402
 
 MANIFEST = Path(__file__).resolve().parent / "data" / "detection_dev_near_set.json"
@@ -90,16 +91,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ceiling", action="store_true", help="tally the segmentation ceiling and each miss's cause")
     args = parser.parse_args(argv)
     if args.freeze:
-        if MANIFEST.exists():
-            print(f"{MANIFEST} exists: a frozen set is never re-frozen", file=sys.stderr)
-            return 2
-        scenes = [{"seed": s.seed, "night": s.night, "sight_share": s.sight_share,
-                   "range_sha256": range_checksum(render_near(s).frame.range_m)} for s in near_specs()]
-        MANIFEST.write_text(json.dumps({"about": "dev-near: hardware.sim.ood_lidar.near_obstacle, every person 0.05-0.5 m from an "
-                                                 "obstacle; frozen before the detector was changed for it", "scenes": scenes},
-                                       indent=1) + "\n")
-        print(f"wrote {MANIFEST}")
-        return 0
+        return freeze(MANIFEST, "dev-near: hardware.sim.ood_lidar.near_obstacle, every person 0.05-0.5 m from an obstacle; "
+                                "frozen before the detector was changed for it",
+                      lambda: [{"seed": s.seed, "night": s.night, "sight_share": s.sight_share,
+                                "range_sha256": range_checksum(render_near(s).frame.range_m)} for s in near_specs()])
     listing: list[str] | None = [] if args.list else None
     ceiling = CeilingTally() if args.ceiling else None
     rows, by = evaluate_near(ClassicalPeopleDetector(), read_near(), listing, ceiling)
@@ -108,12 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\n".join(_ood_table({"near": rows})))
     for key, (hit, n) in sorted(by.items()):
         print(f"  {key:<20} found {hit}/{n}")
-    if ceiling is not None:
-        print(f"segmentation ceiling: a clean piece holds >= {CLEAN_SHARE:.0%} of the person's returns, <= {CLEAN_SHARE:.0%} of its own foreign")
-        print("\n".join(ceiling.table()))
-    if listing is not None:
-        print("misses and false alarms:")
-        print("\n".join(listing))
+    print_diagnosis(ceiling, listing)
     return 0
 
 

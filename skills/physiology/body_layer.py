@@ -35,6 +35,7 @@ per inner cell over per outer cell at a rate (dev, the residual's winner inside 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -137,9 +138,14 @@ class BodyMotion:
         reads as concentrated (1.3) though it is edge-heavy for that layer (0.77)."""
         if not self.inner.any() or self.inner.all():
             return 0.0
+        return self.concentration(j) / max(self.noise_concentration, 1e-12)
+
+    @cached_property
+    def noise_concentration(self) -> float:
+        """The cells' noise floors (``noise_floor``) over the layer's inner half, mean over the outer half's: one
+        number per window, whatever rate is asked about."""
         floor = noise_floor(self.residual_explained)
-        noise = float(floor[self.inner].mean()) / max(float(floor[~self.inner].mean()), 1e-12)
-        return self.concentration(j) / max(noise, 1e-12)
+        return float(floor[self.inner].mean()) / max(float(floor[~self.inner].mean()), 1e-12)
 
     def body_rates(self, params: BodyLayerParams) -> np.ndarray:
         """Bool per trial rate: the rates at which the body layer's motion is its own rigid sideways motion."""

@@ -484,10 +484,10 @@ class RespirationEstimator:
         rr, mask, j, terms = vote
         at_rate = motion.at(j)
         diagnostics.update({"voting_cells": int(mask.sum()), "raw_rr_bpm": round(rr, 2)})
+        residual_relative = motion.noise_relative_concentration(j)
         diagnostics["body_motion"].update({"residual_rr_bpm": round(rr, 2),
                                            "residual_concentration": round(motion.concentration(j), 3),
-                                           "residual_noise_relative_concentration":
-                                               round(motion.noise_relative_concentration(j), 3),
+                                           "residual_noise_relative_concentration": round(residual_relative, 3),
                                            "residual_rigid_share": round(at_rate.rigid_share, 3),
                                            "residual_sway_share": round(float(motion.sway_share(p.body)[j]), 3)})
         if projected:
@@ -496,7 +496,7 @@ class RespirationEstimator:
             own_peak = free is not None and abs(free[0] - rr) <= p.agree_bpm  # the unmasked vote peaks here too
             if not own_peak and is_flank(spectrum, j):
                 return self._null(why + " (the residual's peak is the flank of the body's band)", spans, diagnostics)
-            if motion.noise_relative_concentration(j) < p.body.min_concentration:
+            if residual_relative < p.body.min_concentration:
                 # a breath is in the layer's middle, the rigid fit's leftover at its edges: a winner more edge-borne
                 # than the layer's own noise is that leftover (beside the band too, where a wandering rocking
                 # reaches past its half-power width)
